@@ -1,0 +1,1 @@
+//! Readers and writers for clouds and meshes: PCD, PLY, OBJ, STL.

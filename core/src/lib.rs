@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+#![cfg_attr(not(feature = "std"), no_std)]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+extern crate alloc;
+
+pub mod cloud;
+pub mod error;
+pub mod geometry;
+pub mod io;
+pub mod mesh;
+pub mod progress;
+pub mod rng;
+
+pub use cloud::PointCloud;
+pub use error::{Error, ErrorKind, Result};
+pub use geometry::{Aabb, Pose};
+pub use mesh::TriMesh;
