@@ -17,3 +17,5 @@ pub use cloud::PointCloud;
 pub use error::{Error, ErrorKind, Result};
 pub use geometry::{Aabb, Pose};
 pub use mesh::TriMesh;
+pub mod kinematics;
+pub mod wire;

@@ -1,0 +1,1 @@
+//! The robot command protocol: versioned messages in checksummed, sequence-numbered frames.
