@@ -6,12 +6,16 @@
 extern crate alloc;
 
 pub mod cloud;
+pub mod density;
+pub mod dissimilarity;
 pub mod error;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod perturbation;
 pub mod progress;
 pub mod rng;
+pub mod similarity;
 
 pub use cloud::PointCloud;
 pub use error::{Error, ErrorKind, Result};
