@@ -6,8 +6,10 @@
 extern crate alloc;
 
 pub mod cloud;
+pub mod cluster;
 pub mod density;
 pub mod dissimilarity;
+pub mod embedding;
 pub mod error;
 pub mod geometry;
 pub mod io;
