@@ -126,6 +126,11 @@ impl<'a> Tokens<'a> {
         self.line
     }
 
+    /// Byte offset of the current position.
+    pub(crate) fn pos(&self) -> usize {
+        self.pos
+    }
+
     /// The next token, or None at the end.
     pub(crate) fn next_token(&mut self) -> Option<&'a [u8]> {
         let d = self.data;

@@ -465,7 +465,17 @@ fn err_at(node: Node, msg: impl core::fmt::Display) -> Error {
     let tag = node.tag_name().name();
     let who = match node.attribute("name") {
         Some(n) => format!("<{tag} name='{n}'>"),
-        None => format!("<{tag}>"),
+        None => match node
+            .ancestors()
+            .find(|a| a.is_element() && a.has_attribute("name"))
+        {
+            Some(a) => format!(
+                "<{} name='{}'> <{tag}>",
+                a.tag_name().name(),
+                a.attribute("name").unwrap_or("")
+            ),
+            None => format!("<{tag}>"),
+        },
     };
     Error::format(format!("URDF line {}: {who}: {msg}", pos.row))
 }
@@ -770,8 +780,8 @@ mod tests {
             ErrorKind::Format,
             "needs a <limit>",
         );
-        // Line numbers: the bad <origin> is on line 4.
+        // Line numbers and the enclosing element: the bad <origin> is on line 5.
         let e = Urdf::parse(&MINI.replace("rpy=\"0 0 1.5707963267948966\"", "rpy=\"a b c\"")).unwrap_err();
-        assert!(e.message().contains("line 4"), "{e}");
+        assert!(e.message().contains("line 5: <joint name='j'> <origin>: attribute 'rpy'"), "{e}");
     }
 }

@@ -1,0 +1,120 @@
+//! Grasp examples (paper III-A): object, object pose, wrist pose, preshape.
+
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::Pose;
+use alloc::string::String;
+use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
+
+/// The hand preshape set before closing (paper Fig. 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preshape {
+    /// Knuckle at 0: two fingers side by side facing the thumb.
+    Parallel,
+    /// Knuckle at 60 degrees: three fingers 120 degrees apart.
+    Cylindric,
+}
+
+impl Preshape {
+    /// Both preshapes, in a fixed order.
+    pub const ALL: [Preshape; 2] = [Preshape::Parallel, Preshape::Cylindric];
+
+    /// `"parallel"` or `"cylindric"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preshape::Parallel => "parallel",
+            Preshape::Cylindric => "cylindric",
+        }
+    }
+
+    /// Parse `"parallel"` or `"cylindric"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "parallel" => Ok(Preshape::Parallel),
+            "cylindric" => Ok(Preshape::Cylindric),
+            _ => Err(Error::param(alloc::format!(
+                "unknown preshape {s:?} (expected parallel or cylindric)"
+            ))),
+        }
+    }
+}
+
+/// One demonstrated grasp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Demo {
+    /// Identifier, unique within a demo file.
+    pub id: String,
+    /// Path of the object mesh, relative to the demo file.
+    pub object: String,
+    /// Pose of the object (mesh coordinates to world).
+    pub object_pose: Pose,
+    /// Pose of the hand frame `sdh_palm_link` in the world.
+    pub wrist_pose: Pose,
+    /// Preshape before closing.
+    pub preshape: Preshape,
+    /// Free text (how the grasp was placed).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub note: String,
+}
+
+impl Demo {
+    /// Object mesh coordinates to hand coordinates: `wrist^-1 * object_pose`.
+    pub fn object_in_hand(&self) -> Pose {
+        self.wrist_pose.inverse().mul_pose(&self.object_pose)
+    }
+}
+
+/// A demo file: `{"format": "protograsp-demos", "version": 1, "demos": [...]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoSet {
+    /// Always `"protograsp-demos"`.
+    pub format: String,
+    /// Format version, [`DemoSet::VERSION`].
+    pub version: u32,
+    /// Where the grasps come from.
+    #[serde(default)]
+    pub provenance: String,
+    /// The demos.
+    pub demos: Vec<Demo>,
+}
+
+impl DemoSet {
+    /// Current format version.
+    pub const VERSION: u32 = 1;
+    /// Format tag.
+    pub const FORMAT: &'static str = "protograsp-demos";
+
+    /// Parse and check a demo file.
+    pub fn from_json(s: &str) -> Result<Self> {
+        let d: DemoSet = serde_json::from_str(s)
+            .map_err(|e| Error::format(alloc::format!("demo file: {e}")))?;
+        if d.format != Self::FORMAT {
+            return Err(Error::format(alloc::format!(
+                "demo file: format is {:?}, expected {:?}",
+                d.format,
+                Self::FORMAT
+            )));
+        }
+        if d.version != Self::VERSION {
+            return Err(Error::new(
+                ErrorKind::Version,
+                alloc::format!("demo file version {} (this build reads {})", d.version, Self::VERSION),
+            ));
+        }
+        if d.demos.is_empty() {
+            return Err(Error::new(ErrorKind::Empty, "demo file has no demo"));
+        }
+        for (i, a) in d.demos.iter().enumerate() {
+            if d.demos[..i].iter().any(|b| b.id == a.id) {
+                return Err(Error::format(alloc::format!("demo id {:?} appears twice", a.id)));
+            }
+        }
+        Ok(d)
+    }
+
+    /// Serialise as pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+}

@@ -1,0 +1,211 @@
+//! The learning pipeline (paper III-B to III-D): demos -> candidates -> pairwise
+//! dissimilarities per preshape -> embedding -> normalised cuts -> prototypes.
+
+use crate::cluster::{normalized_cuts, ClusterCount};
+use crate::dictionary::{
+    CandidateInfo, Dictionary, Grasp, PreshapeEmbedding, Prototype, Provenance, FORMAT, VERSION,
+};
+use crate::dissimilarity::{pairwise, DissimilarityParams};
+use crate::embedding::Embedding;
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::Obb;
+use crate::grasp::{Demo, Preshape};
+use crate::mesh::TriMesh;
+use crate::parts::{candidates, part_frame, CandidateParams, PartCandidate};
+use crate::progress::Progress;
+use crate::rng::Rng;
+use crate::similarity::Part;
+use alloc::string::String;
+use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
+
+/// Everything that controls learning.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LearnParams {
+    /// Eq. 4 parameters (sigma, perturbations, p, samples, seed, search).
+    pub dissimilarity: DissimilarityParams,
+    /// Candidate cutting.
+    pub candidates: CandidateParams,
+    /// Clusters for the parallel preshape (paper: 3).
+    pub clusters_parallel: ClusterCount,
+    /// Clusters for the cylindric preshape (paper: 2).
+    pub clusters_cylindric: ClusterCount,
+    /// Seed of everything random (overrides the seeds inside the other fields).
+    pub seed: u64,
+}
+
+impl Default for LearnParams {
+    fn default() -> Self {
+        LearnParams {
+            dissimilarity: DissimilarityParams::default(),
+            candidates: CandidateParams::default(),
+            clusters_parallel: ClusterCount::Fixed(3),
+            clusters_cylindric: ClusterCount::Fixed(2),
+            seed: 0,
+        }
+    }
+}
+
+/// The finger and palm boxes of a preshape in the hand frame, supplied by the hand model.
+pub type HandBoxes<'a> = &'a dyn Fn(Preshape) -> Vec<Obb>;
+
+/// Learn a dictionary from demos; `meshes[i]` is the object mesh of `demos[i]`.
+pub fn learn(
+    demos: &[Demo],
+    meshes: &[&TriMesh],
+    hand_boxes: HandBoxes<'_>,
+    params: &LearnParams,
+    progress: &dyn Progress,
+) -> Result<(Dictionary, Vec<PartCandidate>)> {
+    if demos.is_empty() {
+        return Err(Error::new(ErrorKind::Empty, "no demo to learn from"));
+    }
+    if demos.len() != meshes.len() {
+        return Err(Error::new(ErrorKind::Mismatch, "one mesh per demo is required"));
+    }
+    let mut dp = params.dissimilarity;
+    dp.seed = Rng::stream(params.seed, &[1]).next_u64();
+    dp.validate()?;
+    let mut cp = params.candidates;
+    cp.seed = Rng::stream(params.seed, &[2]).next_u64();
+
+    progress.begin("part candidates", demos.len() as u64);
+    let mut cands: Vec<PartCandidate> = Vec::with_capacity(demos.len() * 3);
+    for (i, (d, m)) in demos.iter().zip(meshes).enumerate() {
+        if progress.cancelled() {
+            return Err(Error::cancelled());
+        }
+        cands.extend(candidates(i, d, m, &cp)?);
+        progress.advance(1);
+    }
+
+    let mut dict = Dictionary {
+        format: String::from(FORMAT),
+        version: VERSION,
+        sigma: dp.sigma,
+        prototypes: Vec::new(),
+        candidates: cands
+            .iter()
+            .map(|c| CandidateInfo {
+                demo: c.demo_id.clone(),
+                object: c.object.clone(),
+                roi: c.roi.clone(),
+                preshape: c.preshape,
+                points: c.cloud.len(),
+            })
+            .collect(),
+        embeddings: Vec::new(),
+    };
+
+    for preshape in Preshape::ALL {
+        let idx: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].preshape == preshape).collect();
+        if idx.is_empty() {
+            continue;
+        }
+        progress.begin("preparing parts", idx.len() as u64);
+        let parts = prepare_parts(&cands, &idx, &dp, progress)?;
+        let m = pairwise(&parts, &dp, progress)?;
+        let emb = Embedding::from_dissimilarities(&m)?;
+        let n = idx.len();
+        let mut d2 = alloc::vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                d2[i * n + j] = emb.dist2(i, j);
+            }
+        }
+        let count = match preshape {
+            Preshape::Parallel => params.clusters_parallel,
+            Preshape::Cylindric => params.clusters_cylindric,
+        };
+        let count = match count {
+            ClusterCount::Fixed(k) => ClusterCount::Fixed(k.min(n)),
+            a => a,
+        };
+        let cl = normalized_cuts(&d2, n, count, Rng::stream(params.seed, &[3, preshape as u64]).next_u64())?;
+        for c in 0..cl.k {
+            let members: Vec<usize> = (0..n).filter(|&i| cl.labels[i] == c).collect();
+            let dim = emb.dim();
+            let mean: Vec<f64> = (0..dim)
+                .map(|d| members.iter().map(|&i| emb.coords[i][d]).sum::<f64>() / members.len() as f64)
+                .collect();
+            let centre = members
+                .iter()
+                .copied()
+                .min_by(|&a, &b| {
+                    let da: f64 = (0..dim).map(|d| { let e = emb.coords[a][d] - mean[d]; e * e }).sum();
+                    let db: f64 = (0..dim).map(|d| { let e = emb.coords[b][d] - mean[d]; e * e }).sum();
+                    da.total_cmp(&db).then(a.cmp(&b))
+                })
+                .ok_or_else(|| Error::new(ErrorKind::Empty, "empty cluster"))?;
+            let plane = emb.plane();
+            let m2 = [0, 1].map(|d| members.iter().map(|&i| plane[i][d]).sum::<f64>() / members.len() as f64);
+            let v2 = [0, 1].map(|d| {
+                members.iter().map(|&i| { let e = plane[i][d] - m2[d]; e * e }).sum::<f64>() / members.len() as f64
+            });
+            let cand = &cands[idx[centre]];
+            let frame = part_frame(&cand.cloud);
+            let to_part = frame.inverse();
+            let mut member_demos: Vec<String> = members.iter().map(|&i| cands[idx[i]].demo_id.clone()).collect();
+            member_demos.sort();
+            member_demos.dedup();
+            let boxes = hand_boxes(preshape).iter().map(|b| b.transformed(&to_part)).collect();
+            dict.prototypes.push(Prototype {
+                id: dict.prototypes.len(),
+                preshape,
+                points: cand.cloud.points.iter().map(|p| to_part.transform_point(*p)).collect(),
+                normals: cand.cloud.normals.clone().unwrap_or_default(),
+                grasp: Grasp { wrist_in_part: to_part, preshape },
+                finger_boxes: boxes,
+                provenance: Provenance {
+                    candidate: idx[centre],
+                    demo: cand.demo_id.clone(),
+                    roi: cand.roi.clone(),
+                    cluster: c,
+                    members: members.iter().map(|&i| idx[i]).collect(),
+                    member_demos,
+                    mean2: m2,
+                    var2: v2,
+                },
+            });
+        }
+        dict.embeddings.push(PreshapeEmbedding {
+            preshape,
+            candidates: idx.clone(),
+            coords: emb.plane(),
+            labels: cl.labels.clone(),
+            k: cl.k,
+            eigenvalues: emb.eigenvalues.iter().copied().take(10).collect(),
+            dissimilarities: m.data.clone(),
+        });
+    }
+    dict.validate()?;
+    Ok((dict, cands))
+}
+
+/// Prepare the parts of candidates `idx` (in parallel on the host).
+fn prepare_parts(
+    cands: &[PartCandidate],
+    idx: &[usize],
+    dp: &DissimilarityParams,
+    progress: &dyn Progress,
+) -> Result<Vec<Part>> {
+    let one = |&i: &usize| -> Result<Part> {
+        if progress.cancelled() {
+            return Err(Error::cancelled());
+        }
+        let seed = Rng::stream(dp.seed, &[0x70617274, i as u64]).next_u64();
+        let p = Part::prepare(&cands[i].cloud.points, dp.sigma, dp.samples, seed)
+            .map_err(|e| e.context(alloc::format!("candidate {i} ({} {})", cands[i].demo_id, cands[i].roi)))?;
+        progress.advance(1);
+        Ok(p)
+    };
+    #[cfg(feature = "std")]
+    {
+        use rayon::prelude::*;
+        idx.par_iter().map(one).collect()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        idx.iter().map(one).collect()
+    }
+}

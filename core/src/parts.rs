@@ -1,0 +1,214 @@
+//! Part candidates (paper III-B): object surface cut by box regions of interest in the hand
+//! frame.
+//!
+//! The object mesh is sampled uniformly by area (with normals, seeded), the samples are
+//! expressed in the hand frame `sdh_palm_link` (+z is the approach direction), and those inside
+//! each of three boxes are kept. The boxes are defined per preshape from the Schunk SDH
+//! geometry (`data/robots/schunk-sdh/sdh_expanded.urdf`): the finger bases (knuckles) sit at
+//! `z = 0.0745`, a finger is `0.0865` (proximal) + `0.0685` (distal, to the tip) long, the
+//! fingertips of the open preshapes reach about `z = 0.22` (the URDF's `sdh_tip_link`), and the
+//! knuckle axes are `0.033` m off the palm axis. In metres, `[x] x [y] x [z]`:
+//!
+//! | preshape | ROI | x | y | z | what it covers |
+//! |---|---|---|---|---|---|
+//! | parallel | small | ±0.045 | ±0.035 | 0.085..0.205 | between thumb and the finger pair, one finger-pair wide |
+//! | parallel | medium | ±0.065 | ±0.065 | 0.075..0.235 | the whole closing volume |
+//! | parallel | large | ±0.09 | ±0.10 | 0.06..0.28 | closing volume plus the context around it |
+//! | cylindric | small | ±0.04 | ±0.04 | 0.10..0.205 | inside the three-finger circle |
+//! | cylindric | medium | ±0.06 | ±0.06 | 0.08..0.235 | the whole closing volume |
+//! | cylindric | large | ±0.085 | ±0.085 | 0.06..0.28 | closing volume plus context |
+//!
+//! For the parallel preshape the thumb closes along -x against the finger pair at +x, so the
+//! object lies across x; for the cylindric preshape the fingers close radially.
+
+use crate::cloud::PointCloud;
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::{Aabb, Pose};
+use crate::grasp::{Demo, Preshape};
+use crate::mesh::TriMesh;
+use crate::rng::Rng;
+use alloc::string::String;
+use alloc::vec::Vec;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// A box region of interest in the hand frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Roi {
+    /// `small`, `medium` or `large`.
+    pub name: &'static str,
+    /// Preshape it belongs to.
+    pub preshape: Preshape,
+    /// The box in the hand frame.
+    pub region: Aabb,
+}
+
+fn b(x: f64, y: f64, z0: f64, z1: f64) -> Aabb {
+    Aabb::new(DVec3::new(-x, -y, z0), DVec3::new(x, y, z1))
+}
+
+impl Roi {
+    /// The three ROIs of a preshape, small to large (see the module table).
+    pub fn standard(preshape: Preshape) -> [Roi; 3] {
+        let r = |name, region| Roi {
+            name,
+            preshape,
+            region,
+        };
+        match preshape {
+            Preshape::Parallel => [
+                r("small", b(0.045, 0.035, 0.085, 0.205)),
+                r("medium", b(0.065, 0.065, 0.075, 0.235)),
+                r("large", b(0.09, 0.10, 0.06, 0.28)),
+            ],
+            Preshape::Cylindric => [
+                r("small", b(0.04, 0.04, 0.10, 0.205)),
+                r("medium", b(0.06, 0.06, 0.08, 0.235)),
+                r("large", b(0.085, 0.085, 0.06, 0.28)),
+            ],
+        }
+    }
+}
+
+/// A part candidate: the object surface inside one ROI of one demo, in the hand frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PartCandidate {
+    /// Index of the demo it comes from.
+    pub demo: usize,
+    /// Demo identifier.
+    pub demo_id: String,
+    /// Object mesh path of the demo.
+    pub object: String,
+    /// ROI name.
+    pub roi: String,
+    /// Preshape of the demo.
+    pub preshape: Preshape,
+    /// Surface points and normals in the hand frame.
+    pub cloud: PointCloud,
+}
+
+/// How candidates are cut.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CandidateParams {
+    /// Surface sampling density, points per square metre.
+    pub density: f64,
+    /// At most this many points per candidate (seeded subsample beyond).
+    pub max_points: usize,
+    /// Seed of the surface sampling.
+    pub seed: u64,
+}
+
+impl Default for CandidateParams {
+    fn default() -> Self {
+        // One point per 5 mm^2: a spacing of about 2.2 mm, far below sigma = 1 cm.
+        CandidateParams {
+            density: 200_000.0,
+            max_points: 5000,
+            seed: 0,
+        }
+    }
+}
+
+/// Cut the three candidates of a demo from its object mesh.
+///
+/// Errors when a ROI catches no surface: the object is then not between the fingers.
+pub fn candidates(
+    demo_index: usize,
+    demo: &Demo,
+    mesh: &TriMesh,
+    params: &CandidateParams,
+) -> Result<[PartCandidate; 3]> {
+    let sample_seed = Rng::stream(params.seed, &[demo_index as u64]).next_u64();
+    let mut cloud = mesh
+        .sample_surface_density(params.density, sample_seed)
+        .map_err(|e| e.context(alloc::format!("demo {:?}", demo.id)))?;
+    cloud.transform(&demo.object_in_hand());
+    let rois = Roi::standard(demo.preshape);
+    let mut out: Vec<PartCandidate> = Vec::with_capacity(3);
+    for (k, roi) in rois.iter().enumerate() {
+        let mut idx: Vec<usize> = (0..cloud.len())
+            .filter(|&i| roi.region.contains(cloud.points[i]))
+            .collect();
+        if idx.is_empty() {
+            return Err(Error::new(
+                ErrorKind::Empty,
+                alloc::format!(
+                    "demo {:?}: the {} {} ROI contains no object surface (is the object between the fingers?)",
+                    demo.id,
+                    demo.preshape.name(),
+                    roi.name
+                ),
+            ));
+        }
+        if idx.len() > params.max_points {
+            // Partial Fisher-Yates with a per-candidate stream, then restore order.
+            let mut rng = Rng::stream(params.seed, &[demo_index as u64, k as u64, 1]);
+            for i in 0..params.max_points {
+                let j = i + rng.below(idx.len() - i);
+                idx.swap(i, j);
+            }
+            idx.truncate(params.max_points);
+            idx.sort_unstable();
+        }
+        out.push(PartCandidate {
+            demo: demo_index,
+            demo_id: demo.id.clone(),
+            object: demo.object.clone(),
+            roi: String::from(roi.name),
+            preshape: demo.preshape,
+            cloud: cloud.select(&idx),
+        });
+    }
+    out.try_into()
+        .map_err(|_| Error::new(ErrorKind::Mismatch, "expected three candidates"))
+}
+
+/// The part frame of a candidate: origin at the centroid of its points, axes of the hand.
+/// Returns `part_to_hand`.
+pub fn part_frame(c: &PointCloud) -> Pose {
+    Pose::from_translation(c.centroid().unwrap_or(DVec3::ZERO))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rois_nest_and_cut() {
+        for p in Preshape::ALL {
+            let r = Roi::standard(p);
+            for w in r.windows(2) {
+                assert!(w[1].region.contains(w[0].region.min) && w[1].region.contains(w[0].region.max));
+            }
+        }
+        // A 6 cm cube centred 14 cm in front of the palm: all three ROIs catch surface, and
+        // the small one only what lies inside it.
+        let h = 0.03;
+        let v: Vec<DVec3> = (0..8)
+            .map(|i| DVec3::new(if i & 1 == 0 { -h } else { h }, if i & 2 == 0 { -h } else { h }, if i & 4 == 0 { -h } else { h }))
+            .collect();
+        let f = alloc::vec![
+            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        ];
+        let m = TriMesh::try_new(v, f).unwrap();
+        let demo = Demo {
+            id: "t".into(),
+            object: "cube".into(),
+            object_pose: Pose::from_translation(DVec3::new(0.0, 0.0, 0.14)),
+            wrist_pose: Pose::IDENTITY,
+            preshape: Preshape::Parallel,
+            note: String::new(),
+        };
+        let c = candidates(0, &demo, &m, &CandidateParams::default()).unwrap();
+        let small = Roi::standard(Preshape::Parallel)[0].region;
+        assert!(c[0].cloud.points.iter().all(|p| small.contains(*p)));
+        assert!(c[0].cloud.len() < c[1].cloud.len() || c[1].cloud.len() == CandidateParams::default().max_points);
+        // The medium ROI holds the whole cube: its area 0.0216 m^2 at 2e5/m^2 = 4320 points.
+        assert!((c[1].cloud.len() as f64 - 4320.0).abs() < 2.0, "{}", c[1].cloud.len());
+        // Moving the cube out of the hand empties the ROIs: a clear error.
+        let mut far = demo.clone();
+        far.object_pose = Pose::from_translation(DVec3::new(0.5, 0.0, 0.0));
+        assert_eq!(candidates(0, &far, &m, &CandidateParams::default()).unwrap_err().kind(), ErrorKind::Empty);
+    }
+}
