@@ -1,1 +1,336 @@
-fn main() {}
+//! `protograsp`: the host command line.
+//!
+//! Values go to stdout, diagnostics and progress to stderr; `--json` prints machine-readable
+//! output. Exit code 0 on success, 1 on a reported error, 2 on bad usage.
+
+mod bench;
+mod demos;
+mod plot;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use protograsp::cluster::{normalized_cuts, ClusterCount};
+use protograsp::dissimilarity::{dissimilarity, DissimilarityParams, Matrix, Search};
+use protograsp::embedding::Embedding;
+use protograsp::geometry::DVec3;
+use protograsp::io::{read_geometry_file, Geometry};
+use protograsp::similarity::{similarity, Estimator, Part};
+use protograsp::{Error, ErrorKind};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "protograsp", version, about = "Learn a dictionary of prototypical grasp-predicting parts and use it to grasp novel objects")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Normalised similarity s*(A, B) of two clouds or meshes (meshes are sampled).
+    Similarity {
+        a: PathBuf,
+        b: PathBuf,
+        #[arg(long, default_value_t = 0.01)]
+        sigma: f64,
+        /// Closed-form inner products (O(nm)).
+        #[arg(long, conflicts_with = "samples")]
+        exact: bool,
+        /// Monte Carlo draws (Eq. 2).
+        #[arg(long)]
+        samples: Option<usize>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Points sampled from a mesh input.
+        #[arg(long, default_value_t = 5000)]
+        mesh_samples: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Pose-robust dissimilarity d(A, B) of Eq. 4.
+    Dissimilarity {
+        a: PathBuf,
+        b: PathBuf,
+        #[arg(long, default_value_t = 0.01)]
+        sigma: f64,
+        #[arg(long, default_value_t = 50)]
+        perturbations: usize,
+        #[arg(long = "sigma-t", default_value_t = 0.05)]
+        sigma_t: f64,
+        /// 90 % of perturbation rotations fall below this angle.
+        #[arg(long = "rot-deg", default_value_t = 10.0)]
+        rot_deg: f64,
+        #[arg(long, default_value_t = 2.0)]
+        p: f64,
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// `refine` (default) or `random` (the paper's search).
+        #[arg(long, default_value = "refine")]
+        search: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 5000)]
+        mesh_samples: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Learn a dictionary from demonstrated grasps.
+    Learn {
+        demos: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// `parallel=3,cylindric=2` (default) or `auto`.
+        #[arg(long, default_value = "parallel=3,cylindric=2")]
+        clusters: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write the paper's Fig. 4 as SVG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Also write the dictionary as postcard bytes.
+        #[arg(long)]
+        postcard: Option<PathBuf>,
+        #[arg(long, default_value_t = 50)]
+        perturbations: usize,
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        #[arg(long, default_value = "refine")]
+        search: String,
+        #[arg(long)]
+        json: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Normalised-cuts clustering of a dissimilarity matrix (CSV); one label per line.
+    Cluster {
+        matrix: PathBuf,
+        /// Number of clusters (default: automatic by eigengap).
+        #[arg(long)]
+        k: Option<usize>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Check the geometry of every demo of a demo file (no penetration, object between fingers).
+    CheckDemos {
+        demos: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Place grasps from a rules file (approach, closing axis, target point) and write a demo file.
+    Teach {
+        rules: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmarks with figures and ratios against baselines run side by side.
+    Bench {
+        /// Fewer repetitions.
+        #[arg(long)]
+        quick: bool,
+        /// Demo file for the end-to-end learn figure.
+        #[arg(long, default_value = "data/demos.json")]
+        demos: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.cmd) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("protograsp: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Points of a cloud file, or samples of a mesh file.
+pub fn load_points(path: &Path, mesh_samples: usize, seed: u64) -> Result<Vec<DVec3>, Error> {
+    match read_geometry_file(path)? {
+        Geometry::Cloud(c) => {
+            let f = c.finite();
+            f.require_finite(&path.display().to_string())?;
+            Ok(f.points)
+        }
+        Geometry::Mesh(m) => Ok(m
+            .sample_surface(mesh_samples, seed)
+            .map_err(|e| e.context(path.display()))?
+            .points),
+    }
+}
+
+fn parse_search(s: &str) -> Result<Search, Error> {
+    match s {
+        "refine" => Ok(Search::Refine),
+        "random" => Ok(Search::Random),
+        _ => Err(Error::param(format!("--search must be refine or random, got {s:?}"))),
+    }
+}
+
+fn parse_clusters(s: &str) -> Result<(ClusterCount, ClusterCount), Error> {
+    if s == "auto" {
+        return Ok((ClusterCount::Auto { max: 8 }, ClusterCount::Auto { max: 8 }));
+    }
+    let (mut p, mut c) = (ClusterCount::Fixed(3), ClusterCount::Fixed(2));
+    for item in s.split(',') {
+        let (name, v) = item
+            .split_once('=')
+            .ok_or_else(|| Error::param(format!("--clusters item {item:?} is not name=K")))?;
+        let k = if v == "auto" {
+            ClusterCount::Auto { max: 8 }
+        } else {
+            ClusterCount::Fixed(v.parse().map_err(|_| Error::param(format!("--clusters {name}={v}: not a count")))?)
+        };
+        match name {
+            "parallel" => p = k,
+            "cylindric" => c = k,
+            _ => return Err(Error::param(format!("--clusters: unknown preshape {name:?}"))),
+        }
+    }
+    Ok((p, c))
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    std::fs::write(path, bytes).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
+}
+
+fn run(cmd: Cmd) -> Result<(), Error> {
+    match cmd {
+        Cmd::Similarity { a, b, sigma, exact, samples, seed, mesh_samples, json } => {
+            let pa = load_points(&a, mesh_samples, seed)?;
+            let pb = load_points(&b, mesh_samples, seed ^ 1)?;
+            let est = if exact {
+                Estimator::Exact
+            } else {
+                Estimator::MonteCarlo { samples: samples.unwrap_or(1000), seed }
+            };
+            let s = similarity(&pa, &pb, sigma, est)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({"similarity": s, "sigma": sigma, "estimator": if exact {"exact"} else {"monte-carlo"}, "points": [pa.len(), pb.len()]})
+                );
+            } else {
+                println!("{s:.6}");
+            }
+            Ok(())
+        }
+        Cmd::Dissimilarity { a, b, sigma, perturbations, sigma_t, rot_deg, p, samples, search, seed, mesh_samples, json } => {
+            let params = DissimilarityParams {
+                sigma,
+                perturbations,
+                sigma_t,
+                rot_deg,
+                p,
+                samples,
+                seed,
+                search: parse_search(&search)?,
+            };
+            params.validate()?;
+            let pa = load_points(&a, mesh_samples, seed)?;
+            let pb = load_points(&b, mesh_samples, seed ^ 1)?;
+            let qa = Part::prepare(&pa, sigma, samples, seed ^ 2)?;
+            let qb = Part::prepare(&pb, sigma, samples, seed ^ 3)?;
+            let r = dissimilarity(&qa, &qb, &params.perturbation_set()?, &params);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({"dissimilarity": r.d, "max_similarity": r.max_similarity, "best_transform": r.best, "evaluations": r.evaluations})
+                );
+            } else {
+                println!("{:.6}", r.d);
+            }
+            Ok(())
+        }
+        Cmd::Learn { demos, out, clusters, seed, plot, postcard, perturbations, samples, search, json, quiet } => {
+            let (cp, cc) = parse_clusters(&clusters)?;
+            let mut params = protograsp::learn::LearnParams { seed, clusters_parallel: cp, clusters_cylindric: cc, ..Default::default() };
+            params.dissimilarity.perturbations = perturbations;
+            params.dissimilarity.samples = samples;
+            params.dissimilarity.search = parse_search(&search)?;
+            let t0 = std::time::Instant::now();
+            let bar = progress::Bar::new(quiet);
+            let (dict, cands) = demos::learn_file(&demos, &params, &bar)?;
+            bar.finish();
+            let dt = t0.elapsed().as_secs_f64();
+            write_file(&out, dict.to_json().as_bytes())?;
+            if let Some(p) = &postcard {
+                write_file(p, &dict.to_postcard()?)?;
+            }
+            if let Some(p) = &plot {
+                write_file(p, plot::fig4(&dict).as_bytes())?;
+            }
+            if json {
+                let protos: Vec<_> = dict
+                    .prototypes
+                    .iter()
+                    .map(|p| serde_json::json!({"id": p.id, "preshape": p.preshape, "demo": p.provenance.demo, "roi": p.provenance.roi, "cluster": p.provenance.cluster, "members": p.provenance.members.len(), "points": p.points.len()}))
+                    .collect();
+                let per: Vec<_> = dict.embeddings.iter().map(|e| serde_json::json!({"preshape": e.preshape, "candidates": e.candidates.len(), "clusters": e.k})).collect();
+                println!("{}", serde_json::json!({"dictionary": out, "seconds": dt, "candidates": cands.len(), "preshapes": per, "prototypes": protos}));
+            } else {
+                println!("candidates: {}", cands.len());
+                for e in &dict.embeddings {
+                    println!("  {}: {} candidates, {} clusters (cluster sizes {:?})", e.preshape.name(), e.candidates.len(), e.k, (0..e.k).map(|c| e.labels.iter().filter(|&&l| l == c).count()).collect::<Vec<_>>());
+                }
+                println!("prototypes: {}", dict.prototypes.len());
+                for p in &dict.prototypes {
+                    println!(
+                        "  #{} {:9} cluster {} of {:2} members, from demo {} ({} ROI), {} points; member demos: {}",
+                        p.id,
+                        p.preshape.name(),
+                        p.provenance.cluster,
+                        p.provenance.members.len(),
+                        p.provenance.demo,
+                        p.provenance.roi,
+                        p.points.len(),
+                        p.provenance.member_demos.join(" ")
+                    );
+                }
+                println!("wrote {} in {dt:.2} s", out.display());
+            }
+            Ok(())
+        }
+        Cmd::Cluster { matrix, k, seed } => {
+            let text = std::fs::read_to_string(&matrix).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", matrix.display())))?;
+            let rows = parse_csv(&text).map_err(|e| e.context(matrix.display()))?;
+            let m = Matrix::try_from_rows(&rows).map_err(|e| e.context(matrix.display()))?;
+            let emb = Embedding::from_dissimilarities(&m)?;
+            let n = m.n;
+            let d2: Vec<f64> = (0..n * n).map(|t| emb.dist2(t / n, t % n)).collect();
+            let count = k.map(ClusterCount::Fixed).unwrap_or(ClusterCount::Auto { max: 8.min(n) });
+            let c = normalized_cuts(&d2, n, count, seed)?;
+            for l in c.labels {
+                println!("{l}");
+            }
+            eprintln!("{} clusters (tau = {:.4})", c.k, c.tau);
+            Ok(())
+        }
+        Cmd::CheckDemos { demos, json } => demos::check_file(&demos, json),
+        Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
+        Cmd::Bench { quick, demos } => bench::run(quick, &demos),
+    }
+}
+
+/// Comma- or whitespace-separated numbers, one row per line; `#` starts a comment; a first
+/// line that is not numeric is taken as a header.
+fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, Error> {
+    let mut rows = Vec::new();
+    for (ln, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(|c: char| c == ',' || c == ';' || c.is_whitespace()).filter(|s| !s.is_empty()).collect();
+        let parsed: Result<Vec<f64>, _> = cells.iter().map(|c| c.parse::<f64>()).collect();
+        match parsed {
+            Ok(r) => rows.push(r),
+            Err(_) if rows.is_empty() && ln == 0 => continue,
+            Err(_) => return Err(Error::format(format!("line {}: not a number in {line:?}", ln + 1))),
+        }
+    }
+    Ok(rows)
+}

@@ -28,6 +28,11 @@ impl Preshape {
         }
     }
 
+    /// Same as [`Preshape::name`].
+    pub fn as_str(self) -> &'static str {
+        self.name()
+    }
+
     /// Parse `"parallel"` or `"cylindric"`.
     pub fn parse(s: &str) -> Result<Self> {
         match s {
@@ -37,6 +42,13 @@ impl Preshape {
                 "unknown preshape {s:?} (expected parallel or cylindric)"
             ))),
         }
+    }
+}
+
+impl core::str::FromStr for Preshape {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Preshape::parse(s)
     }
 }
 

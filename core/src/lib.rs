@@ -22,6 +22,7 @@ pub mod perturbation;
 pub mod progress;
 pub mod rng;
 pub mod similarity;
+pub mod teach;
 
 pub use cloud::PointCloud;
 pub use error::{Error, ErrorKind, Result};

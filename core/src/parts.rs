@@ -4,22 +4,23 @@
 //! The object mesh is sampled uniformly by area (with normals, seeded), the samples are
 //! expressed in the hand frame `sdh_palm_link` (+z is the approach direction), and those inside
 //! each of three boxes are kept. The boxes are defined per preshape from the Schunk SDH
-//! geometry (`data/robots/schunk-sdh/sdh_expanded.urdf`): the finger bases (knuckles) sit at
-//! `z = 0.0745`, a finger is `0.0865` (proximal) + `0.0685` (distal, to the tip) long, the
-//! fingertips of the open preshapes reach about `z = 0.22` (the URDF's `sdh_tip_link`), and the
-//! knuckle axes are `0.033` m off the palm axis. In metres, `[x] x [y] x [z]`:
+//! geometry ([`crate::kinematics::sdh`], from `data/robots/schunk-sdh/sdh_expanded.urdf`): the
+//! knuckles stand on the palm top at `z = 0.0745`; at the open preshape the fingertips reach
+//! `z = 0.234`; in the parallel preshape the thumb pad is at `x = -0.0666` and the finger pads at
+//! `x = +0.0475` (closing meets near `x = -0.0095`), the two fingers at `y = ±0.033`; in the
+//! cylindric preshape the three pads lie on a circle of radius 0.0666 m. In metres:
 //!
 //! | preshape | ROI | x | y | z | what it covers |
 //! |---|---|---|---|---|---|
-//! | parallel | small | ±0.045 | ±0.035 | 0.085..0.205 | between thumb and the finger pair, one finger-pair wide |
-//! | parallel | medium | ±0.065 | ±0.065 | 0.075..0.235 | the whole closing volume |
-//! | parallel | large | ±0.09 | ±0.10 | 0.06..0.28 | closing volume plus the context around it |
-//! | cylindric | small | ±0.04 | ±0.04 | 0.10..0.205 | inside the three-finger circle |
-//! | cylindric | medium | ±0.06 | ±0.06 | 0.08..0.235 | the whole closing volume |
-//! | cylindric | large | ±0.085 | ±0.085 | 0.06..0.28 | closing volume plus context |
+//! | parallel | small | -0.055..0.035 | ±0.035 | 0.09..0.21 | between the pads, one finger pair wide |
+//! | parallel | medium | -0.075..0.055 | ±0.06 | 0.075..0.235 | the whole closing volume |
+//! | parallel | large | -0.10..0.08 | ±0.10 | 0.06..0.28 | closing volume plus the context around it |
+//! | cylindric | small | ±0.045 | ±0.045 | 0.10..0.21 | inside the three-finger circle |
+//! | cylindric | medium | ±0.065 | ±0.065 | 0.08..0.235 | the whole closing volume |
+//! | cylindric | large | ±0.09 | ±0.09 | 0.06..0.28 | closing volume plus context |
 //!
-//! For the parallel preshape the thumb closes along -x against the finger pair at +x, so the
-//! object lies across x; for the cylindric preshape the fingers close radially.
+//! Above the fingertips (z > 0.234) the large ROIs keep a little of what lies beyond the
+//! grasp, which is what lets the dictionary tell a bottle cap from the top of a can.
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, ErrorKind, Result};
@@ -43,8 +44,8 @@ pub struct Roi {
     pub region: Aabb,
 }
 
-fn b(x: f64, y: f64, z0: f64, z1: f64) -> Aabb {
-    Aabb::new(DVec3::new(-x, -y, z0), DVec3::new(x, y, z1))
+fn b(x0: f64, x1: f64, y: f64, z0: f64, z1: f64) -> Aabb {
+    Aabb::new(DVec3::new(x0, -y, z0), DVec3::new(x1, y, z1))
 }
 
 impl Roi {
@@ -57,14 +58,14 @@ impl Roi {
         };
         match preshape {
             Preshape::Parallel => [
-                r("small", b(0.045, 0.035, 0.085, 0.205)),
-                r("medium", b(0.065, 0.065, 0.075, 0.235)),
-                r("large", b(0.09, 0.10, 0.06, 0.28)),
+                r("small", b(-0.055, 0.035, 0.035, 0.09, 0.21)),
+                r("medium", b(-0.075, 0.055, 0.06, 0.075, 0.235)),
+                r("large", b(-0.10, 0.08, 0.10, 0.06, 0.28)),
             ],
             Preshape::Cylindric => [
-                r("small", b(0.04, 0.04, 0.10, 0.205)),
-                r("medium", b(0.06, 0.06, 0.08, 0.235)),
-                r("large", b(0.085, 0.085, 0.06, 0.28)),
+                r("small", b(-0.045, 0.045, 0.045, 0.10, 0.21)),
+                r("medium", b(-0.065, 0.065, 0.065, 0.08, 0.235)),
+                r("large", b(-0.09, 0.09, 0.09, 0.06, 0.28)),
             ],
         }
     }
@@ -181,9 +182,9 @@ mod tests {
                 assert!(w[1].region.contains(w[0].region.min) && w[1].region.contains(w[0].region.max));
             }
         }
-        // A 6 cm cube centred 14 cm in front of the palm: all three ROIs catch surface, and
-        // the small one only what lies inside it.
-        let h = 0.03;
+        // A 9 cm cube centred between the pads: all three ROIs catch surface, the small one
+        // only what lies inside it, the medium one all of it.
+        let h = 0.045;
         let v: Vec<DVec3> = (0..8)
             .map(|i| DVec3::new(if i & 1 == 0 { -h } else { h }, if i & 2 == 0 { -h } else { h }, if i & 4 == 0 { -h } else { h }))
             .collect();
@@ -195,17 +196,23 @@ mod tests {
         let demo = Demo {
             id: "t".into(),
             object: "cube".into(),
-            object_pose: Pose::from_translation(DVec3::new(0.0, 0.0, 0.14)),
+            object_pose: Pose::from_translation(DVec3::new(-0.01, 0.0, 0.155)),
             wrist_pose: Pose::IDENTITY,
             preshape: Preshape::Parallel,
             note: String::new(),
         };
-        let c = candidates(0, &demo, &m, &CandidateParams::default()).unwrap();
+        let params = CandidateParams { max_points: 100_000, ..Default::default() };
+        let c = candidates(0, &demo, &m, &params).unwrap();
         let small = Roi::standard(Preshape::Parallel)[0].region;
         assert!(c[0].cloud.points.iter().all(|p| small.contains(*p)));
-        assert!(c[0].cloud.len() < c[1].cloud.len() || c[1].cloud.len() == CandidateParams::default().max_points);
-        // The medium ROI holds the whole cube: its area 0.0216 m^2 at 2e5/m^2 = 4320 points.
-        assert!((c[1].cloud.len() as f64 - 4320.0).abs() < 2.0, "{}", c[1].cloud.len());
+        assert!(c[0].cloud.len() < c[1].cloud.len());
+        // The medium ROI holds the whole cube: area 6 * 0.09^2 = 0.0486 m^2 at 2e5/m^2.
+        assert_eq!(c[1].cloud.len(), 9720);
+        assert_eq!(c[2].cloud.len(), 9720);
+        // The cap subsamples deterministically.
+        let capped = candidates(0, &demo, &m, &CandidateParams::default()).unwrap();
+        assert_eq!(capped[1].cloud.len(), 5000);
+        assert_eq!(capped, candidates(0, &demo, &m, &CandidateParams::default()).unwrap());
         // Moving the cube out of the hand empties the ROIs: a clear error.
         let mut far = demo.clone();
         far.object_pose = Pose::from_translation(DVec3::new(0.5, 0.0, 0.0));

@@ -568,21 +568,18 @@ fn read_ascii(h: &PcdHeader, k: &Kept, data: &[u8]) -> Result<PointCloud> {
         slot[first[ci]] = 6;
         h.fields[ci].kind
     });
-    let names: Vec<&str> = {
-        let mut v = alloc::vec![""; 7];
-        for (s, &fi) in k.xyz.iter().enumerate() {
-            v[s] = &h.fields[fi].name;
-        }
-        if let Some(nf) = k.normal {
-            for (s, &fi) in nf.iter().enumerate() {
-                v[3 + s] = &h.fields[fi].name;
-            }
-        }
-        if let Some(ci) = k.color {
-            v[6] = &h.fields[ci].name;
-        }
-        v
-    };
+    // Field of each slot: its name for messages, whether it is F4 (parsed as f32 so that
+    // what PCL wrote as the shortest f32 text reads back bit-exact).
+    let mut slot_field = [0usize; 7];
+    slot_field[..3].copy_from_slice(&k.xyz);
+    if let Some(nf) = k.normal {
+        slot_field[3..6].copy_from_slice(&nf);
+    }
+    if let Some(ci) = k.color {
+        slot_field[6] = ci;
+    }
+    let names: [&str; 7] = slot_field.map(|fi| h.fields[fi].name.as_str());
+    let single: [bool; 7] = slot_field.map(|fi| Ty::of(&h.fields[fi]) == Ty::F4);
     let n = h.points;
     let cap = n.min(data.len() / (2 * ncols).max(1) + 1);
     let mut points = Vec::with_capacity(cap);
@@ -620,11 +617,15 @@ fn read_ascii(h: &PcdHeader, k: &Kept, data: &[u8]) -> Result<PointCloud> {
                 ))
             };
             if s < 6 {
-                v[s as usize] = text::parse_f64(tok).ok_or_else(bad)?;
+                v[s as usize] = if single[s as usize] {
+                    text::parse_f32(tok).ok_or_else(bad)? as f64
+                } else {
+                    text::parse_f64(tok).ok_or_else(bad)?
+                };
             } else {
                 rgb = match color_kind {
                     Some(b'F') if !tok.iter().all(u8::is_ascii_digit) => {
-                        (text::parse_f64(tok).ok_or_else(bad)? as f32).to_bits()
+                        text::parse_f32(tok).ok_or_else(bad)?.to_bits()
                     }
                     _ => text::parse_i64(tok).ok_or_else(bad)? as u32,
                 };
@@ -912,9 +913,9 @@ VIEWPOINT 0 0 0 1 0 0 0\r\nPOINTS 3\r\nDATA ascii\r\n\
 1e-3 -0 3.25 4294967295\r\n";
         let c = read(f).unwrap();
         assert_eq!(c.len(), 3);
-        assert_eq!(c.points[0], DVec3::new(0.93773, 0.33763, 0.0));
+        assert_eq!(c.points[0], DVec3::new(0.93773f32 as f64, 0.33763f32 as f64, 0.0));
         assert!(c.points[1].z.is_nan());
-        assert_eq!(c.points[2].x, 1e-3);
+        assert_eq!(c.points[2].x, 1e-3f32 as f64);
         let col = c.colors.unwrap();
         let b = 4.2108e6f32.to_bits();
         assert_eq!(col[0], [(b >> 16) as u8, (b >> 8) as u8, b as u8]);

@@ -8,6 +8,9 @@
 //! by its declared type. Scalar types: `char uchar short ushort int uint float double` and the
 //! `int8 ... float64` spellings.
 //!
+//! Normals are normalised (scanners write unnormalised ones: the ycb-ocrtoc `visual.ply` have
+//! lengths around 6); zero or non-finite ones become zero.
+//!
 //! A file with at least one face is a mesh (its vertex colours are dropped: [`TriMesh`] has
 //! none); otherwise it is an unorganised point cloud.
 //!
@@ -238,7 +241,13 @@ impl Src<'_> {
     fn num(&mut self, t: Ty) -> core::result::Result<f64, Fail> {
         if let Src::A(tk) = self {
             let tok = tk.next_token().ok_or(Fail::Eof)?;
-            return text::parse_f64(tok).ok_or_else(|| Fail::Bad(show(tok)));
+            // A `float` property reads as the f32 its text denotes, as in binary files.
+            let v = if t == Ty::F32 {
+                text::parse_f32(tok).map(f64::from)
+            } else {
+                text::parse_f64(tok)
+            };
+            return v.ok_or_else(|| Fail::Bad(show(tok)));
         }
         Ok(match t {
             Ty::I8 => self.bytes::<1>()?[0] as i8 as f64,
@@ -420,7 +429,7 @@ pub fn read(bytes: &[u8]) -> Result<Geometry> {
                 }
                 vs.push(DVec3::new(v[0], v[1], v[2]));
                 if with_n {
-                    ns.push(DVec3::new(v[3], v[4], v[5]));
+                    ns.push(DVec3::new(v[3], v[4], v[5]).normalize_or_zero());
                 }
                 if with_c {
                     let c = |x: f64| if x >= 255.0 { 255 } else if x > 0.0 { x as u8 } else { 0 };

@@ -76,6 +76,11 @@ pub(crate) fn parse_f64(tok: &[u8]) -> Option<f64> {
     core::str::from_utf8(tok).ok()?.parse::<f64>().ok()
 }
 
+/// An `f32` from a token, rounded once from the decimal text.
+pub(crate) fn parse_f32(tok: &[u8]) -> Option<f32> {
+    core::str::from_utf8(tok).ok()?.parse::<f32>().ok()
+}
+
 /// An integer from a token.
 pub(crate) fn parse_i64(tok: &[u8]) -> Option<i64> {
     core::str::from_utf8(tok).ok()?.parse::<i64>().ok()

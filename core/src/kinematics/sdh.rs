@@ -82,7 +82,6 @@ use alloc::format;
 use alloc::string::String;
 use alloc::vec::Vec;
 use glam::{DQuat, DVec3};
-use serde::{Deserialize, Serialize};
 
 /// The vendored SDH URDF.
 pub const SDH_URDF: &str = include_str!("../../../data/robots/schunk-sdh/sdh_expanded.urdf");
@@ -182,28 +181,10 @@ pub const DISTAL_MESH_BOX: Aabb = Aabb {
 /// Top of the palm (where the knuckles stand), z in the hand frame.
 pub const PALM_TOP_Z: f64 = 0.0743;
 
-/// The hand preshape of a grasp.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Preshape {
-    /// Knuckle 0: two fingers side by side facing the thumb.
-    Parallel,
-    /// Knuckle 60 degrees: three fingers 120 degrees apart.
-    Cylindric,
-}
+pub use crate::grasp::Preshape;
 
+/// Hand geometry of each preshape.
 impl Preshape {
-    /// Both preshapes.
-    pub const ALL: [Preshape; 2] = [Preshape::Parallel, Preshape::Cylindric];
-
-    /// The serde name: `parallel` or `cylindric`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Preshape::Parallel => "parallel",
-            Preshape::Cylindric => "cylindric",
-        }
-    }
-
     /// Knuckle joint angle, radians.
     pub fn knuckle(self) -> f64 {
         match self {
@@ -228,18 +209,6 @@ impl Preshape {
     }
 }
 
-impl core::str::FromStr for Preshape {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "parallel" => Ok(Preshape::Parallel),
-            "cylindric" => Ok(Preshape::Cylindric),
-            _ => Err(Error::param(format!(
-                "unknown preshape '{s}' (expected 'parallel' or 'cylindric')"
-            ))),
-        }
-    }
-}
 
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]

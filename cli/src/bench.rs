@@ -1,0 +1,111 @@
+//! `protograsp bench`: figures for BENCHMARKS.md, each beside a baseline run in the same
+//! process so ratios are meaningful on any machine.
+
+use crate::demos::learn_file;
+use crate::progress::Bar;
+use protograsp::density::Density;
+use protograsp::dissimilarity::{dissimilarity, DissimilarityParams, Search};
+use protograsp::geometry::{DVec3, Pose};
+use protograsp::io::read_mesh_file;
+use protograsp::learn::LearnParams;
+use protograsp::rng::Rng;
+use protograsp::similarity::{Part, MC_SCALE};
+use protograsp::Error;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> f64 {
+    // Median of `reps` timed runs, seconds.
+    let mut t: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let t0 = Instant::now();
+            black_box(f());
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+fn centred(points: Vec<DVec3>) -> Vec<DVec3> {
+    let c = points.iter().copied().sum::<DVec3>() / points.len() as f64;
+    points.into_iter().map(|p| p - c + DVec3::new(0.0, 0.0, 0.15)).collect()
+}
+
+pub fn run(quick: bool, demos: &Path) -> Result<(), Error> {
+    let reps = if quick { 5 } else { 31 };
+    let mesh_a = read_mesh_file(Path::new("data/meshes/ycb/tomato_soup_can.obj"))?;
+    let mesh_b = read_mesh_file(Path::new("data/meshes/ycb/master_chef_can.obj"))?;
+    let a = centred(mesh_a.sample_surface(5000, 1)?.points);
+    let b = centred(mesh_b.sample_surface(5000, 2)?.points);
+    let sigma = 0.01;
+    println!("# protograsp bench ({} repetitions, median; single thread unless stated)", reps);
+    println!("parts: 5000 points each (YCB tomato soup can, master chef can), sigma = 1 cm");
+
+    // 1. One Monte Carlo s* with 1000 samples.
+    let t_prep = time(reps.min(9), || Part::prepare(&a, sigma, 1000, 3).unwrap());
+    let pa = Part::prepare(&a, sigma, 1000, 3)?;
+    let pb = Part::prepare(&b, sigma, 1000, 4)?;
+    let t_field = time(reps * 10, || pa.similarity(&pb, &Pose::IDENTITY));
+    // Baseline: the same estimator evaluating phi_P by summing over P's points.
+    let da = Density::try_new(a.clone(), sigma)?;
+    let draws: Vec<DVec3> = pb.draws().iter().map(|v| v.as_dvec3()).collect();
+    let t_brute = time(reps.min(9), || draws.iter().map(|x| da.eval(*x)).sum::<f64>() * MC_SCALE / 1000.0);
+    println!("\n## s* Monte Carlo, M = 1000, |P| = 5000");
+    println!("grid field (protograsp)       {:9.4} ms   ({:.1} ns per evaluation)", t_field * 1e3, t_field * 1e9 / 1000.0);
+    println!("sum over points (baseline)    {:9.4} ms   ratio {:.0}x", t_brute * 1e3, t_brute / t_field);
+    println!("Nuklei (SPEC anchor, k-d tree)   3.2000 ms   ratio {:.0}x", 3.2e-3 / t_field);
+    println!("part preparation (field + self term, once per part) {:.2} ms", t_prep * 1e3);
+
+    // 2. d(P, Q) with l = 50.
+    println!("\n## d(P, Q), l = 50, M = 1000");
+    let mut params = DissimilarityParams { sigma, perturbations: 50, samples: 1000, seed: 5, search: Search::Random, ..Default::default() };
+    let perts = params.perturbation_set()?;
+    let t_random = time(reps, || dissimilarity(&pa, &pb, &perts, &params));
+    let r_random = dissimilarity(&pa, &pb, &perts, &params);
+    params.search = Search::Refine;
+    let t_refine = time(reps, || dissimilarity(&pa, &pb, &perts, &params));
+    let r_refine = dissimilarity(&pa, &pb, &perts, &params);
+    println!("random search (paper)         {:9.4} ms   max s* {:.4}  evaluations {}", t_random * 1e3, r_random.max_similarity, r_random.evaluations);
+    println!("refine search (default)       {:9.4} ms   max s* {:.4}  evaluations {}", t_refine * 1e3, r_refine.max_similarity, r_refine.evaluations);
+    println!("Nuklei (SPEC anchor)            52.0000 ms   ratio {:.0}x (random), {:.0}x (refine)", 52e-3 / t_random, 52e-3 / t_refine);
+
+    // 3. Convergence of the max in l, over pairs of real candidates.
+    println!("\n## convergence of max s* in l (random search, 6 part pairs from rotated/shifted copies)");
+    let mut rng = Rng::new(11);
+    let pairs: Vec<(Part, Part)> = (0..6)
+        .map(|k| {
+            let t = Pose::new(
+                protograsp::perturbation::sample_vmf(protograsp::perturbation::kappa_for_angle(10.0).unwrap(), &mut rng),
+                rng.normal_vec3(0.02),
+            );
+            let src = if k % 2 == 0 { &a } else { &b };
+            let moved: Vec<DVec3> = src.iter().map(|p| t.transform_point(*p)).collect();
+            (Part::prepare(src, sigma, 1000, 20 + k).unwrap(), Part::prepare(&moved, sigma, 1000, 40 + k).unwrap())
+        })
+        .collect();
+    for l in [10usize, 25, 50, 100, 200, 400] {
+        let mut pr = DissimilarityParams { sigma, perturbations: l, samples: 1000, seed: 9, search: Search::Random, ..Default::default() };
+        let pe = pr.perturbation_set()?;
+        let mean_random: f64 = pairs.iter().map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity).sum::<f64>() / 6.0;
+        pr.search = Search::Refine;
+        let mean_refine: f64 = pairs.iter().map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity).sum::<f64>() / 6.0;
+        println!("l = {l:4}: mean max s* random {mean_random:.4}   refine {mean_refine:.4}");
+    }
+
+    // 4. learn end to end.
+    if demos.exists() {
+        println!("\n## protograsp learn {} (end to end, {} threads)", demos.display(), rayon::current_num_threads());
+        let params = LearnParams::default();
+        let bar = Bar::new(true);
+        let t = time(if quick { 1 } else { 3 }, || learn_file(demos, &params, &bar).unwrap());
+        let (dict, c) = learn_file(demos, &params, &bar)?;
+        println!("learn: {:.2} s wall, {} candidates, {} prototypes", t, c.len(), dict.prototypes.len());
+        let bar1 = Bar::new(true);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| Error::param(e.to_string()))?;
+        let t1 = pool.install(|| time(1, || learn_file(demos, &params, &bar1).unwrap()));
+        println!("learn on 1 thread: {:.2} s (parallel speed-up {:.2}x)", t1, t1 / t);
+    }
+    Ok(())
+}

@@ -1,0 +1,450 @@
+//! Inverse kinematics for any [`Chain`]: damped least squares (Levenberg-Marquardt) with
+//! joint-limit clamping and seeded random restarts.
+//!
+//! # Method
+//!
+//! The task error is `e = [t* - t; log(R* R^T)]` (position in metres, rotation vector in
+//! radians, both in the base frame), weighted by `W = diag(1, 1, 1, w^2, w^2, w^2)` with
+//! `w =` [`IkOptions::rotation_weight`] metres per radian. Each iteration solves the 6 x 6
+//! system `(J' J'^T + lambda I) y = e'` (Cholesky) with `J' = W^(1/2) J`, `e' = W^(1/2) e`, and
+//! steps `dq = J'^T y`, the damped least-squares step. The damping follows Sugihara (2011),
+//! `lambda = mu (E + lambda_0)` with `E = e'^T e' / 2`, so it vanishes near a solution
+//! (quadratic convergence) and grows far from one or near singularities (robust steps). The new
+//! configuration is clamped into the joint limits (continuous joints wrapped); a step that does
+//! not lower `E` is retried with `mu` four times larger.
+//!
+//! An attempt stops when both tolerances are met, after [`IkOptions::max_iterations`], or when
+//! it stalls (no 1 % progress in 8 iterations, typically at a joint limit or a local minimum).
+//! Attempts restart from configurations drawn from the seeded [`Rng`] (uniform within the
+//! limits); with a preferred configuration the first attempt starts there, the next two from
+//! small random perturbations of it, and every iteration also pulls toward it in the task's
+//! (damped) null space, so among the solutions of a redundant arm the one nearest the
+//! preference is found.
+//!
+//! Before any iteration a reach pre-check rejects poses whose wrist centre is farther from (or
+//! nearer to) the shoulder than any configuration allows ([`crate::kinematics::chain::Reach`]):
+//! unreachable far poses cost a few nanoseconds, not `max_attempts` failed attempts.
+//!
+//! The same target, preference, options and seed give the same result on every target
+//! platform (all arithmetic is `libm`/glam, no threads).
+
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::Pose;
+use crate::kinematics::chain::{wrap_angle, Chain, MAX_DOF};
+use crate::rng::Rng;
+use alloc::format;
+use alloc::vec::Vec;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Inverse kinematics settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct IkOptions {
+    /// Largest accepted tip position error, metres (default 1e-4).
+    pub position_tolerance: f64,
+    /// Largest accepted tip rotation error, radians (default 1e-3).
+    pub orientation_tolerance: f64,
+    /// Iterations per attempt (default 100).
+    pub max_iterations: usize,
+    /// Attempts (the first from the preferred or a random configuration, then restarts;
+    /// default 40).
+    pub max_attempts: usize,
+    /// Seed of the restart configurations (default 0).
+    pub seed: u64,
+    /// Weight of rotation errors against position errors, metres per radian (default 0.3).
+    pub rotation_weight: f64,
+    /// Gain of the pull toward the preferred configuration (default 0.1; 0 disables it).
+    pub preference_gain: f64,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            position_tolerance: 1e-4,
+            orientation_tolerance: 1e-3,
+            max_iterations: 100,
+            max_attempts: 40,
+            seed: 0,
+            rotation_weight: 0.3,
+            preference_gain: 0.1,
+        }
+    }
+}
+
+impl IkOptions {
+    fn check(&self) -> Result<()> {
+        crate::error::positive("IkOptions::position_tolerance", self.position_tolerance)?;
+        crate::error::positive("IkOptions::orientation_tolerance", self.orientation_tolerance)?;
+        crate::error::positive("IkOptions::rotation_weight", self.rotation_weight)?;
+        if !(self.preference_gain.is_finite() && self.preference_gain >= 0.0) {
+            return Err(Error::param(format!(
+                "IkOptions::preference_gain must be finite and >= 0, got {}",
+                self.preference_gain
+            )));
+        }
+        if self.max_iterations == 0 || self.max_attempts == 0 {
+            return Err(Error::param(
+                "IkOptions::max_iterations and max_attempts must be > 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A joint configuration reaching the target.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IkSolution {
+    /// Joint positions, within limits.
+    pub q: Vec<f64>,
+    /// Tip position error, metres.
+    pub position_error: f64,
+    /// Tip rotation error, radians.
+    pub orientation_error: f64,
+    /// Iterations over all attempts.
+    pub iterations: usize,
+    /// Attempts used (1 = no restart).
+    pub attempts: usize,
+}
+
+/// Position and rotation error `target - current` (base frame) and their norms.
+#[inline]
+fn pose_error(target: &Pose, cur: &Pose) -> ([f64; 6], f64, f64) {
+    let dp = target.t - cur.t;
+    let mut d = target.r * cur.r.conjugate();
+    if d.w < 0.0 {
+        d = -d;
+    }
+    let v = DVec3::new(d.x, d.y, d.z);
+    let s = v.length();
+    let angle = 2.0 * libm::atan2(s, d.w);
+    let w = if s > 1e-12 { v * (angle / s) } else { v * 2.0 };
+    ([dp.x, dp.y, dp.z, w.x, w.y, w.z], dp.length(), angle)
+}
+
+/// Solve `A x = b` for symmetric positive definite 6 x 6 `A` (Cholesky, in place: `a` holds
+/// the factor afterwards, `b` the solution). False if `A` is not positive definite.
+#[inline]
+fn cholesky6(a: &mut [[f64; 6]; 6]) -> bool {
+    for j in 0..6 {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = libm::sqrt(d);
+        a[j][j] = d;
+        for i in j + 1..6 {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    true
+}
+
+#[inline]
+fn cholesky6_solve(l: &[[f64; 6]; 6], b: &mut [f64; 6]) {
+    for i in 0..6 {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * b[k];
+        }
+        b[i] = s / l[i][i];
+    }
+    for i in (0..6).rev() {
+        let mut s = b[i];
+        for k in i + 1..6 {
+            s -= l[k][i] * b[k];
+        }
+        b[i] = s / l[i][i];
+    }
+}
+
+struct Work {
+    q: [f64; MAX_DOF],
+    trial: [f64; MAX_DOF],
+    frames: [Pose; MAX_DOF],
+    jac: [[f64; 6]; MAX_DOF],
+}
+
+impl Chain {
+    /// Whether `target` (tip pose in the base frame) passes the reach pre-check (always true
+    /// for chains without [`Chain::reach`] bounds). A pose that fails cannot be reached; one
+    /// that passes may still be out of reach.
+    pub fn may_reach(&self, target: &Pose) -> bool {
+        self.reach_error(target, 1e-3).is_none()
+    }
+
+    fn reach_error(&self, target: &Pose, margin: f64) -> Option<Error> {
+        let r = self.reach()?;
+        let d = (target.transform_point(r.wrist_in_tip) - r.shoulder).length();
+        if d > r.max + margin || d < r.min - margin {
+            Some(Error::new(
+                ErrorKind::NoConvergence,
+                format!(
+                    "pose out of reach: wrist centre {d:.4} m from the shoulder, the arm reaches {:.4} to {:.4} m",
+                    r.min, r.max
+                ),
+            ))
+        } else {
+            None
+        }
+    }
+
+    /// Joint positions within limits that put the tip at `target` (base frame), within the
+    /// tolerances of `opts`; starting from, and preferring solutions near, `preferred` when
+    /// given (clamped into the limits). See the [module docs](self) for the method.
+    ///
+    /// Errors: [`ErrorKind::NoConvergence`] when the pose is out of reach or no attempt
+    /// converged; [`ErrorKind::NonFinite`], [`ErrorKind::Mismatch`] and
+    /// [`ErrorKind::InvalidParameter`] for bad inputs.
+    pub fn inverse(
+        &self,
+        target: &Pose,
+        preferred: Option<&[f64]>,
+        opts: &IkOptions,
+    ) -> Result<IkSolution> {
+        opts.check()?;
+        if !target.is_finite() || (target.r.length() - 1.0).abs() > 1e-6 {
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "IK target is not a finite rigid pose",
+            ));
+        }
+        let n = self.dof();
+        let mut pref = [0.0; MAX_DOF];
+        if let Some(p) = preferred {
+            self.check_configuration(p)?;
+            pref[..n].copy_from_slice(p);
+            self.clamp(&mut pref[..n]);
+        }
+        if let Some(e) = self.reach_error(target, 1e-3 + opts.position_tolerance) {
+            return Err(e);
+        }
+        let mut rng = Rng::new(opts.seed);
+        let mut w = Work {
+            q: [0.0; MAX_DOF],
+            trial: [0.0; MAX_DOF],
+            frames: [Pose::IDENTITY; MAX_DOF],
+            jac: [[0.0; 6]; MAX_DOF],
+        };
+        let mut iterations = 0;
+        let mut best = (f64::INFINITY, 0.0, 0.0);
+        for attempt in 0..opts.max_attempts {
+            // Start configuration.
+            match (preferred.is_some(), attempt) {
+                (true, 0) => w.q[..n].copy_from_slice(&pref[..n]),
+                (true, 1 | 2) => {
+                    let s = 0.25 * attempt as f64;
+                    for (i, j) in self.joints().iter().enumerate() {
+                        w.q[i] = pref[i] + s * (j.upper - j.lower) * (rng.uniform() - 0.5);
+                    }
+                    self.clamp(&mut w.q[..n]);
+                }
+                _ => {
+                    for (i, j) in self.joints().iter().enumerate() {
+                        w.q[i] = j.lower + rng.uniform() * (j.upper - j.lower);
+                    }
+                }
+            }
+            let pull = if preferred.is_some() {
+                Some(&pref[..n])
+            } else {
+                None
+            };
+            let (ok, it, pe, re) = self.attempt(target, &mut w, pull, opts);
+            iterations += it;
+            if ok {
+                return Ok(IkSolution {
+                    q: w.q[..n].to_vec(),
+                    position_error: pe,
+                    orientation_error: re,
+                    iterations,
+                    attempts: attempt + 1,
+                });
+            }
+            if pe + opts.rotation_weight * re < best.0 {
+                best = (pe + opts.rotation_weight * re, pe, re);
+            }
+        }
+        Err(Error::new(
+            ErrorKind::NoConvergence,
+            format!(
+                "IK did not converge in {} attempts ({iterations} iterations): best position error {:.2e} m, rotation error {:.2e} rad",
+                opts.max_attempts, best.1, best.2
+            ),
+        ))
+    }
+
+    /// One LM run from `w.q`; returns (converged, iterations, position error, rotation error).
+    fn attempt(
+        &self,
+        target: &Pose,
+        w: &mut Work,
+        preferred: Option<&[f64]>,
+        opts: &IkOptions,
+    ) -> (bool, usize, f64, f64) {
+        let n = self.dof();
+        let rw = opts.rotation_weight;
+        let scale = [1.0, 1.0, 1.0, rw, rw, rw];
+        let energy = |e: &[f64; 6]| -> f64 {
+            0.5 * e
+                .iter()
+                .zip(scale.iter())
+                .map(|(v, s)| (v * s) * (v * s))
+                .sum::<f64>()
+        };
+        let mut tip = self.frames_into(&w.q[..n], &mut w.frames[..n]);
+        let (mut e, mut pe, mut re) = pose_error(target, &tip);
+        let mut en = energy(&e);
+        let mut mu = 1.0;
+        let mut history = [f64::INFINITY; 8];
+        let lambda0 = 1e-6;
+        for it in 0..opts.max_iterations {
+            if pe <= opts.position_tolerance && re <= opts.orientation_tolerance {
+                return (true, it, pe, re);
+            }
+            history[it % 8] = en;
+            if it >= 8 && en > 0.99 * history[(it + 1) % 8] {
+                return (false, it, pe, re);
+            }
+            self.jacobian_into(&w.frames[..n], tip.t, &mut w.jac[..n]);
+            // Weighted Jacobian rows.
+            for c in w.jac[..n].iter_mut() {
+                for (v, s) in c.iter_mut().zip(scale.iter()) {
+                    *v *= s;
+                }
+            }
+            let mut ew = [0.0; 6];
+            for k in 0..6 {
+                ew[k] = e[k] * scale[k];
+            }
+            // J J^T (6 x 6), lower triangle.
+            let mut jjt = [[0.0; 6]; 6];
+            for c in &w.jac[..n] {
+                for r in 0..6 {
+                    for s in 0..=r {
+                        jjt[r][s] += c[r] * c[s];
+                    }
+                }
+            }
+            let mut accepted = false;
+            for _ in 0..6 {
+                let lambda = mu * (en + lambda0);
+                let mut a = jjt;
+                for (k, row) in a.iter_mut().enumerate() {
+                    row[k] += lambda;
+                }
+                if !cholesky6(&mut a) {
+                    mu *= 4.0;
+                    continue;
+                }
+                let mut y = ew;
+                cholesky6_solve(&a, &mut y);
+                for (i, c) in w.jac[..n].iter().enumerate() {
+                    let mut d = 0.0;
+                    for k in 0..6 {
+                        d += c[k] * y[k];
+                    }
+                    w.trial[i] = w.q[i] + d;
+                }
+                if let Some(p) = preferred {
+                    if opts.preference_gain > 0.0 {
+                        // z = gain (p - q); step += z - J^T (J J^T + lambda)^-1 J z.
+                        let mut jz = [0.0; 6];
+                        let mut z = [0.0; MAX_DOF];
+                        for i in 0..n {
+                            z[i] = opts.preference_gain * (p[i] - w.q[i]);
+                            for k in 0..6 {
+                                jz[k] += w.jac[i][k] * z[i];
+                            }
+                        }
+                        cholesky6_solve(&a, &mut jz);
+                        for (i, c) in w.jac[..n].iter().enumerate() {
+                            let mut d = 0.0;
+                            for k in 0..6 {
+                                d += c[k] * jz[k];
+                            }
+                            w.trial[i] += z[i] - d;
+                        }
+                    }
+                }
+                for (v, j) in w.trial[..n].iter_mut().zip(self.joints()) {
+                    *v = if j.is_limited() {
+                        v.clamp(j.lower, j.upper)
+                    } else {
+                        wrap_angle(*v)
+                    };
+                }
+                let t_tip = self.frames_into(&w.trial[..n], &mut w.frames[..n]);
+                let (te, tpe, tre) = pose_error(target, &t_tip);
+                let ten = energy(&te);
+                if ten < en {
+                    w.q[..n].copy_from_slice(&w.trial[..n]);
+                    tip = t_tip;
+                    (e, pe, re, en) = (te, tpe, tre, ten);
+                    mu = (mu * 0.5).max(1.0);
+                    accepted = true;
+                    break;
+                }
+                mu *= 4.0;
+            }
+            if !accepted {
+                // Restore frames of the current configuration and give up on this attempt.
+                return (false, it + 1, pe, re);
+            }
+        }
+        let ok = pe <= opts.position_tolerance && re <= opts.orientation_tolerance;
+        (ok, opts.max_iterations, pe, re)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_refusal() {
+        let c = Chain::iiwa7().unwrap();
+        let mut rng = Rng::new(3);
+        let opts = IkOptions::default();
+        for _ in 0..20 {
+            let q = c.random_configuration(&mut rng);
+            let t = c.forward(&q).unwrap();
+            let s = c.inverse(&t, None, &opts).unwrap();
+            let r = c.forward(&s.q).unwrap();
+            assert!((r.t - t.t).length() <= 1e-4 && r.angle_to(&t) <= 1e-3 + 1e-9);
+            c.check_limits(&s.q).unwrap();
+        }
+        let far = Pose::from_translation(DVec3::new(2.0, 0.0, 0.5));
+        assert!(!c.may_reach(&far));
+        assert_eq!(c.inverse(&far, None, &opts).unwrap_err().kind(), ErrorKind::NoConvergence);
+    }
+
+    #[test]
+    fn cholesky_solves() {
+        let mut a = [[0.0; 6]; 6];
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if i == j { 4.0 } else { 1.0 / (1.0 + (i + j) as f64) };
+            }
+        }
+        let x = [1.0, -2.0, 3.0, 0.5, 0.0, -1.0];
+        let mut b = [0.0; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                b[i] += a[i][j] * x[j];
+            }
+        }
+        assert!(cholesky6(&mut a));
+        cholesky6_solve(&a, &mut b);
+        for i in 0..6 {
+            assert!((b[i] - x[i]).abs() < 1e-12);
+        }
+    }
+}

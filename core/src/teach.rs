@@ -1,0 +1,213 @@
+//! Placing and checking demonstrated grasps geometrically (the teaching tool).
+//!
+//! The paper's teacher placed each object in the hand by teleoperation. protograsp's teaching
+//! tool does the geometric part of that: given the object, its pose, the preshape, the
+//! approach direction, the closing axis and the point the grasp should centre on, it slides the
+//! hand along its approach axis to the deepest pose where no palm or finger box touches the
+//! object at the preshape (minus a margin), and then checks the grasp by closing the fingers
+//! ([`Sdh::closing_joints`]): each finger's first contact with the object surface is recorded,
+//! and a grasp passes when the object lies between the fingers (parallel: the thumb and at least
+//! one finger touch; cylindric: all three touch) and the palm does not touch.
+
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::{DMat3, Pose};
+use crate::grasp::{Demo, Preshape};
+use crate::kinematics::sdh::Sdh;
+use crate::mesh::TriMesh;
+use alloc::string::String;
+use alloc::vec::Vec;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Object surface samples used by the checks.
+pub const CHECK_SAMPLES: usize = 20_000;
+/// Clearance kept between the hand boxes and the object when placing, metres.
+pub const MARGIN: f64 = 0.004;
+/// Points of the object inside a box needed to call it a contact (robust to one stray sample).
+const CONTACT_POINTS: usize = 3;
+/// Steps of the closing motion.
+const CLOSING_STEPS: usize = 50;
+
+/// The hand-frame point a grasp centres on: where the pads meet when closing.
+pub fn grasp_centre(preshape: Preshape) -> DVec3 {
+    match preshape {
+        Preshape::Parallel => DVec3::new(-0.0095, 0.0, 0.155),
+        Preshape::Cylindric => DVec3::new(0.0, 0.0, 0.155),
+    }
+}
+
+/// Outcome of [`check`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoCheck {
+    /// Demo id.
+    pub id: String,
+    /// Object samples inside the palm or a finger box at the preshape (must be 0).
+    pub penetrating: usize,
+    /// Closing parameter `s` in [0, 1] at the first contact of finger 1, finger 2 and the thumb.
+    pub contacts: [Option<f64>; 3],
+    /// Smallest distance from the object to the palm box's front face, metres.
+    pub palm_clearance: f64,
+    /// Whether every check passed.
+    pub ok: bool,
+    /// What failed.
+    pub problems: Vec<String>,
+}
+
+fn hand_points(demo: &Demo, samples: &[DVec3]) -> Vec<DVec3> {
+    let t = demo.object_in_hand();
+    samples.iter().map(|p| t.transform_point(*p)).collect()
+}
+
+/// Check one demo against its object mesh.
+pub fn check(demo: &Demo, mesh: &TriMesh, sdh: &Sdh) -> Result<DemoCheck> {
+    let samples = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?.points;
+    check_points(demo, &samples, sdh)
+}
+
+fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> {
+    let pts = hand_points(demo, samples);
+    let palm = sdh.palm_box();
+    let boxes = sdh.finger_boxes(demo.preshape);
+    let penetrating = pts
+        .iter()
+        .filter(|p| palm.contains(**p) || boxes.iter().any(|b| b.contains(**p)))
+        .count();
+    let palm_top = palm.pose.t.z + palm.half.z;
+    let palm_clearance = pts
+        .iter()
+        .filter(|p| p.x.abs() < 0.06 && p.y.abs() < 0.06)
+        .map(|p| p.z - palm_top)
+        .fold(f64::INFINITY, f64::min);
+    let mut contacts = [None; 3];
+    for step in 0..=CLOSING_STEPS {
+        let s = step as f64 / CLOSING_STEPS as f64;
+        let joints = sdh.closing_joints(demo.preshape, s)?;
+        let bx = sdh.boxes_at(&joints)?;
+        for (f, c) in contacts.iter_mut().enumerate() {
+            if c.is_some() {
+                continue;
+            }
+            // Proximal and distal links of finger f (the knuckle does not move).
+            let hit = bx[3 * f + 1..3 * f + 3]
+                .iter()
+                .any(|(_, b)| pts.iter().filter(|p| b.contains(**p)).take(CONTACT_POINTS).count() >= CONTACT_POINTS);
+            if hit {
+                *c = Some(s);
+            }
+        }
+    }
+    let mut problems = Vec::new();
+    if penetrating > 0 {
+        problems.push(alloc::format!("{penetrating} object samples inside the hand at the preshape"));
+    }
+    match demo.preshape {
+        Preshape::Parallel => {
+            if contacts[2].is_none() || (contacts[0].is_none() && contacts[1].is_none()) {
+                problems.push(alloc::format!(
+                    "object not between thumb and fingers (contacts f1 {:?}, f2 {:?}, thumb {:?})",
+                    contacts[0], contacts[1], contacts[2]
+                ));
+            }
+        }
+        Preshape::Cylindric => {
+            if contacts.iter().any(|c| c.is_none()) {
+                problems.push(alloc::format!(
+                    "object not between the three fingers (contacts {:?})",
+                    contacts
+                ));
+            }
+        }
+    }
+    Ok(DemoCheck {
+        id: demo.id.clone(),
+        penetrating,
+        contacts,
+        palm_clearance,
+        ok: problems.is_empty(),
+        problems,
+    })
+}
+
+/// A grasp to place: where and how the hand should take the object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    /// Demo id.
+    pub id: String,
+    /// Object mesh path (relative to the demo file).
+    pub object: String,
+    /// Object pose in the world.
+    pub object_pose: Pose,
+    /// Preshape.
+    pub preshape: Preshape,
+    /// World point the grasp centres on.
+    pub target: [f64; 3],
+    /// Approach direction in the world (hand +z).
+    pub approach: [f64; 3],
+    /// Closing axis in the world (hand +x: from the thumb toward the fingers), made orthogonal
+    /// to the approach.
+    pub closing_axis: [f64; 3],
+    /// Free text.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// Hand orientation from approach (+z) and closing axis (+x).
+pub fn hand_rotation(approach: DVec3, closing: DVec3) -> Result<glam::DQuat> {
+    let z = approach.normalize_or_zero();
+    let x = (closing - z * closing.dot(z)).normalize_or_zero();
+    if z == DVec3::ZERO || x == DVec3::ZERO {
+        return Err(Error::param("approach and closing axis must be non-zero and not parallel"));
+    }
+    let y = z.cross(x);
+    Ok(Pose::try_from_matrix(DMat3::from_cols(x, y, z), DVec3::ZERO)?.r)
+}
+
+/// Place a grasp: the deepest non-penetrating standoff along the approach, then check it.
+pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoCheck)> {
+    let r = hand_rotation(DVec3::from_array(p.approach), DVec3::from_array(p.closing_axis))?;
+    let target = DVec3::from_array(p.target);
+    if !target.is_finite() {
+        return Err(Error::new(ErrorKind::NonFinite, alloc::format!("{}: target is not finite", p.id)));
+    }
+    let centre = grasp_centre(p.preshape);
+    let samples = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?.points;
+    let palm = sdh.palm_box();
+    let boxes = sdh.finger_boxes(p.preshape);
+    let grown: Vec<_> = core::iter::once(palm)
+        .chain(boxes.iter().copied())
+        .map(|mut b| {
+            b.half += DVec3::splat(MARGIN);
+            b
+        })
+        .collect();
+    let make = |offset: f64| -> Demo {
+        // Hand point `centre` sits at target + offset along the approach (offset < 0: hand
+        // pulled back).
+        let wrist_t = target - r * centre + r * DVec3::new(0.0, 0.0, offset);
+        Demo {
+            id: p.id.clone(),
+            object: p.object.clone(),
+            object_pose: p.object_pose,
+            wrist_pose: Pose::new(r, wrist_t),
+            preshape: p.preshape,
+            note: p.note.clone(),
+        }
+    };
+    let clear = |d: &Demo| hand_points(d, &samples).iter().all(|q| grown.iter().all(|b| !b.contains(*q)));
+    // Deepest clear offset, scanning from 8 cm deep to 15 cm back in 1 mm steps.
+    let mut best = None;
+    let mut o = 0.08;
+    while o >= -0.15 {
+        let d = make(o);
+        if clear(&d) {
+            best = Some(d);
+            break;
+        }
+        o -= 0.001;
+    }
+    let demo = best.ok_or_else(|| {
+        Error::new(ErrorKind::Empty, alloc::format!("{}: no non-penetrating standoff along the approach", p.id))
+    })?;
+    let c = check_points(&demo, &samples, sdh)?;
+    Ok((demo, c))
+}
