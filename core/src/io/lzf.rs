@@ -24,7 +24,8 @@ pub(crate) fn decompress(input: &[u8], expected: usize) -> Result<Vec<u8>> {
             input.len()
         )));
     }
-    let mut out: Vec<u8> = Vec::with_capacity(expected);
+    let mut out: Vec<u8> = alloc::vec![0u8; expected];
+    let mut op = 0usize;
     let mut ip = 0usize;
     while ip < input.len() {
         let at = ip;
@@ -38,10 +39,17 @@ pub(crate) fn decompress(input: &[u8], expected: usize) -> Result<Vec<u8>> {
                     input.len()
                 )));
             };
-            if out.len() + n > expected {
+            if op + n > expected {
                 return Err(overflow(at, expected));
             }
-            out.extend_from_slice(lit);
+            // Fast path: copy a fixed 32 bytes (the overshoot is overwritten later: every
+            // output byte is written when `op` passes it).
+            if let (Some(src), Some(dst)) = (input.get(ip..ip + 32), out.get_mut(op..op + 32)) {
+                dst.copy_from_slice(src);
+            } else {
+                out[op..op + n].copy_from_slice(lit);
+            }
+            op += n;
             ip += n;
         } else {
             let mut len = ctrl >> 5;
@@ -58,31 +66,43 @@ pub(crate) fn decompress(input: &[u8], expected: usize) -> Result<Vec<u8>> {
             ip += 1;
             len += 2;
             let dist = ((ctrl & 0x1f) << 8 | lo as usize) + 1;
-            if dist > out.len() {
+            if dist > op {
                 return Err(Error::format(format!(
-                    "LZF: back reference at input byte {at} reaches {dist} bytes back but only {} \
-                     bytes are decoded",
-                    out.len()
+                    "LZF: back reference at input byte {at} reaches {dist} bytes back but only \
+                     {op} bytes are decoded"
                 )));
             }
-            if out.len() + len > expected {
+            if op + len > expected {
                 return Err(overflow(at, expected));
             }
-            let start = out.len() - dist;
-            if dist >= len {
-                out.extend_from_within(start..start + len);
+            let start = op - dist;
+            if dist >= 16 && op + len + 16 <= expected {
+                // 16-byte blocks, each reading only bytes already final (dist >= 16).
+                let mut k = 0;
+                while k < len {
+                    let (head, tail) = out.split_at_mut(op + k);
+                    tail[..16].copy_from_slice(&head[start + k..start + k + 16]);
+                    k += 16;
+                }
+            } else if dist >= len {
+                out.copy_within(start..start + len, op);
             } else {
-                for k in 0..len {
-                    let b = out[start + k];
-                    out.push(b);
+                // Overlapping: the copy repeats the last `dist` bytes.
+                let (head, tail) = out.split_at_mut(op);
+                let src = &head[start..];
+                for (k, d) in tail[..len].iter_mut().enumerate() {
+                    *d = if k < dist { src[k] } else { 0 };
+                }
+                for k in dist..len {
+                    tail[k] = tail[k - dist];
                 }
             }
+            op += len;
         }
     }
-    if out.len() != expected {
+    if op != expected {
         return Err(Error::format(format!(
-            "LZF: decoded {} bytes, expected {expected}",
-            out.len()
+            "LZF: decoded {op} bytes, expected {expected}"
         )));
     }
     Ok(out)
@@ -227,7 +247,7 @@ mod tmp_bench {
         let d = &b[h.data_offset..];
         let cs = u32::from_le_bytes(d[0..4].try_into().unwrap()) as usize;
         let us = u32::from_le_bytes(d[4..8].try_into().unwrap()) as usize;
-        for _ in 0..3 {
+        for _ in 0..10 {
             let t = std::time::Instant::now();
             let r = super::decompress(&d[8..8 + cs], us).unwrap();
             let t1 = t.elapsed();
