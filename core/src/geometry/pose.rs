@@ -57,7 +57,10 @@ impl Pose {
                 alloc::format!("quaternion {q_wxyz:?} has norm {n}, not 1"),
             ));
         }
-        Ok(Pose::new(q, DVec3::from_array(t)))
+        // Keep a quaternion that is unit to rounding as given, so serialisation round trips
+        // bit for bit.
+        let r = if (n - 1.0).abs() <= 4.0 * f64::EPSILON { q } else { q.normalize() };
+        Ok(Pose { r, t: DVec3::from_array(t) })
     }
 
     /// A pose from a rotation matrix and a translation, checking orthonormality (1e-6).

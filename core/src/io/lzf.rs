@@ -237,24 +237,3 @@ mod tests {
         }
     }
 }
-#[cfg(test)]
-mod tmp_bench {
-    #[test]
-    #[ignore]
-    fn bench_mosd() {
-        let b = std::fs::read("/work/shared/data/clouds/mosd/test55.pcd").unwrap();
-        let h = crate::io::pcd::read_header(&b).unwrap();
-        let d = &b[h.data_offset..];
-        let cs = u32::from_le_bytes(d[0..4].try_into().unwrap()) as usize;
-        let us = u32::from_le_bytes(d[4..8].try_into().unwrap()) as usize;
-        for _ in 0..10 {
-            let t = std::time::Instant::now();
-            let r = super::decompress(&d[8..8 + cs], us).unwrap();
-            let t1 = t.elapsed();
-            let t = std::time::Instant::now();
-            let c = crate::io::pcd::read(&b).unwrap();
-            let t2 = t.elapsed();
-            std::println!("decompress {t1:?} ({} -> {}), full read {t2:?} {}", cs, r.len(), c.len());
-        }
-    }
-}

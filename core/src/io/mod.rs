@@ -114,6 +114,17 @@ impl Format {
     }
 }
 
+/// A file's normal made unit: kept bit-exact when already unit within 1e-9 (so written files
+/// read back unchanged), normalised otherwise, zero when zero or not finite.
+pub(crate) fn unit_normal(n: glam::DVec3) -> glam::DVec3 {
+    let l = n.length_squared();
+    if (l - 1.0).abs() <= 2e-9 {
+        n
+    } else {
+        n.normalize_or_zero()
+    }
+}
+
 /// What a file holds.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Geometry {
@@ -465,7 +476,7 @@ mod tests {
             assert_eq!(m.faces, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);
             let nr = m.normals.unwrap();
             assert_eq!(nr[3], DVec3::Z);
-            assert_eq!(nr[0].x, -0.57735f32 as f64);
+            assert!(close(nr[0], DVec3::splat(-1.0 / 3f64.sqrt())));
         }
 
         #[test]

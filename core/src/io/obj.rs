@@ -135,7 +135,7 @@ pub fn read(bytes: &[u8]) -> Result<Geometry> {
     if v.is_empty() {
         return Err(Error::new(ErrorKind::Empty, "OBJ: no vertex ('v' line)"));
     }
-    let unit = |n: &DVec3| n.normalize_or_zero();
+    let unit = |n: &DVec3| super::unit_normal(*n);
     let normals = if with_n && !without_n {
         if faces.iter().zip(&fnorm).all(|(f, n)| f == n) && vn.len() == v.len() {
             Some(vn.iter().map(unit).collect())

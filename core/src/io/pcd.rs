@@ -354,20 +354,28 @@ fn arr<const N: usize>(b: &[u8], p: usize) -> [u8; N] {
 }
 
 impl Col {
+    /// Call `f(i, value)` for every point `i < n` (the type dispatch hoisted out of the loop).
     #[inline]
-    fn f64(&self, b: &[u8], i: usize) -> f64 {
-        let p = self.base + i * self.stride;
+    fn for_each(&self, b: &[u8], n: usize, mut f: impl FnMut(usize, f64)) {
+        let (base, stride) = (self.base, self.stride);
+        macro_rules! go {
+            ($t:ty, $n:literal) => {
+                for i in 0..n {
+                    f(i, <$t>::from_le_bytes(arr::<$n>(b, base + i * stride)) as f64)
+                }
+            };
+        }
         match self.ty {
-            Ty::F4 => f32::from_le_bytes(arr(b, p)) as f64,
-            Ty::F8 => f64::from_le_bytes(arr(b, p)),
-            Ty::U1 => b[p] as f64,
-            Ty::U2 => u16::from_le_bytes(arr(b, p)) as f64,
-            Ty::U4 => u32::from_le_bytes(arr(b, p)) as f64,
-            Ty::U8 => u64::from_le_bytes(arr(b, p)) as f64,
-            Ty::I1 => b[p] as i8 as f64,
-            Ty::I2 => i16::from_le_bytes(arr(b, p)) as f64,
-            Ty::I4 => i32::from_le_bytes(arr(b, p)) as f64,
-            Ty::I8 => i64::from_le_bytes(arr(b, p)) as f64,
+            Ty::F4 => go!(f32, 4),
+            Ty::F8 => go!(f64, 8),
+            Ty::U1 => go!(u8, 1),
+            Ty::U2 => go!(u16, 2),
+            Ty::U4 => go!(u32, 4),
+            Ty::U8 => go!(u64, 8),
+            Ty::I1 => go!(i8, 1),
+            Ty::I2 => go!(i16, 2),
+            Ty::I4 => go!(i32, 4),
+            Ty::I8 => go!(i64, 8),
         }
     }
     #[inline]
@@ -520,16 +528,15 @@ fn offsets(h: &PcdHeader) -> Result<(Vec<usize>, usize)> {
 }
 
 fn decode(b: &[u8], n: usize, cols: &[Col], k: &Kept) -> PointCloud {
-    let [cx, cy, cz] = k.xyz.map(|i| cols[i]);
-    let points: Vec<DVec3> = (0..n)
-        .map(|i| DVec3::new(cx.f64(b, i), cy.f64(b, i), cz.f64(b, i)))
-        .collect();
-    let normals = k.normal.map(|nf| {
-        let [a, bb, c] = nf.map(|i| cols[i]);
-        (0..n)
-            .map(|i| DVec3::new(a.f64(b, i), bb.f64(b, i), c.f64(b, i)))
-            .collect()
-    });
+    let vec3 = |idx: [usize; 3]| {
+        let mut v = alloc::vec![DVec3::ZERO; n];
+        for (axis, &ci) in idx.iter().enumerate() {
+            cols[ci].for_each(b, n, |i, x| v[i][axis] = x);
+        }
+        v
+    };
+    let points = vec3(k.xyz);
+    let normals = k.normal.map(vec3);
     let colors = k.color.map(|ci| {
         let c = cols[ci];
         (0..n).map(|i| unpack(c.bits32(b, i))).collect()

@@ -269,7 +269,7 @@ impl Src<'_> {
             return text::parse_i64(tok)
                 .or_else(|| {
                     let v = text::parse_f64(tok)?;
-                    (v.fract() == 0.0 && v.abs() < 9e15).then_some(v as i64)
+                    (v == libm::trunc(v) && v.abs() < 9e15).then_some(v as i64)
                 })
                 .ok_or_else(|| Fail::Bad(show(tok)));
         }
@@ -429,7 +429,7 @@ pub fn read(bytes: &[u8]) -> Result<Geometry> {
                 }
                 vs.push(DVec3::new(v[0], v[1], v[2]));
                 if with_n {
-                    ns.push(DVec3::new(v[3], v[4], v[5]).normalize_or_zero());
+                    ns.push(super::unit_normal(DVec3::new(v[3], v[4], v[5])));
                 }
                 if with_c {
                     let c = |x: f64| if x >= 255.0 { 255 } else if x > 0.0 { x as u8 } else { 0 };

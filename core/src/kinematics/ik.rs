@@ -165,6 +165,8 @@ fn cholesky6_solve(l: &[[f64; 6]; 6], b: &mut [f64; 6]) {
     }
 }
 
+/// temp
+pub static TRIALS: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
 struct Work {
     q: [f64; MAX_DOF],
     trial: [f64; MAX_DOF],
@@ -302,15 +304,19 @@ impl Chain {
         let mut tip = self.frames_into(&w.q[..n], &mut w.frames[..n]);
         let (mut e, mut pe, mut re) = pose_error(target, &tip);
         let mut en = energy(&e);
-        let mut mu = 1.0;
+        let envf = |k: &str, d: f64| -> f64 { std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d) };
+        let mu_min = envf("IK_MU_MIN", 1.0);
+        let mu_dec = envf("IK_MU_DEC", 0.5);
+        let stall = envf("IK_STALL", 0.99);
+        let lambda0 = envf("IK_L0", 1e-6);
+        let mut mu = envf("IK_MU0", 1.0);
         let mut history = [f64::INFINITY; 8];
-        let lambda0 = 1e-6;
         for it in 0..opts.max_iterations {
             if pe <= opts.position_tolerance && re <= opts.orientation_tolerance {
                 return (true, it, pe, re);
             }
             history[it % 8] = en;
-            if it >= 8 && en > 0.99 * history[(it + 1) % 8] {
+            if it >= 8 && en > stall * history[(it + 1) % 8] {
                 return (false, it, pe, re);
             }
             self.jacobian_into(&w.frames[..n], tip.t, &mut w.jac[..n]);
@@ -381,6 +387,7 @@ impl Chain {
                         wrap_angle(*v)
                     };
                 }
+                TRIALS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
                 let t_tip = self.frames_into(&w.trial[..n], &mut w.frames[..n]);
                 let (te, tpe, tre) = pose_error(target, &t_tip);
                 let ten = energy(&te);
@@ -388,7 +395,7 @@ impl Chain {
                     w.q[..n].copy_from_slice(&w.trial[..n]);
                     tip = t_tip;
                     (e, pe, re, en) = (te, tpe, tre, ten);
-                    mu = (mu * 0.5).max(1.0);
+                    mu = (mu * mu_dec).max(mu_min);
                     accepted = true;
                     break;
                 }

@@ -275,33 +275,40 @@ impl FrameDecoder {
     /// Consume bytes from `input` up to and including the first event (or all of it).
     /// Returns how many bytes were consumed and the event, if any; call again with the rest.
     pub fn feed<'s>(&'s mut self, input: &[u8]) -> (usize, Option<Event<'s>>) {
-        let mut i = 0usize;
         let n = input.len();
+        let mut i = 0usize;
         while i < n {
             if self.skipping {
+                // After an oversize frame: drop everything up to and including the delimiter.
                 match input[i..].iter().position(|&b| b == 0) {
-                    Some(p) => i += p,
+                    Some(p) => {
+                        i += p + 1;
+                        self.reset();
+                        continue;
+                    }
                     None => return (n, None),
                 }
             }
-            if self.left > 0 && !self.skipping {
+            if self.left > 0 {
                 // Copy a run of data bytes in one go.
                 let rest = &input[i..];
                 let k = usize::from(self.left).min(rest.len());
                 let run = &rest[..k];
                 let z = run.iter().position(|&b| b == 0).unwrap_or(k);
-                let end = self.len + z;
-                if end > MAX_RAW_LEN {
-                    self.skipping = true;
+                if z > 0 {
+                    let end = self.len + z;
+                    if end > MAX_RAW_LEN {
+                        self.skipping = true;
+                        return (i + z, Some(Event::Dropped(DecodeError::Oversize)));
+                    }
+                    self.buf[self.len..end].copy_from_slice(&run[..z]);
+                    self.len = end;
+                    // z <= left <= 255, so this cannot underflow.
+                    self.left -= z as u8;
                     i += z;
-                    return (i, Some(Event::Dropped(DecodeError::Oversize)));
+                    continue;
                 }
-                self.buf[self.len..end].copy_from_slice(&run[..z]);
-                self.len = end;
-                // z < k <= 255, so this cannot underflow.
-                self.left -= z as u8;
-                i += z;
-                continue;
+                // A delimiter inside a block: handled below as a truncated frame.
             }
             let b = input[i];
             i += 1;
@@ -312,7 +319,7 @@ impl FrameDecoder {
                     Some(Ok(len)) => return (i, Some(Event::Frame(self.frame(len)))),
                 }
             }
-            // A code byte.
+            // A code byte; the block before it ends with an implicit zero unless it was full.
             if self.code != 0 && self.code != 0xFF && !self.push(0) {
                 self.skipping = true;
                 return (i, Some(Event::Dropped(DecodeError::Oversize)));

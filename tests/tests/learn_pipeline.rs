@@ -1,0 +1,126 @@
+//! End to end on the shipped data: demos -> candidates -> matrix -> embedding -> clusters ->
+//! dictionary, with the paper's counts, determinism across thread counts, and serialisation.
+
+use protograsp::dictionary::Dictionary;
+use protograsp::grasp::{DemoSet, Preshape};
+use protograsp::io::read_mesh_file;
+use protograsp::kinematics::sdh::Sdh;
+use protograsp::learn::{learn, LearnParams};
+use protograsp::progress::Silent;
+use protograsp::teach::check;
+use protograsp::{ErrorKind, TriMesh};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+fn data() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data")
+}
+
+fn load() -> (DemoSet, BTreeMap<String, TriMesh>) {
+    let text = std::fs::read_to_string(data().join("demos.json")).unwrap();
+    let set = DemoSet::from_json(&text).unwrap();
+    let mut meshes = BTreeMap::new();
+    for d in &set.demos {
+        meshes.entry(d.object.clone()).or_insert_with(|| read_mesh_file(&data().join(&d.object)).unwrap());
+    }
+    (set, meshes)
+}
+
+fn quick_params() -> LearnParams {
+    let mut p = LearnParams::default();
+    p.dissimilarity.perturbations = 10;
+    p.dissimilarity.samples = 300;
+    p.candidates.max_points = 1500;
+    p
+}
+
+fn run(set: &DemoSet, meshes: &BTreeMap<String, TriMesh>, params: &LearnParams) -> Dictionary {
+    let refs: Vec<&TriMesh> = set.demos.iter().map(|d| &meshes[&d.object]).collect();
+    let sdh = Sdh::new().unwrap();
+    let boxes = |p| sdh.finger_boxes(p);
+    learn(&set.demos, &refs, &boxes, params, &Silent).unwrap().0
+}
+
+#[test]
+fn shipped_demos_pass_the_geometric_checks() {
+    let (set, meshes) = load();
+    assert_eq!(set.demos.len(), 32);
+    let sdh = Sdh::new().unwrap();
+    for d in &set.demos {
+        let c = check(d, &meshes[&d.object], &sdh).unwrap();
+        assert!(c.ok, "{}: {:?}", d.id, c.problems);
+        assert_eq!(c.penetrating, 0);
+    }
+    // The novel test objects are never trained on.
+    for d in &set.demos {
+        for novel in ["mug", "pitcher", "power_drill", "blue_cup"] {
+            assert!(!d.object.contains(novel), "{} trains on {novel}", d.id);
+        }
+    }
+}
+
+#[test]
+fn learns_the_papers_counts_deterministically_on_any_thread_count() {
+    let (set, meshes) = load();
+    let params = quick_params();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let a = one.install(|| run(&set, &meshes, &params));
+    let b = two.install(|| run(&set, &meshes, &params));
+    assert!(a == b, "thread count changed the dictionary");
+    assert_eq!(a.candidates.len(), 96);
+    let per = |p| a.candidates.iter().filter(|c| c.preshape == p).count();
+    assert_eq!(per(Preshape::Parallel), 81);
+    assert_eq!(per(Preshape::Cylindric), 15);
+    assert_eq!(a.of(Preshape::Parallel).count(), 3);
+    assert_eq!(a.of(Preshape::Cylindric).count(), 2);
+    // Each prototype is a member of its own cluster, and clusters partition the candidates.
+    for e in &a.embeddings {
+        let mut all: Vec<usize> = a.prototypes.iter().filter(|p| p.preshape == e.preshape).flat_map(|p| p.provenance.members.clone()).collect();
+        all.sort();
+        let mut expect = e.candidates.clone();
+        expect.sort();
+        assert_eq!(all, expect);
+        // The matrix is symmetric with a zero diagonal and entries in [0, 1].
+        let n = e.candidates.len();
+        for i in 0..n {
+            assert_eq!(e.dissimilarities[i * n + i], 0.0);
+            for j in 0..n {
+                let v = e.dissimilarities[i * n + j];
+                assert!((0.0..=1.0).contains(&v));
+                assert_eq!(v, e.dissimilarities[j * n + i]);
+            }
+        }
+    }
+    for p in &a.prototypes {
+        assert!(p.provenance.members.contains(&p.provenance.candidate));
+        assert_eq!(p.points.len(), p.normals.len());
+        // Part frame: origin at the centroid of the points.
+        let c = p.points.iter().copied().sum::<protograsp::geometry::DVec3>() / p.points.len() as f64;
+        assert!(c.length() < 1e-9);
+        // The wrist maps the part back to the hand frame: the part lies in front of the palm.
+        let inv = p.grasp.wrist_in_part.inverse();
+        let z = p.points.iter().map(|q| inv.transform_point(*q).z).sum::<f64>() / p.points.len() as f64;
+        assert!((0.06..0.29).contains(&z), "prototype {} centroid at hand z = {z}", p.id);
+    }
+}
+
+#[test]
+fn dictionary_round_trips_and_refuses_other_versions() {
+    let (set, meshes) = load();
+    let d = run(&set, &meshes, &quick_params());
+    let json = d.to_json();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let protos = v["prototypes"].as_array().unwrap();
+    assert_eq!(protos.len(), 5);
+    assert!(protos.iter().all(|p| p["preshape"] == "parallel" || p["preshape"] == "cylindric"));
+    assert!(Dictionary::from_json(&json).unwrap() == d, "JSON round trip changed the dictionary");
+    assert!(Dictionary::from_postcard(&d.to_postcard().unwrap()).unwrap() == d, "postcard round trip changed the dictionary");
+    let old = json.replacen("\"version\":1", "\"version\":0", 1);
+    assert_eq!(Dictionary::from_json(&old).unwrap_err().kind(), ErrorKind::Version);
+    let mut other = d.clone();
+    other.version = 7;
+    assert_eq!(Dictionary::from_postcard(&other.to_postcard().unwrap()).unwrap_err().kind(), ErrorKind::Version);
+    assert_eq!(Dictionary::from_json("{\"format\":\"x\"}").unwrap_err().kind(), ErrorKind::Format);
+    assert!(Dictionary::from_json("not json").is_err());
+}
