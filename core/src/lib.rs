@@ -12,6 +12,7 @@ pub mod dictionary;
 pub mod dissimilarity;
 pub mod embedding;
 pub mod error;
+pub mod fit;
 pub mod geometry;
 pub mod grasp;
 pub mod io;

@@ -13,7 +13,9 @@ fn data_dir() -> Option<PathBuf> {
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
     entries.sort();
     for p in entries {
@@ -46,11 +48,20 @@ fn every_shared_file_loads() {
     };
     let mut files = Vec::new();
     walk(&root, &mut files);
-    assert!(files.len() > 200, "only {} files found under {}", files.len(), root.display());
+    assert!(
+        files.len() > 200,
+        "only {} files found under {}",
+        files.len(),
+        root.display()
+    );
     let (mut clouds, mut meshes) = (0, 0);
     let mut slowest: Vec<(f64, u64, String)> = Vec::new();
     for path in &files {
-        let rel = path.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/");
+        let rel = path
+            .strip_prefix(&root)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
         let bytes = std::fs::read(path).unwrap();
         let t0 = Instant::now();
         let g = io::read_geometry(&bytes, &rel).unwrap_or_else(|e| panic!("{rel}: {e}"));
@@ -146,5 +157,8 @@ fn every_shared_file_loads() {
     for (ms, len, rel) in slowest.iter().take(8) {
         println!("  {ms:7.1} ms  {:7.2} MB  {rel}", *len as f64 / 1e6);
     }
-    assert!(clouds >= 14 && meshes >= 200, "{clouds} clouds, {meshes} meshes");
+    assert!(
+        clouds >= 14 && meshes >= 200,
+        "{clouds} clouds, {meshes} meshes"
+    );
 }

@@ -25,6 +25,9 @@ fn tune() {
             }
             let dt = start.elapsed().as_secs_f64();
             let tr = protograsp::kinematics::ik::TRIALS.load(std::sync::atomic::Ordering::Relaxed);
+            use protograsp::kinematics::ik::{OK_IT, FAIL_IT, FAIL_N};
+            let (a, b, c2) = (OK_IT.swap(0, std::sync::atomic::Ordering::Relaxed), FAIL_IT.swap(0, std::sync::atomic::Ordering::Relaxed), FAIL_N.swap(0, std::sync::atomic::Ordering::Relaxed));
+            println!("ok-attempt it {:.1}, failed attempts {} x {:.1} it", a as f64 / ok as f64, c2, b as f64 / c2.max(1) as f64);
             println!("rw {rw} maxit {maxit}: {ok}/{n} {:.1} us, {:.1} it, {:.2} att, {:.2} us/it, trials/it {:.2}", 1e6*dt/n as f64, iters as f64/ok as f64, attempts as f64/ok as f64, 1e6*dt/iters as f64, tr as f64/iters as f64);
         }
     }

@@ -18,7 +18,12 @@ pub(crate) const MAX_RATIO: usize = 88;
 /// literal run or a back reference past the end of the input, a back reference before the start
 /// of the output, output longer or shorter than `expected`.
 pub(crate) fn decompress(input: &[u8], expected: usize) -> Result<Vec<u8>> {
-    if expected > input.len().saturating_mul(MAX_RATIO).saturating_add(MAX_RATIO) {
+    if expected
+        > input
+            .len()
+            .saturating_mul(MAX_RATIO)
+            .saturating_add(MAX_RATIO)
+    {
         return Err(Error::format(format!(
             "LZF: {} compressed bytes cannot expand to the {expected} bytes claimed",
             input.len()

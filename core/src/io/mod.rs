@@ -151,7 +151,10 @@ impl Geometry {
 /// The format of `bytes` named `name`: by extension, else by content.
 fn format_of(bytes: &[u8], name: &str) -> Result<Format> {
     if bytes.is_empty() {
-        return Err(Error::new(ErrorKind::Empty, format!("{name}: the file is empty")));
+        return Err(Error::new(
+            ErrorKind::Empty,
+            format!("{name}: the file is empty"),
+        ));
     }
     Format::from_path(name)
         .or_else(|| Format::sniff(bytes))
@@ -327,10 +330,19 @@ mod tests {
         assert_eq!(Format::from_path("dir.pcd/file"), None);
         assert_eq!(Format::from_path("noext"), None);
         assert_eq!(Format::sniff(b"ply\nformat ascii 1.0\n"), Some(Format::Ply));
-        assert_eq!(Format::sniff(b"# .PCD v0.7\nVERSION 0.7\n"), Some(Format::Pcd));
-        assert_eq!(Format::sniff(b"VERSION .5\nFIELDS x y z\n"), Some(Format::Pcd));
+        assert_eq!(
+            Format::sniff(b"# .PCD v0.7\nVERSION 0.7\n"),
+            Some(Format::Pcd)
+        );
+        assert_eq!(
+            Format::sniff(b"VERSION .5\nFIELDS x y z\n"),
+            Some(Format::Pcd)
+        );
         assert_eq!(Format::sniff(b"solid x\nfacet normal"), Some(Format::Stl));
-        assert_eq!(Format::sniff(b"####\n# Meshlab\n\nmtllib a.mtl\n\nvn 1 0 0\nv 1 2 3\n"), Some(Format::Obj));
+        assert_eq!(
+            Format::sniff(b"####\n# Meshlab\n\nmtllib a.mtl\n\nvn 1 0 0\nv 1 2 3\n"),
+            Some(Format::Obj)
+        );
         assert_eq!(Format::sniff(b"hello world\n"), None);
         assert_eq!(Format::sniff(b""), None);
         let mut stl = alloc::vec![0u8; 84 + 50];
@@ -349,10 +361,23 @@ mod tests {
         let e = read_geometry(b"", "x.pcd").unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Empty);
         assert!(e.message().contains("x.pcd"));
-        assert_eq!(read_geometry(b"\x00\x01", "x.gltf").unwrap_err().kind(), ErrorKind::Unsupported);
-        let pcd = write_pcd(&PointCloud::from_points(alloc::vec![DVec3::X]), PcdEncoding::Ascii).unwrap();
-        assert_eq!(read_mesh(&pcd, "c.pcd").unwrap_err().kind(), ErrorKind::Mismatch);
-        assert_eq!(read_mesh(b"v 1 2 3\n", "c.obj").unwrap_err().kind(), ErrorKind::Empty);
+        assert_eq!(
+            read_geometry(b"\x00\x01", "x.gltf").unwrap_err().kind(),
+            ErrorKind::Unsupported
+        );
+        let pcd = write_pcd(
+            &PointCloud::from_points(alloc::vec![DVec3::X]),
+            PcdEncoding::Ascii,
+        )
+        .unwrap();
+        assert_eq!(
+            read_mesh(&pcd, "c.pcd").unwrap_err().kind(),
+            ErrorKind::Mismatch
+        );
+        assert_eq!(
+            read_mesh(b"v 1 2 3\n", "c.obj").unwrap_err().kind(),
+            ErrorKind::Empty
+        );
         let e = read_geometry(b"v 1 2 q\n", "bad.obj").unwrap_err();
         assert!(e.message().starts_with("bad.obj: OBJ line 1 (v)"), "{e}");
     }
@@ -415,7 +440,10 @@ mod tests {
             let (b, n) = fixture!("pcl_xyzrgbnormal_ascii.pcd");
             let c = read_cloud(b, n).unwrap();
             assert_eq!((c.len(), c.width, c.height), (4, 4, 1));
-            assert_eq!(c.points[0], DVec3::new(0.1f32 as f64, 0.2f32 as f64, 0.3f32 as f64));
+            assert_eq!(
+                c.points[0],
+                DVec3::new(0.1f32 as f64, 0.2f32 as f64, 0.3f32 as f64)
+            );
             assert_eq!(c.points[2], DVec3::new(3.0, -4.0, 0.05f32 as f64));
             assert!(c.points[3].is_nan());
             let nr = c.normals.as_ref().unwrap();
@@ -440,9 +468,18 @@ mod tests {
             assert_eq!(c.colors.as_ref().unwrap()[3], [120, 60, 3]);
             let vp = c.viewpoint.unwrap();
             assert!(close(vp.t, DVec3::new(0.1, 0.2, 0.3)));
-            assert!(vp.angle_to(&crate::Pose::new(DQuat::from_rotation_z(core::f64::consts::FRAC_PI_2), vp.t)) < 1e-6);
+            assert!(
+                vp.angle_to(&crate::Pose::new(
+                    DQuat::from_rotation_z(core::f64::consts::FRAC_PI_2),
+                    vp.t
+                )) < 1e-6
+            );
             // Re-written in every encoding it reads back the same.
-            for enc in [PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed] {
+            for enc in [
+                PcdEncoding::Ascii,
+                PcdEncoding::Binary,
+                PcdEncoding::BinaryCompressed,
+            ] {
                 let back = read_cloud(&write_pcd(&c, enc).unwrap(), "x.pcd").unwrap();
                 assert_eq!(back.colors, c.colors);
                 assert_eq!((back.width, back.height), (3, 2));
@@ -463,10 +500,14 @@ mod tests {
             let c = read_cloud(b, n).unwrap();
             assert_eq!(c.len(), 8);
             assert!(c.colors.is_none()); // meshes carry no colours
-            // Closed, outward-wound: sampled normals point away from the centre.
+                                         // Closed, outward-wound: sampled normals point away from the centre.
             let s = m.sample_surface(500, 1).unwrap();
             let nr = s.normals.unwrap();
-            assert!(s.points.iter().zip(&nr).all(|(p, n)| (*p - DVec3::splat(0.5)).dot(*n) > 0.0));
+            assert!(s
+                .points
+                .iter()
+                .zip(&nr)
+                .all(|(p, n)| (*p - DVec3::splat(0.5)).dot(*n) > 0.0));
         }
 
         #[test]
@@ -531,7 +572,10 @@ mod tests {
             let p = dir.join(format!("c.{ext}"));
             write_cloud_file(&p, &c).unwrap();
             assert_eq!(read_cloud_file(&p).unwrap(), c);
-            assert!(matches!(read_geometry_file(&p).unwrap(), Geometry::Cloud(_)));
+            assert!(matches!(
+                read_geometry_file(&p).unwrap(),
+                Geometry::Cloud(_)
+            ));
         }
         let missing = dir.join("missing.ply");
         let e = read_geometry_file(&missing).unwrap_err();

@@ -47,8 +47,13 @@ fn vec3<'a>(ln: usize, what: &str, mut tok: impl Iterator<Item = &'a [u8]>) -> R
 
 /// A 1-based or negative index into `n` items defined so far, 0-based.
 fn index(ln: usize, what: &str, t: &[u8], n: usize) -> Result<u32> {
-    let i = text::parse_i64(t)
-        .ok_or_else(|| err(ln, "f", format!("{what} index '{}' is not an integer", show(t))))?;
+    let i = text::parse_i64(t).ok_or_else(|| {
+        err(
+            ln,
+            "f",
+            format!("{what} index '{}' is not an integer", show(t)),
+        )
+    })?;
     let r = if i > 0 {
         (i - 1) as u64
     } else if i < 0 {
@@ -250,7 +255,9 @@ v 0 0 1\nf -5//-1 -4//-1 -1//-1\n";
 
     #[test]
     fn cloud_and_errors() {
-        let Geometry::Cloud(c) = read(b"v 1 2 3\nv 4 5 nan\n").unwrap() else { panic!() };
+        let Geometry::Cloud(c) = read(b"v 1 2 3\nv 4 5 nan\n").unwrap() else {
+            panic!()
+        };
         assert_eq!(c.len(), 2);
         assert!(c.points[1].z.is_nan());
         let k = |b: &[u8]| read(b).unwrap_err().kind();
@@ -258,12 +265,30 @@ v 0 0 1\nf -5//-1 -4//-1 -1//-1\n";
         assert_eq!(k(b"# nothing\n"), ErrorKind::Empty);
         assert_eq!(k(b"v 1 2\n"), ErrorKind::Format);
         assert_eq!(k(b"v 1 2 x\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -9223372036854775808\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2 3\n"), ErrorKind::Format);
-        assert_eq!(k(b"v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n"), ErrorKind::NonFinite);
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -9223372036854775808\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2 3\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n"),
+            ErrorKind::NonFinite
+        );
         let e = read(b"v 0 0 0\nv 1 0 0\n\nv 0 1 0\nf 1 2 x\n").unwrap_err();
         assert!(e.message().contains("line 5"), "{e}");
     }
@@ -279,7 +304,12 @@ v 0 0 1\nf -5//-1 -4//-1 -1//-1\n";
         let back = mesh(&write(&m).unwrap());
         assert_eq!(back.vertices, m.vertices);
         assert_eq!(back.faces, m.faces);
-        for (a, b) in back.normals.unwrap().iter().zip(m.normals.as_ref().unwrap()) {
+        for (a, b) in back
+            .normals
+            .unwrap()
+            .iter()
+            .zip(m.normals.as_ref().unwrap())
+        {
             assert!((*a - *b).length() < 1e-12);
         }
         let file = write(&m).unwrap();

@@ -117,7 +117,11 @@ pub fn read_header(bytes: &[u8]) -> Result<PcdHeader> {
                 [v] => text::parse_u64(v)
                     .and_then(|x| usize::try_from(x).ok())
                     .ok_or_else(|| hdr_err(ln, key, format!("'{}' is not a count", show(v)))),
-                _ => Err(hdr_err(ln, key, format!("expected one value, got {}", vals.len()))),
+                _ => Err(hdr_err(
+                    ln,
+                    key,
+                    format!("expected one value, got {}", vals.len()),
+                )),
             }
         };
         match key {
@@ -192,7 +196,10 @@ pub fn read_header(bytes: &[u8]) -> Result<PcdHeader> {
                     return Err(hdr_err(
                         ln,
                         key,
-                        format!("expected 7 numbers (tx ty tz qw qx qy qz), got {}", vals.len()),
+                        format!(
+                            "expected 7 numbers (tx ty tz qw qx qy qz), got {}",
+                            vals.len()
+                        ),
                     ));
                 }
                 for (k, v) in vals.iter().enumerate() {
@@ -212,7 +219,10 @@ pub fn read_header(bytes: &[u8]) -> Result<PcdHeader> {
                 } else {
                     return Err(Error::new(
                         ErrorKind::Unsupported,
-                        format!("PCD header line {ln} (DATA): unknown encoding '{}'", show(v)),
+                        format!(
+                            "PCD header line {ln} (DATA): unknown encoding '{}'",
+                            show(v)
+                        ),
                     ));
                 });
                 data_line = ln;
@@ -281,7 +291,7 @@ pub fn read_header(bytes: &[u8]) -> Result<PcdHeader> {
                 })?,
                 (None, None) => 0,
             };
-            let w = w.unwrap_or(if h == 0 { 0 } else { p / h });
+            let w = w.unwrap_or(p.checked_div(h).unwrap_or(0));
             if w.checked_mul(h) != Some(p) {
                 if v7 {
                     return Err(Error::format(format!(
@@ -361,7 +371,10 @@ impl Col {
         macro_rules! go {
             ($t:ty, $n:literal) => {
                 for i in 0..n {
-                    f(i, <$t>::from_le_bytes(arr::<$n>(b, base + i * stride)) as f64)
+                    f(
+                        i,
+                        <$t>::from_le_bytes(arr::<$n>(b, base + i * stride)) as f64,
+                    )
                 }
             };
         }
@@ -395,12 +408,12 @@ fn kept(h: &PcdHeader) -> Result<Kept> {
     let find = |n: &str| h.fields.iter().position(|f| f.name == n);
     let mut xyz = [0; 3];
     for (k, n) in ["x", "y", "z"].iter().enumerate() {
-        xyz[k] = find(n)
-            .ok_or_else(|| Error::format(format!("PCD: no '{n}' field (FIELDS must hold x y z)")))?;
+        xyz[k] = find(n).ok_or_else(|| {
+            Error::format(format!("PCD: no '{n}' field (FIELDS must hold x y z)"))
+        })?;
     }
     let tri = |a, b, c| Some([find(a)?, find(b)?, find(c)?]);
-    let normal =
-        tri("normal_x", "normal_y", "normal_z").or_else(|| tri("nx", "ny", "nz"));
+    let normal = tri("normal_x", "normal_y", "normal_z").or_else(|| tri("nx", "ny", "nz"));
     let color = find("rgb").or_else(|| find("rgba"));
     if let Some(c) = color {
         let f = &h.fields[c];
@@ -442,16 +455,19 @@ pub fn read(bytes: &[u8]) -> Result<PointCloud> {
         PcdEncoding::Ascii => read_ascii(&h, &k, data)?,
         PcdEncoding::Binary => {
             let (offs, rec) = offsets(&h)?;
-            let need = n.checked_mul(rec).filter(|&b| b <= data.len()).ok_or_else(|| {
-                Error::format(format!(
-                    "PCD binary data: {n} points of {rec} bytes need {} bytes but {} follow \
+            let need = n
+                .checked_mul(rec)
+                .filter(|&b| b <= data.len())
+                .ok_or_else(|| {
+                    Error::format(format!(
+                        "PCD binary data: {n} points of {rec} bytes need {} bytes but {} follow \
                      the header (byte {}); truncated at point {}",
-                    (n as u128) * (rec as u128),
-                    data.len(),
-                    h.data_offset,
-                    data.len() / rec
-                ))
-            })?;
+                        (n as u128) * (rec as u128),
+                        data.len(),
+                        h.data_offset,
+                        data.len() / rec
+                    ))
+                })?;
             let cols: Vec<Col> = h
                 .fields
                 .iter()
@@ -491,8 +507,12 @@ pub fn read(bytes: &[u8]) -> Result<PointCloud> {
                     h.data_offset + 8
                 ))
             })?;
-            let raw = lzf::decompress(z, usize_)
-                .map_err(|e| e.context(format!("PCD binary_compressed data at byte {}", h.data_offset + 8)))?;
+            let raw = lzf::decompress(z, usize_).map_err(|e| {
+                e.context(format!(
+                    "PCD binary_compressed data at byte {}",
+                    h.data_offset + 8
+                ))
+            })?;
             let cols: Vec<Col> = h
                 .fields
                 .iter()
@@ -767,7 +787,12 @@ pub fn write(cloud: &PointCloud, encoding: PcdEncoding) -> Result<Vec<u8>> {
             })?;
             let mut raw = Vec::with_capacity(raw_len);
             for k in 0..3 {
-                raw.extend(cloud.points.iter().flat_map(|p| (p[k] as f32).to_le_bytes()));
+                raw.extend(
+                    cloud
+                        .points
+                        .iter()
+                        .flat_map(|p| (p[k] as f32).to_le_bytes()),
+                );
             }
             if let Some(nr) = nr {
                 for k in 0..3 {
@@ -842,7 +867,13 @@ mod tests {
         if colors {
             c.colors = Some(
                 (0..n)
-                    .map(|_| [rng.below(256) as u8, rng.below(256) as u8, rng.below(256) as u8])
+                    .map(|_| {
+                        [
+                            rng.below(256) as u8,
+                            rng.below(256) as u8,
+                            rng.below(256) as u8,
+                        ]
+                    })
                     .collect(),
             );
         }
@@ -862,9 +893,9 @@ mod tests {
     fn same(a: &PointCloud, b: &PointCloud) -> bool {
         let eq = |x: &[DVec3], y: &[DVec3]| {
             x.len() == y.len()
-                && x.iter().zip(y).all(|(p, q)| {
-                    (p.is_nan() && q.is_nan()) || p == q
-                })
+                && x.iter()
+                    .zip(y)
+                    .all(|(p, q)| (p.is_nan() && q.is_nan()) || p == q)
         };
         eq(&a.points, &b.points)
             && match (&a.normals, &b.normals) {
@@ -879,7 +910,11 @@ mod tests {
 
     #[test]
     fn round_trips() {
-        for enc in [PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed] {
+        for enc in [
+            PcdEncoding::Ascii,
+            PcdEncoding::Binary,
+            PcdEncoding::BinaryCompressed,
+        ] {
             for (nr, cl) in [(false, false), (true, false), (false, true), (true, true)] {
                 let mut c = sample_cloud(60, nr, cl, 1);
                 let back = read(&write(&c, enc).unwrap()).unwrap();
@@ -912,7 +947,8 @@ mod tests {
     #[test]
     fn pcl_ascii_rgb() {
         // As PCL writes PointXYZRGB (new style: rgb as integer; old style: float text).
-        let f = b"# .PCD v0.7 - Point Cloud Data file format\r\nVERSION 0.7\r\nFIELDS x y z rgb\r\n\
+        let f =
+            b"# .PCD v0.7 - Point Cloud Data file format\r\nVERSION 0.7\r\nFIELDS x y z rgb\r\n\
 SIZE 4 4 4 4\r\nTYPE F F F F\r\nCOUNT 1 1 1 1\r\nWIDTH 3\r\nHEIGHT 1\r\n\
 VIEWPOINT 0 0 0 1 0 0 0\r\nPOINTS 3\r\nDATA ascii\r\n\
 0.93773 0.33763 0 4.2108e+06\r\n\
@@ -920,7 +956,10 @@ VIEWPOINT 0 0 0 1 0 0 0\r\nPOINTS 3\r\nDATA ascii\r\n\
 1e-3 -0 3.25 4294967295\r\n";
         let c = read(f).unwrap();
         assert_eq!(c.len(), 3);
-        assert_eq!(c.points[0], DVec3::new(0.93773f32 as f64, 0.33763f32 as f64, 0.0));
+        assert_eq!(
+            c.points[0],
+            DVec3::new(0.93773f32 as f64, 0.33763f32 as f64, 0.0)
+        );
         assert!(c.points[1].z.is_nan());
         assert_eq!(c.points[2].x, 1e-3f32 as f64);
         let col = c.colors.unwrap();
@@ -946,10 +985,11 @@ VIEWPOINT 0 0 0 1 0 0 0\r\nPOINTS 3\r\nDATA ascii\r\n\
         assert_eq!(read(f).unwrap_err().kind(), ErrorKind::Format);
 
         // Binary, every type, COUNT > 1, skipped fields before/between/after, viewpoint.
-        let mut f = b"VERSION 0.7\nFIELDS label x _ y z normal_x normal_y normal_z rgba curvature\n\
+        let mut f =
+            b"VERSION 0.7\nFIELDS label x _ y z normal_x normal_y normal_z rgba curvature\n\
 SIZE 2 8 1 4 1 4 4 4 4 4\nTYPE U F I F I F F F U F\nCOUNT 1 1 3 1 1 1 1 1 1 2\n\
 WIDTH 1\nHEIGHT 2\nVIEWPOINT 0.5 0 0 0 1 0 0\nPOINTS 2\nDATA binary\n"
-            .to_vec();
+                .to_vec();
         for i in 0..2i32 {
             f.extend_from_slice(&7u16.to_le_bytes());
             f.extend_from_slice(&(1.25f64 + i as f64).to_le_bytes());
@@ -963,7 +1003,10 @@ WIDTH 1\nHEIGHT 2\nVIEWPOINT 0.5 0 0 0 1 0 0\nPOINTS 2\nDATA binary\n"
             f.extend_from_slice(&[0; 8]);
         }
         let c = read(&f).unwrap();
-        assert_eq!(c.points, [DVec3::new(1.25, -2.5, -3.0), DVec3::new(2.25, -2.5, -4.0)]);
+        assert_eq!(
+            c.points,
+            [DVec3::new(1.25, -2.5, -3.0), DVec3::new(2.25, -2.5, -4.0)]
+        );
         assert_eq!(c.normals.unwrap(), [DVec3::Z, DVec3::Z]);
         assert_eq!(c.colors.unwrap(), [[0x10, 0x20, 0x30]; 2]);
         assert_eq!((c.width, c.height), (1, 2));
@@ -981,16 +1024,46 @@ WIDTH 1\nHEIGHT 2\nVIEWPOINT 0.5 0 0 0 1 0 0\nPOINTS 2\nDATA binary\n"
         let k = |b: &[u8]| read(b).unwrap_err().kind();
         assert_eq!(k(b""), ErrorKind::Format);
         assert_eq!(k(b"FIELDS x y z\nPOINTS 1\n"), ErrorKind::Format); // no DATA
-        assert_eq!(k(b"FIELDS x y\nPOINTS 1\nDATA ascii\n1 2\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nPOINTS nan\nDATA ascii\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nSIZE 4 4\nPOINTS 1\nDATA ascii\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nSIZE 4 4 3\nPOINTS 1\nDATA ascii\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nTYPE F F Q\nPOINTS 1\nDATA ascii\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nSIZE 4 4 2\nPOINTS 1\nDATA ascii\n"), ErrorKind::Unsupported);
-        assert_eq!(k(b"FIELDS x y z\nPOINTS 1\nDATA zip\n"), ErrorKind::Unsupported);
-        assert_eq!(k(b"FIELDS x y z\nPOINTS 2\nDATA ascii\n1 2 3\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nPOINTS 1\nDATA ascii\n1 2\n"), ErrorKind::Format);
-        assert_eq!(k(b"FIELDS x y z\nPOINTS 1\nDATA ascii\n1 2 zz\n"), ErrorKind::Format);
+        assert_eq!(
+            k(b"FIELDS x y\nPOINTS 1\nDATA ascii\n1 2\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nPOINTS nan\nDATA ascii\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nSIZE 4 4\nPOINTS 1\nDATA ascii\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nSIZE 4 4 3\nPOINTS 1\nDATA ascii\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nTYPE F F Q\nPOINTS 1\nDATA ascii\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nSIZE 4 4 2\nPOINTS 1\nDATA ascii\n"),
+            ErrorKind::Unsupported
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nPOINTS 1\nDATA zip\n"),
+            ErrorKind::Unsupported
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nPOINTS 2\nDATA ascii\n1 2 3\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nPOINTS 1\nDATA ascii\n1 2\n"),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(b"FIELDS x y z\nPOINTS 1\nDATA ascii\n1 2 zz\n"),
+            ErrorKind::Format
+        );
         assert_eq!(
             k(b"FIELDS x y z\nVIEWPOINT 0 0 0 nan 0 0 0\nPOINTS 1\nDATA ascii\n1 2 3\n"),
             ErrorKind::NonFinite
@@ -1033,7 +1106,11 @@ WIDTH 1\nHEIGHT 2\nVIEWPOINT 0.5 0 0 0 1 0 0\nPOINTS 2\nDATA binary\n"
         c.width = 8;
         c.height = 5;
         let mut rng = Rng::new(11);
-        for enc in [PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed] {
+        for enc in [
+            PcdEncoding::Ascii,
+            PcdEncoding::Binary,
+            PcdEncoding::BinaryCompressed,
+        ] {
             let f = write(&c, enc).unwrap();
             for cut in 0..f.len().min(400) {
                 let _ = read(&f[..cut]);

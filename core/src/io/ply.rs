@@ -139,7 +139,10 @@ fn read_header(bytes: &[u8]) -> Result<Header> {
                     return Err(hdr_err(ln, "expected 'element <name> <count>'"));
                 };
                 let count = text::parse_u64(count).ok_or_else(|| {
-                    hdr_err(ln, format!("element count '{}' is not a count", show(count)))
+                    hdr_err(
+                        ln,
+                        format!("element count '{}' is not a count", show(count)),
+                    )
                 })?;
                 elements.push(Element {
                     name: String::from_utf8_lossy(name).into_owned(),
@@ -349,7 +352,11 @@ pub fn read(bytes: &[u8]) -> Result<Geometry> {
                 el.line,
                 el.count,
                 if ascii { "characters" } else { "bytes" },
-                if ascii { String::new() } else { format!(" at byte {}", base + data.len() - avail) }
+                if ascii {
+                    String::new()
+                } else {
+                    format!(" at byte {}", base + data.len() - avail)
+                }
             )));
         }
         let count = el.count as usize;
@@ -432,7 +439,15 @@ pub fn read(bytes: &[u8]) -> Result<Geometry> {
                     ns.push(super::unit_normal(DVec3::new(v[3], v[4], v[5])));
                 }
                 if with_c {
-                    let c = |x: f64| if x >= 255.0 { 255 } else if x > 0.0 { x as u8 } else { 0 };
+                    let c = |x: f64| {
+                        if x >= 255.0 {
+                            255
+                        } else if x > 0.0 {
+                            x as u8
+                        } else {
+                            0
+                        }
+                    };
                     cs.push([c(v[6]), c(v[7]), c(v[8])]);
                 }
             }
@@ -645,7 +660,10 @@ fn header(enc: PlyEncoding, n: usize, normals: bool, colors: bool, faces: Option
         s.push_str("property uchar red\nproperty uchar green\nproperty uchar blue\n");
     }
     if let Some(f) = faces {
-        let _ = write!(s, "element face {f}\nproperty list uchar int vertex_indices\n");
+        let _ = write!(
+            s,
+            "element face {f}\nproperty list uchar int vertex_indices\n"
+        );
     }
     s.push_str("end_header\n");
     s
@@ -697,7 +715,10 @@ pub fn write_mesh(mesh: &TriMesh, enc: PlyEncoding) -> Result<Vec<u8>> {
         ));
     }
     let nr = mesh.normals.as_deref();
-    let mut o = Out::new(enc, header(enc, n, nr.is_some(), false, Some(mesh.faces.len())));
+    let mut o = Out::new(
+        enc,
+        header(enc, n, nr.is_some(), false, Some(mesh.faces.len())),
+    );
     for i in 0..n {
         write_vertex(&mut o, mesh.vertices[i], nr.map(|v| v[i]), None);
     }
@@ -773,7 +794,12 @@ element face 2\r\nproperty uchar flags\r\nproperty list uchar int vertex_indices
 property list int float texcoord\r\n\
 element edge 1\r\nproperty int vertex1\r\nproperty int vertex2\r\nend_header\r\n"
             .to_vec();
-        let pts = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.5]];
+        let pts = [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.5],
+        ];
         for (i, p) in pts.iter().enumerate() {
             for v in p {
                 f.extend_from_slice(&v.to_be_bytes());
@@ -801,7 +827,9 @@ element edge 1\r\nproperty int vertex1\r\nproperty int vertex2\r\nend_header\r\n
         f.extend_from_slice(&0i32.to_be_bytes());
         f.extend_from_slice(&1i32.to_be_bytes());
         f.extend_from_slice(&0i32.to_be_bytes());
-        let Geometry::Mesh(m) = read(&f).unwrap() else { panic!() };
+        let Geometry::Mesh(m) = read(&f).unwrap() else {
+            panic!()
+        };
         assert_eq!(m.vertices.len(), 4);
         assert_eq!(m.vertices[3], DVec3::new(0.0, 1.0, 0.5));
         assert_eq!(m.faces, [[0, 1, 2], [0, 2, 3]]);
@@ -810,7 +838,9 @@ element edge 1\r\nproperty int vertex1\r\nproperty int vertex2\r\nend_header\r\n
         let h = b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n\
 property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n\
 element face 0\nproperty list uchar int vertex_index\nend_header\n1 2 3 255 0 10\n4 5 6 1 2 3\n";
-        let Geometry::Cloud(c) = read(h).unwrap() else { panic!() };
+        let Geometry::Cloud(c) = read(h).unwrap() else {
+            panic!()
+        };
         assert_eq!(c.points, [DVec3::new(1., 2., 3.), DVec3::new(4., 5., 6.)]);
         assert_eq!(c.colors.unwrap(), [[255, 0, 10], [1, 2, 3]]);
     }
@@ -821,20 +851,41 @@ element face 0\nproperty list uchar int vertex_index\nend_header\n1 2 3 255 0 10
         assert_eq!(k(b""), ErrorKind::Format);
         assert_eq!(k(b"ply\n"), ErrorKind::Format);
         assert_eq!(k(b"ply\nformat ascii 1.0\nend_header\n"), ErrorKind::Format);
-        assert_eq!(k(b"ply\nformat zip 1.0\nend_header\n"), ErrorKind::Unsupported);
-        assert_eq!(k(b"ply\nformat ascii 1.0\nproperty float x\nend_header\n"), ErrorKind::Format);
+        assert_eq!(
+            k(b"ply\nformat zip 1.0\nend_header\n"),
+            ErrorKind::Unsupported
+        );
+        assert_eq!(
+            k(b"ply\nformat ascii 1.0\nproperty float x\nend_header\n"),
+            ErrorKind::Format
+        );
         let v = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
                  property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
         let with = |body: &str| alloc::format!("{v}{body}").into_bytes();
         assert!(read(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")).is_ok());
-        assert_eq!(k(&with("0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n")), ErrorKind::NonFinite);
-        assert_eq!(k(&with("0 0 0\n1 0 0\nabc 1 0\n3 0 1 2\n")), ErrorKind::Format);
-        assert_eq!(k(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n")), ErrorKind::Format);
-        assert_eq!(k(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n")), ErrorKind::Format);
+        assert_eq!(
+            k(&with("0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n")),
+            ErrorKind::NonFinite
+        );
+        assert_eq!(
+            k(&with("0 0 0\n1 0 0\nabc 1 0\n3 0 1 2\n")),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n")),
+            ErrorKind::Format
+        );
+        assert_eq!(
+            k(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n")),
+            ErrorKind::Format
+        );
         assert_eq!(k(&with("0 0 0\n1 0 0\n0 1 0\n3 0 1\n")), ErrorKind::Format);
         assert_eq!(k(&with("0 0 0\n1 0 0\n0 1 0\n-3 0 1\n")), ErrorKind::Format);
         let e = read(&with("0 0 0\n1 0 0\n0 1 zz\n3 0 1 2\n")).unwrap_err();
-        assert!(e.message().contains("line 12") && e.message().contains("'z'"), "{e}");
+        assert!(
+            e.message().contains("line 12") && e.message().contains("'z'"),
+            "{e}"
+        );
         // 4e9 vertices claimed: refused from the byte count, without allocating.
         let b = b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n\
 property float x\nproperty float y\nproperty float z\nend_header\n\0\0\0\0";

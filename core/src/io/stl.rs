@@ -262,9 +262,15 @@ mod tests {
         let k = |b: &[u8]| read(b).unwrap_err().kind();
         assert_eq!(k(b""), ErrorKind::Format);
         assert_eq!(k(b"solid x\nendsolid x\n"), ErrorKind::Empty);
-        assert_eq!(k(b"solid x\nouter loop\nvertex 1 2 nan\nvertex 0 0 0\nvertex 1 1 1\nendloop\n"), ErrorKind::NonFinite);
+        assert_eq!(
+            k(b"solid x\nouter loop\nvertex 1 2 nan\nvertex 0 0 0\nvertex 1 1 1\nendloop\n"),
+            ErrorKind::NonFinite
+        );
         assert_eq!(k(b"solid x\nouter loop\nvertex 1 2 q\n"), ErrorKind::Format);
-        assert_eq!(k(b"solid x\nouter loop\nvertex 1 2 3\nendloop\n"), ErrorKind::Format);
+        assert_eq!(
+            k(b"solid x\nouter loop\nvertex 1 2 3\nendloop\n"),
+            ErrorKind::Format
+        );
         assert_eq!(k(b"solid x\nouter loop\nvertex 1 2 3\n"), ErrorKind::Format);
         assert_eq!(k(b"solid x\nvertex 1 2 3\n"), ErrorKind::Format);
         let mut b = write_binary(&read(ASCII).unwrap()).unwrap();

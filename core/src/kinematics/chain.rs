@@ -105,6 +105,19 @@ pub struct Chain {
     joints: Vec<ChainJoint>,
     tip_offset: Pose,
     reach: Option<Reach>,
+    fast: Vec<FastJoint>,
+}
+
+/// Per-joint constants of the forward kinematics' inner loop: the revolute joint rotation is
+/// `cos(q/2) r0 + sin(q/2) ra` with `ra = r0 (axis, 0)`, the prismatic translation
+/// `t + d q` with `d = r0 axis`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FastJoint {
+    r0: glam::DQuat,
+    ra: glam::DQuat,
+    t: DVec3,
+    d: DVec3,
+    prismatic: bool,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -195,7 +208,19 @@ impl Chain {
             joints,
             tip_offset,
             reach: None,
+            fast: Vec::new(),
         };
+        c.fast = c
+            .joints
+            .iter()
+            .map(|j| FastJoint {
+                r0: j.origin.r,
+                ra: j.origin.r * glam::DQuat::from_xyzw(j.axis.x, j.axis.y, j.axis.z, 0.0),
+                t: j.origin.t,
+                d: j.origin.r * j.axis,
+                prismatic: j.kind == JointKind::Prismatic,
+            })
+            .collect();
         c.reach = c.compute_reach();
         Ok(c)
     }
@@ -388,12 +413,24 @@ impl Chain {
     /// `q` and `frames` must have `dof()` entries (not checked).
     #[inline]
     pub(crate) fn frames_into(&self, q: &[f64], frames: &mut [Pose]) -> Pose {
-        let mut cur = Pose::IDENTITY;
-        for ((j, v), f) in self.joints.iter().zip(q).zip(frames.iter_mut()) {
-            cur = cur.mul_pose(&j.local(*v));
-            *f = cur;
+        // Compose without renormalising: 16 products of unit quaternions drift by ~1e-15.
+        let mut r = glam::DQuat::IDENTITY;
+        let mut t = DVec3::ZERO;
+        for ((j, v), f) in self.fast.iter().zip(q).zip(frames.iter_mut()) {
+            let (lr, lt) = if j.prismatic {
+                (j.r0, j.t + j.d * *v)
+            } else {
+                let (s, c) = libm::sincos(0.5 * *v);
+                (j.r0 * c + j.ra * s, j.t)
+            };
+            t += r * lt;
+            r = r * lr;
+            *f = Pose { r, t };
         }
-        cur.mul_pose(&self.tip_offset)
+        Pose {
+            r: (r * self.tip_offset.r).normalize(),
+            t: t + r * self.tip_offset.t,
+        }
     }
 
     /// Geometric Jacobian columns `[v; w]` from the frames and tip position.

@@ -166,6 +166,12 @@ fn cholesky6_solve(l: &[[f64; 6]; 6], b: &mut [f64; 6]) {
 }
 
 /// temp
+pub static OK_IT: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
+/// temp
+pub static FAIL_IT: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
+/// temp
+pub static FAIL_N: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
+/// temp
 pub static TRIALS: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
 struct Work {
     q: [f64; MAX_DOF],
@@ -249,8 +255,20 @@ impl Chain {
                     self.clamp(&mut w.q[..n]);
                 }
                 _ => {
-                    for (i, j) in self.joints().iter().enumerate() {
-                        w.q[i] = j.lower + rng.uniform() * (j.upper - j.lower);
+                    let k = std::env::var("IK_K").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize);
+                    let mut best_e = f64::INFINITY;
+                    for _ in 0..k {
+                        let f = std::env::var("IK_F").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0f64);
+                        for (i, j) in self.joints().iter().enumerate() {
+                            w.trial[i] = 0.5 * (j.lower + j.upper) + f * (rng.uniform() - 0.5) * (j.upper - j.lower);
+                        }
+                        let tip = self.frames_into(&w.trial[..n], &mut w.frames[..n]);
+                        let (_, pe, re) = pose_error(target, &tip);
+                        let e = pe + opts.rotation_weight * re;
+                        if e < best_e {
+                            best_e = e;
+                            w.q[..n].copy_from_slice(&w.trial[..n]);
+                        }
                     }
                 }
             }
@@ -260,6 +278,7 @@ impl Chain {
                 None
             };
             let (ok, it, pe, re) = self.attempt(target, &mut w, pull, opts);
+            if ok { OK_IT.fetch_add(it, core::sync::atomic::Ordering::Relaxed); } else { FAIL_IT.fetch_add(it, core::sync::atomic::Ordering::Relaxed); FAIL_N.fetch_add(1, core::sync::atomic::Ordering::Relaxed); if std::env::var("IK_DBG").is_ok() { std::eprintln!("fail it {it} pe {pe:.2e} re {re:.2e}"); } }
             iterations += it;
             if ok {
                 return Ok(IkSolution {
