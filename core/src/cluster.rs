@@ -63,7 +63,7 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
                 "cluster count {k} must be in 1..={n} (the number of items)"
             )))
         }
-        ClusterCount::Auto { max } if max == 0 => {
+        ClusterCount::Auto { max: 0 } => {
             return Err(Error::param("automatic cluster count needs max >= 1"))
         }
         _ => {}

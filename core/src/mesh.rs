@@ -158,7 +158,7 @@ impl TriMesh {
             acc += 0.5 * (b - a).cross(c - a).length();
             cdf.push(acc);
         }
-        if !(acc > 0.0) {
+        if acc.is_nan() || acc <= 0.0 {
             return Err(Error::new(
                 ErrorKind::Empty,
                 alloc::format!("mesh has no area ({} faces)", self.faces.len()),

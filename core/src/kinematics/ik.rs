@@ -258,7 +258,9 @@ impl Chain {
                     let k = std::env::var("IK_K").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize);
                     let mut best_e = f64::INFINITY;
                     for _ in 0..k {
-                        let f = std::env::var("IK_F").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0f64);
+                        let f0 = std::env::var("IK_F").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0f64);
+                        let fs = std::env::var("IK_FS").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0f64);
+                        let f = (f0 + fs * attempt as f64).min(1.0);
                         for (i, j) in self.joints().iter().enumerate() {
                             w.trial[i] = 0.5 * (j.lower + j.upper) + f * (rng.uniform() - 0.5) * (j.upper - j.lower);
                         }
