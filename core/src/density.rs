@@ -184,8 +184,8 @@ impl DensityField {
             .map(|d| (amp * libm::exp(-((d as f64 * h) * (d as f64 * h)) / (2.0 * s2))) as f32)
             .collect();
         convolve_axis(&mut grid, dims, 0, &kernel);
-        convolve_axis(&mut grid, dims, 1, &kernel);
-        convolve_axis(&mut grid, dims, 2, &kernel);
+        convolve_rows(&mut grid, dims, 1, &kernel);
+        convolve_rows(&mut grid, dims, 2, &kernel);
         Ok(DensityField {
             origin: origin.as_vec3(),
             inv_h: (1.0 / h) as f32,
@@ -264,6 +264,51 @@ impl DensityField {
         let dx1 = (v101 - v001) * (1.0 - fy) + (v111 - v011) * fy;
         let dx = dx0 * (1.0 - fz) + dx1 * fz;
         (val, Vec3::new(dx, dy, dz) * self.inv_h)
+    }
+}
+
+/// In-place convolution along y (axis 1) or z (axis 2), a whole x-row at a time so the inner
+/// loop runs over contiguous memory (and vectorises); rows that are all zero are skipped.
+fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
+    let [nx, ny, nz] = dims;
+    let (n, stride, outer, outer_stride) = if axis == 1 {
+        (ny, nx, nz, nx * ny)
+    } else {
+        (nz, nx * ny, ny, nx)
+    };
+    let r = k.len() - 1;
+    let mut slab = vec![0f32; n * nx];
+    let mut nonzero = vec![false; n];
+    let mut acc = vec![0f32; nx];
+    for o in 0..outer {
+        let base = o * outer_stride;
+        for t in 0..n {
+            let row = &grid[base + t * stride..base + t * stride + nx];
+            nonzero[t] = row.iter().any(|v| *v != 0.0);
+            slab[t * nx..(t + 1) * nx].copy_from_slice(row);
+        }
+        for t in 0..n {
+            acc.iter_mut().for_each(|a| *a = 0.0);
+            let lo = t.saturating_sub(r);
+            let hi = (t + r).min(n - 1);
+            let mut any = false;
+            for s in lo..=hi {
+                if !nonzero[s] {
+                    continue;
+                }
+                any = true;
+                let w = k[s.abs_diff(t)];
+                for (a, v) in acc.iter_mut().zip(&slab[s * nx..(s + 1) * nx]) {
+                    *a += w * *v;
+                }
+            }
+            let out = &mut grid[base + t * stride..base + t * stride + nx];
+            if any {
+                out.copy_from_slice(&acc);
+            } else {
+                out.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
     }
 }
 

@@ -11,7 +11,7 @@
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::Pose;
-use crate::kinematics::urdf::{motion, JointType, Urdf};
+use crate::kinematics::urdf::{JointType, Urdf};
 use crate::rng::Rng;
 use alloc::format;
 use alloc::string::{String, ToString};
@@ -67,16 +67,6 @@ impl ChainJoint {
     /// Whether the joint has position limits (not continuous).
     pub fn is_limited(&self) -> bool {
         self.kind != JointKind::Continuous
-    }
-
-    #[inline]
-    pub(crate) fn local(&self, q: f64) -> Pose {
-        let ty = match self.kind {
-            JointKind::Revolute => JointType::Revolute,
-            JointKind::Continuous => JointType::Continuous,
-            JointKind::Prismatic => JointType::Prismatic,
-        };
-        motion(ty, self.origin, self.axis, q)
     }
 }
 
@@ -464,7 +454,7 @@ impl Chain {
         let tip = self.frames_into(q, &mut frames[..n]);
         let mut out = Vec::with_capacity(n + 2);
         out.push(Pose::IDENTITY);
-        out.extend_from_slice(&frames[..n]);
+        out.extend(frames[..n].iter().map(|f| Pose::new(f.r, f.t)));
         out.push(tip);
         Ok(out)
     }

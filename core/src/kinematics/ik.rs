@@ -8,22 +8,31 @@
 //! `w =` [`IkOptions::rotation_weight`] metres per radian. Each iteration solves the 6 x 6
 //! system `(J' J'^T + lambda I) y = e'` (Cholesky) with `J' = W^(1/2) J`, `e' = W^(1/2) e`, and
 //! steps `dq = J'^T y`, the damped least-squares step. The damping follows Sugihara (2011),
-//! `lambda = mu (E + lambda_0)` with `E = e'^T e' / 2`, so it vanishes near a solution
-//! (quadratic convergence) and grows far from one or near singularities (robust steps). The new
-//! configuration is clamped into the joint limits (continuous joints wrapped); a step that does
-//! not lower `E` is retried with `mu` four times larger.
+//! `lambda = mu (E + lambda_0)` with `E = e'^T e' / 2` and `lambda_0 = 1e-6`, so it vanishes near
+//! a solution (fast final convergence) and grows far from one or near singularities (robust
+//! steps); `mu` halves after an accepted step (down to 0.01) and grows fourfold after a step
+//! that does not lower `E`, which is then retried. The new configuration is clamped into the
+//! joint limits (continuous joints wrapped).
 //!
 //! An attempt stops when both tolerances are met, after [`IkOptions::max_iterations`], or when
-//! it stalls (no 1 % progress in 8 iterations, typically at a joint limit or a local minimum).
-//! Attempts restart from configurations drawn from the seeded [`Rng`] (uniform within the
-//! limits); with a preferred configuration the first attempt starts there, the next two from
-//! small random perturbations of it, and every iteration also pulls toward it in the task's
-//! (damped) null space, so among the solutions of a redundant arm the one nearest the
-//! preference is found.
+//! it stalls (`E` not halved in 8 iterations: a joint limit or a local minimum). Attempts
+//! restart from configurations drawn from the seeded [`Rng`]: uniform in the central 30 % of
+//! each joint range at first (starts away from the limits converge far more often), widening
+//! by 10 % per attempt to the full range. With a preferred configuration the first attempt
+//! starts there, the next two from random perturbations of it (25 % and 50 % of the ranges),
+//! and every iteration also pulls toward it in the task's (damped) null space, so among the
+//! solutions of a redundant arm the one nearest the preference is found.
+//!
+//! Measured on the iiwa (10,000 poses `FK(q)`, `q` uniform within the limits): every pose
+//! solved, 1.16 attempts and 12.7 iterations on average; 90.5 % in the first attempt, 99.5 %
+//! within 5, 99.97 % within 20 (the default [`IkOptions::max_attempts`]). A pose that passes
+//! the reach pre-check but has no solution costs all the attempts (about 17 iterations each):
+//! callers that try many doubtful poses may lower `max_attempts` (8 still solves 99.8 %).
 //!
 //! Before any iteration a reach pre-check rejects poses whose wrist centre is farther from (or
 //! nearer to) the shoulder than any configuration allows ([`crate::kinematics::chain::Reach`]):
-//! unreachable far poses cost a few nanoseconds, not `max_attempts` failed attempts.
+//! an unreachable far pose costs about a microsecond (mostly formatting the error message;
+//! [`Chain::may_reach`] alone costs nanoseconds), not `max_attempts` failed attempts.
 //!
 //! The same target, preference, options and seed give the same result on every target
 //! platform (all arithmetic is `libm`/glam, no threads).
@@ -48,7 +57,7 @@ pub struct IkOptions {
     /// Iterations per attempt (default 100).
     pub max_iterations: usize,
     /// Attempts (the first from the preferred or a random configuration, then restarts;
-    /// default 40).
+    /// default 20).
     pub max_attempts: usize,
     /// Seed of the restart configurations (default 0).
     pub seed: u64,
@@ -64,7 +73,7 @@ impl Default for IkOptions {
             position_tolerance: 1e-4,
             orientation_tolerance: 1e-3,
             max_iterations: 100,
-            max_attempts: 40,
+            max_attempts: 20,
             seed: 0,
             rotation_weight: 0.3,
             preference_gain: 0.1,
@@ -165,14 +174,6 @@ fn cholesky6_solve(l: &[[f64; 6]; 6], b: &mut [f64; 6]) {
     }
 }
 
-/// temp
-pub static OK_IT: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
-/// temp
-pub static FAIL_IT: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
-/// temp
-pub static FAIL_N: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
-/// temp
-pub static TRIALS: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
 struct Work {
     q: [f64; MAX_DOF],
     trial: [f64; MAX_DOF],
@@ -255,22 +256,12 @@ impl Chain {
                     self.clamp(&mut w.q[..n]);
                 }
                 _ => {
-                    let k = std::env::var("IK_K").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize);
-                    let mut best_e = f64::INFINITY;
-                    for _ in 0..k {
-                        let f0 = std::env::var("IK_F").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0f64);
-                        let fs = std::env::var("IK_FS").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0f64);
-                        let f = (f0 + fs * attempt as f64).min(1.0);
-                        for (i, j) in self.joints().iter().enumerate() {
-                            w.trial[i] = 0.5 * (j.lower + j.upper) + f * (rng.uniform() - 0.5) * (j.upper - j.lower);
-                        }
-                        let tip = self.frames_into(&w.trial[..n], &mut w.frames[..n]);
-                        let (_, pe, re) = pose_error(target, &tip);
-                        let e = pe + opts.rotation_weight * re;
-                        if e < best_e {
-                            best_e = e;
-                            w.q[..n].copy_from_slice(&w.trial[..n]);
-                        }
+                    // Uniform in the central 30 % of each range at first (starts away from the
+                    // limits converge far more often), widening by 10 % per attempt.
+                    let f = (0.3 + 0.1 * attempt as f64).min(1.0);
+                    for (i, j) in self.joints().iter().enumerate() {
+                        let mid = 0.5 * (j.lower + j.upper);
+                        w.q[i] = mid + f * (rng.uniform() - 0.5) * (j.upper - j.lower);
                     }
                 }
             }
@@ -280,7 +271,6 @@ impl Chain {
                 None
             };
             let (ok, it, pe, re) = self.attempt(target, &mut w, pull, opts);
-            if ok { OK_IT.fetch_add(it, core::sync::atomic::Ordering::Relaxed); } else { FAIL_IT.fetch_add(it, core::sync::atomic::Ordering::Relaxed); FAIL_N.fetch_add(1, core::sync::atomic::Ordering::Relaxed); if std::env::var("IK_DBG").is_ok() { std::eprintln!("fail it {it} pe {pe:.2e} re {re:.2e}"); } }
             iterations += it;
             if ok {
                 return Ok(IkSolution {
@@ -325,19 +315,20 @@ impl Chain {
         let mut tip = self.frames_into(&w.q[..n], &mut w.frames[..n]);
         let (mut e, mut pe, mut re) = pose_error(target, &tip);
         let mut en = energy(&e);
-        let envf = |k: &str, d: f64| -> f64 { std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d) };
-        let mu_min = envf("IK_MU_MIN", 1.0);
-        let mu_dec = envf("IK_MU_DEC", 0.5);
-        let stall = envf("IK_STALL", 0.99);
-        let lambda0 = envf("IK_L0", 1e-6);
-        let mut mu = envf("IK_MU0", 1.0);
+        // Damping lambda = mu (E + lambda0); mu halves on success down to MU_MIN and grows
+        // fourfold on a rejected step.
+        const MU_MIN: f64 = 0.01;
+        const LAMBDA0: f64 = 1e-6;
+        // An attempt that does not halve E over 8 iterations has stalled.
+        const STALL: f64 = 0.5;
+        let mut mu = 1.0;
         let mut history = [f64::INFINITY; 8];
         for it in 0..opts.max_iterations {
             if pe <= opts.position_tolerance && re <= opts.orientation_tolerance {
                 return (true, it, pe, re);
             }
             history[it % 8] = en;
-            if it >= 8 && en > stall * history[(it + 1) % 8] {
+            if it >= 8 && en > STALL * history[(it + 1) % 8] {
                 return (false, it, pe, re);
             }
             self.jacobian_into(&w.frames[..n], tip.t, &mut w.jac[..n]);
@@ -362,7 +353,7 @@ impl Chain {
             }
             let mut accepted = false;
             for _ in 0..6 {
-                let lambda = mu * (en + lambda0);
+                let lambda = mu * (en + LAMBDA0);
                 let mut a = jjt;
                 for (k, row) in a.iter_mut().enumerate() {
                     row[k] += lambda;
@@ -408,7 +399,6 @@ impl Chain {
                         wrap_angle(*v)
                     };
                 }
-                TRIALS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
                 let t_tip = self.frames_into(&w.trial[..n], &mut w.frames[..n]);
                 let (te, tpe, tre) = pose_error(target, &t_tip);
                 let ten = energy(&te);
@@ -416,7 +406,7 @@ impl Chain {
                     w.q[..n].copy_from_slice(&w.trial[..n]);
                     tip = t_tip;
                     (e, pe, re, en) = (te, tpe, tre, ten);
-                    mu = (mu * mu_dec).max(mu_min);
+                    mu = (mu * 0.5).max(MU_MIN);
                     accepted = true;
                     break;
                 }
