@@ -112,20 +112,36 @@ pub fn local_step(pose: &Pose, pivot: glam::DVec3, p: &AnnealParams, scale: f64,
     step.mul_pose(pose)
 }
 
-/// Run chain `index`. `objective` maps a pose to a value (higher is better, `-inf` for
-/// infeasible); `global` draws a global proposal; `start` is the first state (a global draw
-/// when None). `pivot` is the model-frame centre used by local steps.
+/// A feasibility test `R` (Eq. 6): true when the pose may be used.
+pub type Feasible<'a> = &'a (dyn Fn(&Pose) -> bool + Sync);
+
+/// Run chain `index`. `objective` maps a pose to a value (higher is better); `feasible` is
+/// `R_T`, tested only for proposals that pass the Metropolis test (so the chain targets
+/// `exp(f / T) R`, with the expensive test run as rarely as possible — Nuklei's early
+/// rejection); `global` draws a global proposal; `start` is the first state (otherwise up to
+/// 64 global draws until one is feasible). `pivot` is the model-frame centre of local steps.
 pub fn run_chain(
     index: usize,
     objective: &dyn Fn(&Pose) -> f64,
+    feasible: Feasible<'_>,
     global: &dyn Fn(&mut Rng) -> Option<Pose>,
     start: Option<Pose>,
     pivot: glam::DVec3,
     p: &AnnealParams,
 ) -> ChainResult {
     let mut rng = Rng::stream(p.seed, &[index as u64, 0x616e6e65]);
-    let mut cur = start.or_else(|| global(&mut rng)).unwrap_or(Pose::IDENTITY);
-    let mut val = objective(&cur);
+    let mut cur = start.unwrap_or(Pose::IDENTITY);
+    let mut ok = start.is_some_and(|s| feasible(&s));
+    for _ in 0..64 {
+        if ok {
+            break;
+        }
+        if let Some(g) = global(&mut rng) {
+            cur = g;
+            ok = feasible(&cur);
+        }
+    }
+    let mut val = if ok { objective(&cur) } else { f64::NEG_INFINITY };
     let mut best = ChainResult { pose: cur, value: val, accepted: 0 };
     for k in 0..p.steps {
         let t = temperature(p, k);
@@ -139,8 +155,8 @@ pub fn run_chain(
             local_step(&cur, pivot, p, scale, &mut rng)
         };
         let v = objective(&prop);
-        let accept = v > val || (v.is_finite() && rng.uniform() < libm::exp((v - val) / t));
-        if accept {
+        let pass = v > val || (v.is_finite() && rng.uniform() < libm::exp((v - val) / t));
+        if pass && feasible(&prop) {
             cur = prop;
             val = v;
             best.accepted += 1;
@@ -156,12 +172,13 @@ pub fn run_chain(
 /// Run all chains (in parallel on the host) and return them in chain order.
 pub fn run_chains(
     objective: &(dyn Fn(&Pose) -> f64 + Sync),
+    feasible: Feasible<'_>,
     global: &(dyn Fn(&mut Rng) -> Option<Pose> + Sync),
     pivot: glam::DVec3,
     p: &AnnealParams,
 ) -> Result<alloc::vec::Vec<ChainResult>> {
     p.validate()?;
-    let one = |i: usize| run_chain(i, objective, global, None, pivot, p);
+    let one = |i: usize| run_chain(i, objective, feasible, global, None, pivot, p);
     #[cfg(feature = "std")]
     {
         use rayon::prelude::*;
@@ -173,9 +190,11 @@ pub fn run_chains(
     }
 }
 
-/// Greedy polish: local steps at shrinking scales, keeping improvements (deterministic).
+/// Greedy polish: local steps at shrinking scales, keeping feasible improvements
+/// (deterministic).
 pub fn polish(
     objective: &dyn Fn(&Pose) -> f64,
+    feasible: Feasible<'_>,
     start: Pose,
     pivot: glam::DVec3,
     p: &AnnealParams,
@@ -187,7 +206,7 @@ pub fn polish(
     for _ in 0..steps {
         let cand = local_step(&best, pivot, p, scale, &mut rng);
         let v = objective(&cand);
-        if v > val {
+        if v > val && feasible(&cand) {
             best = cand;
             val = v;
         } else {
@@ -213,14 +232,19 @@ mod tests {
         };
         let g = |r: &mut Rng| Some(Pose::new(r.uniform_rotation(), DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * 0.4));
         let p = AnnealParams { steps: 3000, ..Default::default() };
-        let chains = run_chains(&f, &g, DVec3::ZERO, &p).unwrap();
+        let any = |_: &Pose| true;
+        let chains = run_chains(&f, &any, &g, DVec3::ZERO, &p).unwrap();
         let best = chains.iter().max_by(|a, b| a.value.total_cmp(&b.value)).unwrap();
-        let (pose, v) = polish(&f, best.pose, DVec3::ZERO, &p, 300);
+        let (pose, v) = polish(&f, &any, best.pose, DVec3::ZERO, &p, 300);
         assert!(v > 0.98, "{v}");
         assert!((pose.t - truth.t).length() < 0.005);
         assert!(pose.angle_to(&truth) < 0.05);
         // Deterministic.
-        assert_eq!(chains, run_chains(&f, &g, DVec3::ZERO, &p).unwrap());
+        assert_eq!(chains, run_chains(&f, &any, &g, DVec3::ZERO, &p).unwrap());
+        // A feasibility test that forbids the peak's half space keeps every chain out of it.
+        let half = |t: &Pose| t.t.x < 0.05;
+        let c = run_chains(&f, &half, &g, DVec3::ZERO, &p).unwrap();
+        assert!(c.iter().all(|r| r.pose.t.x < 0.05));
         assert!(temperature(&p, 0) == 0.5 && (temperature(&p, 600) - 0.05).abs() < 1e-12);
         assert!(AnnealParams { chains: 0, ..p }.validate().is_err());
     }

@@ -1,3 +1,417 @@
-//! Fitting prototypes to a snapshot (paper III-E, Eq. 6-7).
+//! Fitting prototypes to a snapshot (paper III-E, Eq. 6-7), and pose estimation of a known
+//! model ([`align`]).
+//!
+//! For every prototype, `argmax_T score(T) R_T` ([`score`], [`feasibility`]) is searched by
+//! simulated annealing on independent Metropolis-Hastings chains ([`anneal`]) mixing local steps
+//! and global proposals that align a random prototype point and normal with a random scene point
+//! and normal; the best chain state is polished with more model points. The best-scoring
+//! feasible prototype gives the grasp. Chains and prototypes run in parallel on the host; every
+//! chain is seeded by (seed, prototype, chain), so the result is the same on any thread count.
 
 pub mod anneal;
+pub mod feasibility;
+pub mod score;
+
+use crate::dictionary::Dictionary;
+use crate::error::{Error, ErrorKind, Result};
+use crate::geometry::{DQuat, DVec3, Obb, Pose};
+use crate::grasp::Preshape;
+use crate::kinematics::{Chain, IkOptions, Sdh, FLANGE_TO_PALM};
+use crate::progress::Progress;
+use crate::rng::Rng;
+use crate::spatial::SpatialGrid;
+use alloc::collections::BTreeMap;
+use alloc::string::String;
+use alloc::vec::Vec;
+use anneal::{polish, run_chains, AnnealParams};
+use core::sync::atomic::{AtomicU64, Ordering};
+use feasibility::{feasible, Refusal, Refusals, World};
+use score::{score, Model, SceneView, ScoreParams, SurfaceField};
+use serde::{Deserialize, Serialize};
+
+/// Everything that controls a fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FitParams {
+    /// Kernel bandwidth of the scene surface field (m).
+    pub sigma: f64,
+    /// Chains and cooling.
+    pub anneal: AnnealParams,
+    /// Score terms.
+    pub score: ScoreParams,
+    /// Model points per evaluation in the chains.
+    pub chain_points: usize,
+    /// Model points per evaluation in the polish.
+    pub polish_points: usize,
+    /// Polish steps.
+    pub polish_steps: usize,
+    /// Clearance kept between hand boxes and the table (m).
+    pub table_clearance: f64,
+    /// Seed (overrides the annealing seed).
+    pub seed: u64,
+}
+
+impl Default for FitParams {
+    fn default() -> Self {
+        FitParams {
+            sigma: crate::density::DEFAULT_SIGMA,
+            anneal: AnnealParams::default(),
+            score: ScoreParams::default(),
+            chain_points: 250,
+            polish_points: 1000,
+            polish_steps: 150,
+            table_clearance: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+/// A planned grasp (the JSON `best` of `protograsp fit --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspPlan {
+    /// Prototype id.
+    pub prototype: usize,
+    /// Preshape.
+    pub preshape: Preshape,
+    /// Fit score.
+    pub score: f64,
+    /// Pose of `sdh_palm_link` in the robot base frame.
+    pub wrist_pose: Pose,
+    /// Arm joints (URDF order, radians).
+    pub joints: Vec<f64>,
+    /// Mount `iiwa_link_ee` to `sdh_palm_link`.
+    pub flange_to_palm: Pose,
+    /// SDH joint name to angle at the preshape (before closing).
+    pub hand_joints: BTreeMap<String, f64>,
+    /// Pose of the prototype's part frame in the base frame.
+    pub part_pose: Pose,
+}
+
+/// The result for one prototype.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PrototypeFit {
+    /// Prototype id.
+    pub prototype: usize,
+    /// Preshape.
+    pub preshape: Preshape,
+    /// Best feasible score (None when no feasible pose was found).
+    pub score: Option<f64>,
+    /// Best pose of the part frame (base frame), when feasible.
+    pub part_pose: Option<Pose>,
+    /// Wrist pose at it.
+    pub wrist_pose: Option<Pose>,
+    /// Arm joints at it.
+    pub joints: Option<Vec<f64>>,
+    /// Proposals refused by `R`, by reason.
+    pub refusals: Refusals,
+    /// Objective evaluations spent.
+    pub evaluations: u64,
+}
+
+/// Summary of the scene a fit ran on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneSummary {
+    /// Points above the table.
+    pub object_points: usize,
+    /// All points.
+    pub points: usize,
+    /// Table plane normal (base frame).
+    pub table_normal: [f64; 3],
+    /// Table plane offset.
+    pub table_offset: f64,
+    /// Camera centre (base frame), when known.
+    pub camera: Option<[f64; 3]>,
+}
+
+/// The result of fitting a dictionary (`protograsp fit --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitReport {
+    /// The best feasible grasp, or None.
+    pub best: Option<GraspPlan>,
+    /// Why `best` is None.
+    pub reason: Option<String>,
+    /// Every prototype's result, in dictionary order.
+    pub prototypes: Vec<PrototypeFit>,
+    /// The scene.
+    pub scene: SceneSummary,
+}
+
+/// Global proposal: a random model point and normal onto a random scene point and normal, with
+/// a random turn about the normal.
+fn global_proposal(model: &Model, pts: &[DVec3], nrm: &[DVec3], rng: &mut Rng) -> Option<Pose> {
+    if pts.is_empty() || model.points.is_empty() {
+        return None;
+    }
+    let i = rng.below(model.points.len());
+    let j = rng.below(pts.len());
+    let (mp, mn) = (model.points[i].as_dvec3(), model.normals[i].as_dvec3());
+    let (sp, sn) = (pts[j], nrm.get(j).copied().unwrap_or(DVec3::ZERO));
+    let spin = DQuat::from_axis_angle(if sn == DVec3::ZERO { DVec3::Z } else { sn }, rng.uniform() * core::f64::consts::TAU);
+    let r = if mn == DVec3::ZERO || sn == DVec3::ZERO {
+        rng.uniform_rotation()
+    } else {
+        spin * DQuat::from_rotation_arc(mn.normalize(), sn.normalize())
+    };
+    Some(Pose { r, t: sp - r * mp })
+}
+
+/// The hand joints of a preshape as a name -> angle map.
+pub fn hand_joints(sdh: &Sdh, p: Preshape) -> BTreeMap<String, f64> {
+    sdh.hand_joints(p).into_iter().map(|(n, a)| (String::from(n), a)).collect()
+}
+
+/// Fit every prototype of `dict` to `scene` with the arm `arm`.
+pub fn fit(
+    dict: &Dictionary,
+    scene: &dyn SceneView,
+    arm: &Chain,
+    params: &FitParams,
+    progress: &dyn Progress,
+) -> Result<FitReport> {
+    dict.validate()?;
+    crate::error::positive("sigma", params.sigma)?;
+    let mut ap = params.anneal;
+    ap.validate()?;
+    if params.chain_points == 0 || params.polish_points == 0 {
+        return Err(Error::param("chain_points and polish_points must be > 0"));
+    }
+    let (tn, td) = scene.table();
+    let summary = SceneSummary {
+        object_points: scene.object_points().len(),
+        points: scene.all_points().len(),
+        table_normal: tn.to_array(),
+        table_offset: td,
+        camera: scene.camera_position().map(|c| c.to_array()),
+    };
+    if scene.object_points().is_empty() {
+        return Ok(FitReport {
+            best: None,
+            reason: Some(String::from("no object above the table in the snapshot")),
+            prototypes: Vec::new(),
+            scene: summary,
+        });
+    }
+    let surface = SurfaceField::build(scene.object_points(), params.sigma)?;
+    let obstacles = SpatialGrid::build(scene.object_points(), 0.02)?;
+    let world = World {
+        obstacles: &obstacles,
+        table: scene.table(),
+        arm,
+        ik: IkOptions { seed: params.seed, ..IkOptions::default() },
+        table_clearance: params.table_clearance,
+    };
+    let sdh = Sdh::new()?;
+    progress.begin("fitting prototypes", dict.prototypes.len() as u64);
+    let one = |k: usize| -> Result<PrototypeFit> {
+        if progress.cancelled() {
+            return Err(Error::cancelled());
+        }
+        let proto = &dict.prototypes[k];
+        let coarse = Model::new(&proto.points, &proto.normals, params.chain_points);
+        let fine = Model::new(&proto.points, &proto.normals, params.polish_points);
+        let pivot = coarse.centroid();
+        let evals = AtomicU64::new(0);
+        let refused = [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)];
+        let boxes: &[Obb] = &proto.finger_boxes;
+        let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t) {
+            Ok(_) => true,
+            Err(r) => {
+                refused[r as usize].fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        };
+        let f_coarse = |t: &Pose| {
+            evals.fetch_add(1, Ordering::Relaxed);
+            score(&coarse, t, &surface, scene, &params.score)
+        };
+        let f_fine = |t: &Pose| {
+            evals.fetch_add(1, Ordering::Relaxed);
+            score(&fine, t, &surface, scene, &params.score)
+        };
+        let g = |r: &mut Rng| global_proposal(&coarse, scene.object_points(), scene.object_normals(), r);
+        let mut p = ap;
+        p.seed = Rng::stream(params.seed, &[k as u64]).next_u64();
+        let chains = run_chains(&f_coarse, &check, &g, pivot, &p)?;
+        let best = chains
+            .iter()
+            .filter(|c| c.value.is_finite())
+            .max_by(|a, b| a.value.total_cmp(&b.value));
+        let mut out = PrototypeFit {
+            prototype: proto.id,
+            preshape: proto.preshape,
+            score: None,
+            part_pose: None,
+            wrist_pose: None,
+            joints: None,
+            refusals: Refusals::default(),
+            evaluations: 0,
+        };
+        if let Some(b) = best {
+            let (pose, val) = polish(&f_fine, &check, b.pose, pivot, &p, params.polish_steps);
+            if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, &pose) {
+                out.score = Some(val);
+                out.part_pose = Some(pose);
+                out.wrist_pose = Some(pose.mul_pose(&proto.grasp.wrist_in_part));
+                out.joints = Some(q);
+            }
+        }
+        out.refusals = Refusals {
+            table: refused[Refusal::Table as usize].load(Ordering::Relaxed),
+            collision: refused[Refusal::Collision as usize].load(Ordering::Relaxed),
+            unreachable: refused[Refusal::Unreachable as usize].load(Ordering::Relaxed),
+        };
+        out.evaluations = evals.load(Ordering::Relaxed);
+        progress.advance(1);
+        Ok(out)
+    };
+    // Prototypes one after another; each runs its chains in parallel (the chains are the
+    // expensive, evenly sized unit of work).
+    let prototypes: Vec<PrototypeFit> = (0..dict.prototypes.len()).map(one).collect::<Result<_>>()?;
+    let best = prototypes
+        .iter()
+        .filter(|p| p.score.is_some())
+        .max_by(|a, b| a.score.unwrap_or(f64::MIN).total_cmp(&b.score.unwrap_or(f64::MIN)).then(b.prototype.cmp(&a.prototype)));
+    let (best, reason) = match best {
+        Some(b) => (
+            Some(GraspPlan {
+                prototype: b.prototype,
+                preshape: b.preshape,
+                score: b.score.unwrap_or(0.0),
+                wrist_pose: b.wrist_pose.unwrap_or_default(),
+                joints: b.joints.clone().unwrap_or_default(),
+                flange_to_palm: FLANGE_TO_PALM,
+                hand_joints: hand_joints(&sdh, b.preshape),
+                part_pose: b.part_pose.unwrap_or_default(),
+            }),
+            None,
+        ),
+        None => {
+            let r = prototypes.iter().fold(Refusals::default(), |a, p| a.merged(p.refusals));
+            (
+                None,
+                Some(alloc::format!(
+                    "no feasible grasp: every pose found was refused ({} below the table, {} in collision with the scene, {} out of the arm's reach)",
+                    r.table, r.collision, r.unreachable
+                )),
+            )
+        }
+    };
+    Ok(FitReport { best, reason, prototypes, scene: summary })
+}
+
+/// Result of [`align`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Alignment {
+    /// Model coordinates to snapshot coordinates.
+    pub pose: Pose,
+    /// Score of the pose.
+    pub score: f64,
+}
+
+/// Pose estimation of a known model (points and normals) in a snapshot, table included (like
+/// Nuklei's `pe`): no hand, no feasibility.
+pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneView, params: &FitParams) -> Result<Alignment> {
+    if model_points.is_empty() {
+        return Err(Error::new(ErrorKind::Empty, "model has no point"));
+    }
+    let mut ap = params.anneal;
+    ap.seed = params.seed;
+    ap.validate()?;
+    let surface = SurfaceField::build(scene.all_points(), params.sigma)?;
+    let coarse = Model::new(model_points, model_normals, params.chain_points);
+    let fine = Model::new(model_points, model_normals, params.polish_points);
+    let pivot = coarse.centroid();
+    let any = |_: &Pose| true;
+    let fc = |t: &Pose| score(&coarse, t, &surface, scene, &params.score);
+    let ff = |t: &Pose| score(&fine, t, &surface, scene, &params.score);
+    let g = |r: &mut Rng| global_proposal(&coarse, scene.object_points(), scene.object_normals(), r);
+    let chains = run_chains(&fc, &any, &g, pivot, &ap)?;
+    let b = chains
+        .iter()
+        .max_by(|a, b| a.value.total_cmp(&b.value))
+        .ok_or_else(|| Error::new(ErrorKind::Empty, "no chain"))?;
+    let (pose, s) = polish(&ff, &any, b.pose, pivot, &ap, params.polish_steps);
+    Ok(Alignment { pose, score: s })
+}
+
+/// ADD-S: the mean distance from each model point under `est` to the nearest model point under
+/// `truth` (symmetry-aware pose error).
+pub fn add_s(model: &[DVec3], est: &Pose, truth: &Pose) -> f64 {
+    if model.is_empty() {
+        return 0.0;
+    }
+    let moved: Vec<DVec3> = model.iter().map(|p| truth.transform_point(*p)).collect();
+    let sum: f64 = model
+        .iter()
+        .map(|p| {
+            let x = est.transform_point(*p);
+            moved.iter().map(|q| (x - *q).length_squared()).fold(f64::INFINITY, f64::min)
+        })
+        .map(libm::sqrt)
+        .sum();
+    sum / model.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::TriMesh;
+    use score::Visibility;
+
+    struct Cloudy {
+        pts: Vec<DVec3>,
+        nrm: Vec<DVec3>,
+    }
+    impl SceneView for Cloudy {
+        fn object_points(&self) -> &[DVec3] {
+            &self.pts
+        }
+        fn object_normals(&self) -> &[DVec3] {
+            &self.nrm
+        }
+        fn all_points(&self) -> &[DVec3] {
+            &self.pts
+        }
+        fn table(&self) -> (DVec3, f64) {
+            (DVec3::Z, -1.0)
+        }
+        fn camera_position(&self) -> Option<DVec3> {
+            None
+        }
+        fn visibility(&self, _: DVec3, _: f64) -> Visibility {
+            Visibility::Unknown
+        }
+    }
+
+    fn slab() -> TriMesh {
+        // An L-shaped, asymmetric solid: two boxes (so the pose is unique).
+        let mut v = Vec::new();
+        let mut f = Vec::new();
+        for (c, h) in [(DVec3::ZERO, DVec3::new(0.05, 0.03, 0.02)), (DVec3::new(0.04, 0.05, 0.0), DVec3::new(0.01, 0.03, 0.02))] {
+            let o = v.len() as u32;
+            for i in 0..8 {
+                v.push(c + DVec3::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z }));
+            }
+            for t in [[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]] {
+                f.push([o + t[0], o + t[1], o + t[2]]);
+            }
+        }
+        TriMesh::try_new(v, f).unwrap()
+    }
+
+    #[test]
+    fn align_recovers_a_known_pose() {
+        let m = slab();
+        let truth = Pose::new(DQuat::from_rotation_z(2.1) * DQuat::from_rotation_x(0.4), DVec3::new(0.3, -0.1, 0.2));
+        let s = m.sample_surface(6000, 1).unwrap();
+        let scene = Cloudy {
+            pts: s.points.iter().map(|p| truth.transform_point(*p)).collect(),
+            nrm: s.normals.unwrap().iter().map(|n| truth.transform_vector(*n)).collect(),
+        };
+        let model = m.sample_surface(1500, 2).unwrap();
+        let params = FitParams::default();
+        let a = align(&model.points, model.normals.as_ref().unwrap(), &scene, &params).unwrap();
+        let err = add_s(&model.points, &a.pose, &truth);
+        assert!(err < 0.003, "ADD-S {err} m, score {}", a.score);
+        assert_eq!(a, align(&model.points, model.normals.as_ref().unwrap(), &scene, &params).unwrap());
+    }
+}

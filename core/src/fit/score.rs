@@ -1,0 +1,157 @@
+//! The visibility-aware fit score (the surface term of Eq. 7, made to see the paper's Fig. 5g
+//! failure).
+//!
+//! The scene surface is an indicator field `psi(x) = phi_S(x) / phi_S(on surface)`: the scene
+//! density tabulated on a grid ([`DensityField`]) divided by its median value at the scene's own
+//! points, so `psi ≈ 1` on observed surface whatever the sampling density, falling like
+//! `exp(-d^2 / 2 sigma^2)` with the distance `d` from it. For a pose `T` of a prototype with
+//! points `p_i` and normals `n_i`, each transformed point `x_i = T p_i` contributes
+//!
+//! * `min(psi(x_i), 1)` when it faces the camera and the camera saw a surface at its depth
+//!   (prototype surface that should be visible must land on observed surface);
+//! * `-lambda` when the camera saw *through* it: the measured depth along its pixel ray is
+//!   farther than `x_i` by more than `free_tolerance` (prototype surface in space the camera saw
+//!   to be empty, the Fig. 5g case of a prototype taller than the object), facing or not;
+//! * 0 otherwise (occluded, outside the image, or no depth at that pixel).
+//!
+//! The score is the sum divided by `max(facing count, N/4)`, so it reads as the fraction of the
+//! visible prototype surface that is confirmed, minus the violations. Without an organised depth
+//! image (an unorganised cloud) only the first term is used.
+
+use crate::density::DensityField;
+use crate::geometry::Pose;
+use alloc::vec::Vec;
+use glam::{DVec3, Mat3, Vec3};
+
+/// What the camera saw at a point's pixel, relative to the point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Visibility {
+    /// A surface was measured at the point's depth (within the tolerance).
+    Seen,
+    /// The camera saw something farther along the ray: the point is in observed free space.
+    FreeSpace,
+    /// Something nearer hides the point.
+    Occluded,
+    /// No information (outside the image, no depth at that pixel, or no depth image at all).
+    Unknown,
+}
+
+/// The snapshot as the fit sees it (base frame).
+pub trait SceneView: Sync {
+    /// Scene points above the table (objects and clutter).
+    fn object_points(&self) -> &[DVec3];
+    /// Their unit normals, oriented toward the camera.
+    fn object_normals(&self) -> &[DVec3];
+    /// Every scene point, table included.
+    fn all_points(&self) -> &[DVec3];
+    /// Table plane `n . x = d`, `n` unit and up.
+    fn table(&self) -> (DVec3, f64);
+    /// Camera centre, when known.
+    fn camera_position(&self) -> Option<DVec3>;
+    /// What the depth image says about `x`.
+    fn visibility(&self, x: DVec3, tolerance: f64) -> Visibility;
+}
+
+/// Score parameters.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ScoreParams {
+    /// Penalty per prototype point in observed free space.
+    pub lambda: f64,
+    /// How much farther than a point the measured depth must be to call it free space, metres.
+    pub free_tolerance: f64,
+}
+
+impl Default for ScoreParams {
+    fn default() -> Self {
+        ScoreParams {
+            lambda: 1.0,
+            free_tolerance: 0.02,
+        }
+    }
+}
+
+/// The scene surface indicator `psi`.
+#[derive(Debug, Clone)]
+pub struct SurfaceField {
+    field: DensityField,
+    inv_norm: f32,
+}
+
+impl SurfaceField {
+    /// Build from scene points (already cropped to the region of interest).
+    pub fn build(points: &[DVec3], sigma: f64) -> crate::Result<Self> {
+        let field = DensityField::build(points, sigma, crate::density::DEFAULT_SPACING)?;
+        // Median of phi_S at (a deterministic subset of) the scene points.
+        let step = (points.len() / 2000).max(1);
+        let mut v: Vec<f32> = points.iter().step_by(step).map(|p| field.eval(p.as_vec3())).collect();
+        v.sort_by(f32::total_cmp);
+        let med = v.get(v.len() / 2).copied().unwrap_or(0.0);
+        if !(med > 0.0) {
+            return Err(crate::Error::new(crate::ErrorKind::Empty, "scene surface field is empty"));
+        }
+        Ok(SurfaceField { field, inv_norm: 1.0 / med })
+    }
+
+    /// `psi(x)`.
+    #[inline]
+    pub fn eval(&self, x: Vec3) -> f32 {
+        self.field.eval(x) * self.inv_norm
+    }
+}
+
+/// A model (prototype or known object) as f32 points and normals in its own frame.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Points.
+    pub points: Vec<Vec3>,
+    /// Unit normals (zero when unknown).
+    pub normals: Vec<Vec3>,
+}
+
+impl Model {
+    /// At most `max` points, chosen by a deterministic stride.
+    pub fn new(points: &[DVec3], normals: &[DVec3], max: usize) -> Model {
+        let n = points.len();
+        let step = n.div_ceil(max.max(1)).max(1);
+        let idx: Vec<usize> = (0..n).step_by(step).collect();
+        Model {
+            points: idx.iter().map(|&i| points[i].as_vec3()).collect(),
+            normals: idx
+                .iter()
+                .map(|&i| normals.get(i).copied().unwrap_or(DVec3::ZERO).as_vec3())
+                .collect(),
+        }
+    }
+
+    /// Centroid (the pivot of local moves).
+    pub fn centroid(&self) -> DVec3 {
+        let s: Vec3 = self.points.iter().copied().sum();
+        (s / self.points.len().max(1) as f32).as_dvec3()
+    }
+}
+
+/// Score of `model` at pose `t` in `scene`.
+pub fn score(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> f64 {
+    let r = Mat3::from_quat(t.r.as_quat());
+    let tt = t.t.as_vec3();
+    let cam = scene.camera_position().map(|c| c.as_vec3());
+    let (mut sum, mut facing) = (0.0f64, 0usize);
+    for (q, n) in model.points.iter().zip(&model.normals) {
+        let x = r * *q + tt;
+        let faces = match cam {
+            Some(c) => (r * *n).dot(c - x) > 0.0,
+            None => true,
+        };
+        match scene.visibility(x.as_dvec3(), p.free_tolerance) {
+            Visibility::FreeSpace => sum -= p.lambda,
+            Visibility::Seen | Visibility::Unknown if faces => {
+                sum += surface.eval(x).min(1.0) as f64
+            }
+            _ => {}
+        }
+        if faces {
+            facing += 1;
+        }
+    }
+    sum / (facing.max(model.points.len() / 4).max(1)) as f64
+}
