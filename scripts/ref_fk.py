@@ -124,7 +124,7 @@ def quat_wxyz(m):
 
 
 def fmt(v):
-    return "[" + ", ".join("%.15e" % x for x in v) + "]"
+    return "[" + ", ".join(repr(float(x)) for x in v) + "]"
 
 
 # Arm configurations: zero, a hand-picked bent pose, and two pseudo-random ones (fixed).

@@ -7,6 +7,7 @@ mod bench;
 mod demos;
 mod plot;
 mod progress;
+mod snap;
 
 use clap::{Parser, Subcommand};
 use protograsp::cluster::{normalized_cuts, ClusterCount};
@@ -124,6 +125,52 @@ enum Cmd {
         out: PathBuf,
         #[arg(long)]
         json: bool,
+    },
+    /// Fit every prototype of a dictionary to a snapshot and print the best grasp.
+    Fit {
+        snapshot: PathBuf,
+        #[arg(long)]
+        dict: PathBuf,
+        /// Camera optical frame in the robot base frame: tx,ty,tz,qw,qx,qy,qz.
+        #[arg(long = "camera-pose", allow_hyphen_values = true)]
+        camera_pose: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Pose of a known model (mesh or cloud) in a raw snapshot, table included.
+    Align {
+        model: PathBuf,
+        snapshot: PathBuf,
+        #[arg(long = "camera-pose", allow_hyphen_values = true)]
+        camera_pose: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render a Kinect-like organised depth snapshot of a mesh on a table.
+    Render {
+        mesh: PathBuf,
+        /// Mesh pose in the base frame: tx,ty,tz,qw,qx,qy,qz.
+        #[arg(long = "object-pose", allow_hyphen_values = true)]
+        object_pose: String,
+        /// Camera optical frame in the base frame: tx,ty,tz,qw,qx,qy,qz.
+        #[arg(long = "camera-pose", allow_hyphen_values = true)]
+        camera_pose: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// Exact depths (no Kinect noise).
+        #[arg(long)]
+        no_noise: bool,
+        /// Write base-frame points with the camera as PCD VIEWPOINT (default: camera frame).
+        #[arg(long)]
+        base_frame: bool,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Benchmarks with figures and ratios against baselines run side by side.
     Bench {
@@ -312,6 +359,9 @@ fn run(cmd: Cmd) -> Result<(), Error> {
         Cmd::CheckDemos { demos, json } => demos::check_file(&demos, json),
         Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
         Cmd::Bench { quick, demos } => bench::run(quick, &demos),
+        Cmd::Fit { snapshot, dict, camera_pose, seed, json, quiet } => snap::fit(&snapshot, &dict, camera_pose.as_deref(), seed, json, quiet),
+        Cmd::Align { model, snapshot, camera_pose, seed, json } => snap::align(&model, &snapshot, camera_pose.as_deref(), seed, json),
+        Cmd::Render { mesh, object_pose, camera_pose, out, no_noise, base_frame, seed } => snap::render(&mesh, &object_pose, &camera_pose, &out, !no_noise, base_frame, seed),
     }
 }
 

@@ -31,7 +31,6 @@ pub use geometry::{Aabb, Pose};
 pub use mesh::TriMesh;
 pub mod kinematics;
 pub mod wire;
-pub mod spatial;
 pub mod render;
 pub mod snapshot;
 pub mod spatial;

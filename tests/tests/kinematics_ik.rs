@@ -47,7 +47,10 @@ fn refuses_unreachable_poses() {
     let mut rng = Rng::new(5);
     for _ in 0..20 {
         let dir = rng.unit_vec3();
-        let t = Pose::new(rng.uniform_rotation(), DVec3::new(0.0, 0.0, 0.34) + 2.0 * dir);
+        let t = Pose::new(
+            rng.uniform_rotation(),
+            DVec3::new(0.0, 0.0, 0.34) + 2.0 * dir,
+        );
         assert!(!c.may_reach(&t));
         let e = c.inverse(&t, None, &opts).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::NoConvergence);
@@ -59,7 +62,16 @@ fn refuses_unreachable_poses() {
         protograsp::geometry::DQuat::from_rotation_x(std::f64::consts::PI),
         DVec3::new(0.0, 0.0, 0.34 + 0.41 - 0.126),
     );
-    let e = c.inverse(&t, None, &IkOptions { max_attempts: 5, ..opts }).unwrap_err();
+    let e = c
+        .inverse(
+            &t,
+            None,
+            &IkOptions {
+                max_attempts: 5,
+                ..opts
+            },
+        )
+        .unwrap_err();
     assert_eq!(e.kind(), ErrorKind::NoConvergence, "{e}");
 }
 
@@ -69,7 +81,10 @@ fn deterministic_for_a_seed() {
     let mut rng = Rng::new(9);
     for _ in 0..10 {
         let t = c.forward(&c.random_configuration(&mut rng)).unwrap();
-        let o = IkOptions { seed: 77, ..IkOptions::default() };
+        let o = IkOptions {
+            seed: 77,
+            ..IkOptions::default()
+        };
         let a = c.inverse(&t, None, &o).unwrap();
         let b = c.inverse(&t, None, &o).unwrap();
         assert_eq!(a, b);
@@ -89,7 +104,11 @@ fn prefers_the_solution_nearest_the_preferred_configuration() {
         c.clamp(&mut q1);
         let t = c.forward(&q1).unwrap();
         let s = c.inverse(&t, Some(&q0), &opts).unwrap();
-        let d: f64 = s.q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let d: f64 =
+            s.q.iter()
+                .zip(&q0)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
         total += 1;
         if d < 0.2 {
             near += 1;
@@ -106,12 +125,30 @@ fn bad_inputs_are_typed_errors() {
     let o = IkOptions::default();
     let mut nan = t;
     nan.t.x = f64::NAN;
-    assert_eq!(c.inverse(&nan, None, &o).unwrap_err().kind(), ErrorKind::NonFinite);
-    assert_eq!(c.inverse(&t, Some(&[0.0; 3]), &o).unwrap_err().kind(), ErrorKind::Mismatch);
-    let bad = IkOptions { position_tolerance: -1.0, ..o };
-    assert_eq!(c.inverse(&t, None, &bad).unwrap_err().kind(), ErrorKind::InvalidParameter);
-    let bad = IkOptions { max_attempts: 0, ..o };
-    assert_eq!(c.inverse(&t, None, &bad).unwrap_err().kind(), ErrorKind::InvalidParameter);
+    assert_eq!(
+        c.inverse(&nan, None, &o).unwrap_err().kind(),
+        ErrorKind::NonFinite
+    );
+    assert_eq!(
+        c.inverse(&t, Some(&[0.0; 3]), &o).unwrap_err().kind(),
+        ErrorKind::Mismatch
+    );
+    let bad = IkOptions {
+        position_tolerance: -1.0,
+        ..o
+    };
+    assert_eq!(
+        c.inverse(&t, None, &bad).unwrap_err().kind(),
+        ErrorKind::InvalidParameter
+    );
+    let bad = IkOptions {
+        max_attempts: 0,
+        ..o
+    };
+    assert_eq!(
+        c.inverse(&t, None, &bad).unwrap_err().kind(),
+        ErrorKind::InvalidParameter
+    );
     // A preferred configuration outside the limits is clamped, not refused.
     let s = c.inverse(&t, Some(&[9.0; 7]), &o).unwrap();
     c.check_limits(&s.q).unwrap();
@@ -121,21 +158,47 @@ fn bad_inputs_are_typed_errors() {
 #[test]
 #[ignore]
 fn ik_speed() {
+    let start = std::time::Instant::now();
     let c = Chain::iiwa7().unwrap();
+    println!(
+        "Chain::iiwa7(): {:.2} ms (parse + reach bounds)",
+        1e3 * start.elapsed().as_secs_f64()
+    );
+    let start = std::time::Instant::now();
+    let h = protograsp::kinematics::Sdh::new().unwrap();
+    println!("Sdh::new(): {:.2} ms", 1e3 * start.elapsed().as_secs_f64());
+    let start = std::time::Instant::now();
+    for _ in 0..1000 {
+        std::hint::black_box(c.forward(&[0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]).unwrap());
+    }
+    println!("forward: {:.3} us", 1e3 * start.elapsed().as_secs_f64());
+    drop(h);
     let opts = IkOptions::default();
     let mut rng = Rng::new(1);
-    let n = 2000;
-    let targets: Vec<Pose> = (0..n).map(|_| c.forward(&c.random_configuration(&mut rng)).unwrap()).collect();
+    let n = 10_000;
+    let targets: Vec<Pose> = (0..n)
+        .map(|_| c.forward(&c.random_configuration(&mut rng)).unwrap())
+        .collect();
     let start = std::time::Instant::now();
     let (mut ok, mut iters, mut attempts) = (0, 0, 0);
+    let mut hist = [0usize; 21];
     for (i, t) in targets.iter().enumerate() {
-        if let Ok(s) = c.inverse(t, None, &IkOptions { seed: i as u64, ..opts }) {
+        if let Ok(s) = c.inverse(
+            t,
+            None,
+            &IkOptions {
+                seed: i as u64,
+                ..opts
+            },
+        ) {
             ok += 1;
             iters += s.iterations;
             attempts += s.attempts;
+            hist[s.attempts.min(20)] += 1;
         }
     }
     let dt = start.elapsed().as_secs_f64();
+    println!("attempts used (1..20): {:?}", &hist[1..]);
     println!(
         "reachable: {ok}/{n} solved ({:.2} %), mean {:.1} us per pose, {:.1} iterations, {:.2} attempts",
         100.0 * ok as f64 / n as f64,
@@ -156,21 +219,52 @@ fn ik_speed() {
         }
     }
     let dt2 = start.elapsed().as_secs_f64();
-    println!("seeded near the answer: {ok2}/{n}, mean {:.1} us per pose", 1e6 * dt2 / n as f64);
+    println!(
+        "seeded near the answer: {ok2}/{n}, mean {:.1} us per pose",
+        1e6 * dt2 / n as f64
+    );
     // Far poses (pre-check) and random poses in a 1.6 m box around the base (a mix).
     let start = std::time::Instant::now();
     for i in 0..n {
-        let t = Pose::new(rng.uniform_rotation(), DVec3::new(2.0, 0.0, 0.0) + rng.normal_vec3(0.1));
-        assert!(c.inverse(&t, None, &IkOptions { seed: i as u64, ..opts }).is_err());
+        let t = Pose::new(
+            rng.uniform_rotation(),
+            DVec3::new(2.0, 0.0, 0.0) + rng.normal_vec3(0.1),
+        );
+        assert!(c
+            .inverse(
+                &t,
+                None,
+                &IkOptions {
+                    seed: i as u64,
+                    ..opts
+                }
+            )
+            .is_err());
     }
-    println!("far poses: mean {:.3} us per refusal", 1e6 * start.elapsed().as_secs_f64() / n as f64);
+    println!(
+        "far poses: mean {:.3} us per refusal",
+        1e6 * start.elapsed().as_secs_f64() / n as f64
+    );
     let m = 300;
     let start = std::time::Instant::now();
     let mut ok3 = 0;
     for i in 0..m {
-        let p = DVec3::new(rng.uniform() * 1.6 - 0.8, rng.uniform() * 1.6 - 0.8, rng.uniform() * 1.2);
+        let p = DVec3::new(
+            rng.uniform() * 1.6 - 0.8,
+            rng.uniform() * 1.6 - 0.8,
+            rng.uniform() * 1.2,
+        );
         let t = Pose::new(rng.uniform_rotation(), p);
-        if c.inverse(&t, None, &IkOptions { seed: i as u64, ..opts }).is_ok() {
+        if c.inverse(
+            &t,
+            None,
+            &IkOptions {
+                seed: i as u64,
+                ..opts
+            },
+        )
+        .is_ok()
+        {
             ok3 += 1;
         }
     }

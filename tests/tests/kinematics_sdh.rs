@@ -20,7 +20,9 @@ fn stl_bounds(name: &str) -> Aabb {
     for t in 0..n {
         for v in 0..3 {
             let o = 84 + 50 * t + 12 + 12 * v;
-            let f = |k: usize| f32::from_le_bytes(b[o + 4 * k..o + 4 * k + 4].try_into().unwrap()) as f64;
+            let f = |k: usize| {
+                f32::from_le_bytes(b[o + 4 * k..o + 4 * k + 4].try_into().unwrap()) as f64
+            };
             bb.grow(DVec3::new(f(0), f(1), f(2)));
         }
     }
@@ -31,7 +33,10 @@ fn stl_bounds(name: &str) -> Aabb {
 fn mesh_boxes_match_the_stl_files() {
     for (c, files) in [
         (PALM_MESH_BOX, &["palm.stl", "palm_collision.stl"][..]),
-        (KNUCKLE_MESH_BOX, &["knuckle.stl", "knuckle_collision.stl"][..]),
+        (
+            KNUCKLE_MESH_BOX,
+            &["knuckle.stl", "knuckle_collision.stl"][..],
+        ),
         (PROXIMAL_MESH_BOX, &["finger.stl"][..]),
         (DISTAL_MESH_BOX, &["finger_tip.stl"][..]),
     ] {
@@ -42,8 +47,14 @@ fn mesh_boxes_match_the_stl_files() {
             u.grow(b.max);
         }
         // The constant contains the meshes and is at most 0.02 mm larger on each side.
-        assert!(c.min.cmple(u.min).all() && c.max.cmpge(u.max).all(), "{files:?}: {c:?} vs {u:?}");
-        assert!((u.min - c.min).max_element() < 2e-5 && (c.max - u.max).max_element() < 2e-5, "{files:?}: {c:?} vs {u:?}");
+        assert!(
+            c.min.cmple(u.min).all() && c.max.cmpge(u.max).all(),
+            "{files:?}: {c:?} vs {u:?}"
+        );
+        assert!(
+            (u.min - c.min).max_element() < 2e-5 && (c.max - u.max).max_element() < 2e-5,
+            "{files:?}: {c:?} vs {u:?}"
+        );
     }
 }
 
@@ -83,7 +94,10 @@ fn cylindric_fingers_120_degrees_apart() {
         assert!((d - 120.0).abs() < 0.5, "tips at {a:?}");
     }
     let r: Vec<f64> = tips.iter().map(|t| t.truncate().length()).collect();
-    assert!((r[0] - r[1]).abs() < 1e-4 && (r[0] - r[2]).abs() < 1e-4, "{r:?}");
+    assert!(
+        (r[0] - r[1]).abs() < 1e-4 && (r[0] - r[2]).abs() < 1e-4,
+        "{r:?}"
+    );
     // Each pad faces the axis.
     let poses = h.link_poses(&joints).unwrap();
     for (n, t) in sdh::DISTAL_LINKS.iter().zip(tips) {
@@ -124,14 +138,24 @@ fn boxes_cover_the_links() {
         assert_eq!(boxes.len(), FINGER_LINKS.len());
         for (name, b) in FINGER_LINKS.iter().zip(&boxes) {
             let o = poses.iter().find(|(k, _)| k == name).unwrap().1.t;
-            assert!(b.expanded_contains(o), "{p:?}: {name} origin {o} not in its box");
+            assert!(
+                b.expanded_contains(o),
+                "{p:?}: {name} origin {o} not in its box"
+            );
         }
         // Fingertip points are on the distal boxes' top faces.
-        for (t, b) in h.fingertips(&joints).unwrap().iter().zip([&boxes[2], &boxes[5], &boxes[8]]) {
+        for (t, b) in h
+            .fingertips(&joints)
+            .unwrap()
+            .iter()
+            .zip([&boxes[2], &boxes[5], &boxes[8]])
+        {
             assert!(b.expanded_contains(*t));
         }
         // Finger boxes stand on or above the palm top; the palm box covers the hand base.
-        assert!(boxes.iter().all(|b| b.min_signed_distance_to_plane(DVec3::Z, 0.07) > 0.0));
+        assert!(boxes
+            .iter()
+            .all(|b| b.min_signed_distance_to_plane(DVec3::Z, 0.07) > 0.0));
         assert!(h.palm_box().contains(DVec3::new(0.0, 0.0, 0.05)));
     }
 }
@@ -191,8 +215,15 @@ fn closing_moves_the_tips_inward() {
             let tips = h.fingertips(&j).unwrap();
             let c = h.grasp_region(p).center();
             for (i, t) in tips.iter().enumerate() {
-                let d = (t.x - c.x).abs().max(if p == Preshape::Cylindric { t.truncate().length() } else { 0.0 });
-                assert!(d < last[i] + 1e-12, "{p:?} finger {i} moves out at s = {k}/10");
+                let d = (t.x - c.x).abs().max(if p == Preshape::Cylindric {
+                    t.truncate().length()
+                } else {
+                    0.0
+                });
+                assert!(
+                    d < last[i] + 1e-12,
+                    "{p:?} finger {i} moves out at s = {k}/10"
+                );
                 last[i] = d;
             }
         }
@@ -213,17 +244,29 @@ fn closing_moves_the_tips_inward() {
 
 #[test]
 fn preshape_serde_names_and_limits() {
-    assert_eq!(serde_json::to_string(&Preshape::Parallel).unwrap(), "\"parallel\"");
-    assert_eq!(serde_json::from_str::<Preshape>("\"cylindric\"").unwrap(), Preshape::Cylindric);
+    assert_eq!(
+        serde_json::to_string(&Preshape::Parallel).unwrap(),
+        "\"parallel\""
+    );
+    assert_eq!(
+        serde_json::from_str::<Preshape>("\"cylindric\"").unwrap(),
+        Preshape::Cylindric
+    );
     assert!(serde_json::from_str::<Preshape>("\"pinch\"").is_err());
     let h = Sdh::new().unwrap();
     let e = h.check_limits(&[("sdh_knuckle_joint", -0.1)]).unwrap_err();
-    assert!(e.message().contains("sdh_knuckle_joint") && e.message().contains("lower"), "{e}");
+    assert!(
+        e.message().contains("sdh_knuckle_joint") && e.message().contains("lower"),
+        "{e}"
+    );
     assert!(h.link_poses(&[("sdh_nope", 0.0)]).is_err());
     // Mimic disagreement is refused.
     let mut j = h.hand_joints(Preshape::Cylindric);
     j[1].1 = 0.0;
     assert!(h.link_poses(&j).is_err());
     // Flange adapter.
-    assert_eq!(sdh::FLANGE_TO_PALM.t, DVec3::new(0.0, 0.0, sdh::ADAPTER_THICKNESS));
+    assert_eq!(
+        sdh::FLANGE_TO_PALM.t,
+        DVec3::new(0.0, 0.0, sdh::ADAPTER_THICKNESS)
+    );
 }

@@ -20,11 +20,14 @@ use crate::kinematics::{Chain, IkOptions, Sdh, FLANGE_TO_PALM};
 use crate::progress::Progress;
 use crate::rng::Rng;
 use crate::spatial::SpatialGrid;
+use crate::cloud::PointCloud;
+use crate::render::LABEL_OBJECT0;
+use crate::snapshot::{prepare, PrepareParams, Scene};
 use alloc::collections::BTreeMap;
 use alloc::string::String;
 use alloc::vec::Vec;
 use anneal::{polish, run_chains, AnnealParams};
-use core::sync::atomic::{AtomicU64, Ordering};
+use core::sync::atomic::{AtomicUsize, Ordering};
 use feasibility::{feasible, Refusal, Refusals, World};
 use score::{score, Model, SceneView, ScoreParams, SurfaceField};
 use serde::{Deserialize, Serialize};
@@ -169,7 +172,7 @@ pub fn fit(
 ) -> Result<FitReport> {
     dict.validate()?;
     crate::error::positive("sigma", params.sigma)?;
-    let mut ap = params.anneal;
+    let ap = params.anneal;
     ap.validate()?;
     if params.chain_points == 0 || params.polish_points == 0 {
         return Err(Error::param("chain_points and polish_points must be > 0"));
@@ -209,8 +212,8 @@ pub fn fit(
         let coarse = Model::new(&proto.points, &proto.normals, params.chain_points);
         let fine = Model::new(&proto.points, &proto.normals, params.polish_points);
         let pivot = coarse.centroid();
-        let evals = AtomicU64::new(0);
-        let refused = [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)];
+        let evals = AtomicUsize::new(0);
+        let refused = [AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0)];
         let boxes: &[Obb] = &proto.finger_boxes;
         let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t) {
             Ok(_) => true,
@@ -255,11 +258,11 @@ pub fn fit(
             }
         }
         out.refusals = Refusals {
-            table: refused[Refusal::Table as usize].load(Ordering::Relaxed),
-            collision: refused[Refusal::Collision as usize].load(Ordering::Relaxed),
-            unreachable: refused[Refusal::Unreachable as usize].load(Ordering::Relaxed),
+            table: refused[Refusal::Table as usize].load(Ordering::Relaxed) as u64,
+            collision: refused[Refusal::Collision as usize].load(Ordering::Relaxed) as u64,
+            unreachable: refused[Refusal::Unreachable as usize].load(Ordering::Relaxed) as u64,
         };
-        out.evaluations = evals.load(Ordering::Relaxed);
+        out.evaluations = evals.load(Ordering::Relaxed) as u64;
         progress.advance(1);
         Ok(out)
     };
@@ -296,6 +299,71 @@ pub fn fit(
         }
     };
     Ok(FitReport { best, reason, prototypes, scene: summary })
+}
+
+/// A [`Scene`] as the fit sees it: the points of the segmented objects for the surface
+/// field, collisions and global proposals; the whole scene for [`align`].
+pub struct SnapshotView<'a> {
+    scene: &'a Scene,
+    objects: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    camera_inverse: Pose,
+}
+
+impl<'a> SnapshotView<'a> {
+    /// The view of a prepared scene.
+    pub fn new(scene: &'a Scene) -> Self {
+        let idx: Vec<usize> = (0..scene.points.len())
+            .filter(|&i| scene.labels.get(i).is_some_and(|&l| l >= LABEL_OBJECT0))
+            .collect();
+        SnapshotView {
+            scene,
+            objects: idx.iter().map(|&i| scene.points[i]).collect(),
+            normals: idx.iter().map(|&i| scene.normals[i]).collect(),
+            camera_inverse: scene.camera_pose.inverse(),
+        }
+    }
+}
+
+impl SceneView for SnapshotView<'_> {
+    fn object_points(&self) -> &[DVec3] {
+        &self.objects
+    }
+    fn object_normals(&self) -> &[DVec3] {
+        &self.normals
+    }
+    fn all_points(&self) -> &[DVec3] {
+        &self.scene.points
+    }
+    fn table(&self) -> (DVec3, f64) {
+        (self.scene.table.n, self.scene.table.d)
+    }
+    fn camera_position(&self) -> Option<DVec3> {
+        Some(self.scene.camera_position())
+    }
+    fn visibility(&self, x: DVec3, tolerance: f64) -> score::Visibility {
+        match &self.scene.depth {
+            None => score::Visibility::Unknown,
+            Some(d) => d.visibility(self.camera_inverse.transform_point(x), tolerance),
+        }
+    }
+}
+
+/// Prepare a snapshot and fit the dictionary with the default arm (KUKA LBR iiwa 7 R800).
+/// `camera_pose` is the camera-to-base transform when known; otherwise a PCD `VIEWPOINT`
+/// means the points are already in the base frame and the viewpoint is the camera pose there;
+/// with neither, [`crate::snapshot::prepare`] places the base frame by its default rule.
+pub fn fit_snapshot(
+    dict: &Dictionary,
+    cloud: &PointCloud,
+    camera_pose: Option<Pose>,
+    params: &FitParams,
+    progress: &dyn Progress,
+) -> Result<(FitReport, Scene)> {
+    let scene = prepare(cloud, camera_pose.or(cloud.viewpoint), &PrepareParams::default())?;
+    let arm = Chain::iiwa7()?;
+    let report = fit(dict, &SnapshotView::new(&scene), &arm, params, progress)?;
+    Ok((report, scene))
 }
 
 /// Result of [`align`].
@@ -355,7 +423,7 @@ pub fn add_s(model: &[DVec3], est: &Pose, truth: &Pose) -> f64 {
 mod tests {
     use super::*;
     use crate::mesh::TriMesh;
-    use score::Visibility;
+    use crate::snapshot::Visibility;
 
     struct Cloudy {
         pts: Vec<DVec3>,

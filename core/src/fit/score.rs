@@ -9,10 +9,11 @@
 //!
 //! * `min(psi(x_i), 1)` when it faces the camera and the camera saw a surface at its depth
 //!   (prototype surface that should be visible must land on observed surface);
-//! * `-lambda` when the camera saw *through* it: the measured depth along its pixel ray is
-//!   farther than `x_i` by more than `free_tolerance` (prototype surface in space the camera saw
-//!   to be empty, the Fig. 5g case of a prototype taller than the object), facing or not;
-//! * 0 otherwise (occluded, outside the image, or no depth at that pixel).
+//! * `-lambda` when it faces the camera but the camera saw *through* it: the measured depth
+//!   along its pixel ray is farther than `x_i` by more than `free_tolerance` (visible prototype
+//!   surface in space the camera saw to be empty, the Fig. 5g case of a prototype taller than
+//!   the object);
+//! * 0 otherwise (occluded or outside the image); points facing away count nothing.
 //!
 //! The score is the sum divided by `max(facing count, N/4)`, so it reads as the fraction of the
 //! visible prototype surface that is confirmed, minus the violations. Without an organised depth
@@ -20,21 +21,9 @@
 
 use crate::density::DensityField;
 use crate::geometry::Pose;
+pub use crate::snapshot::Visibility;
 use alloc::vec::Vec;
 use glam::{DVec3, Mat3, Vec3};
-
-/// What the camera saw at a point's pixel, relative to the point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Visibility {
-    /// A surface was measured at the point's depth (within the tolerance).
-    Seen,
-    /// The camera saw something farther along the ray: the point is in observed free space.
-    FreeSpace,
-    /// Something nearer hides the point.
-    Occluded,
-    /// No information (outside the image, no depth at that pixel, or no depth image at all).
-    Unknown,
-}
 
 /// The snapshot as the fit sees it (base frame).
 pub trait SceneView: Sync {
@@ -142,15 +131,16 @@ pub fn score(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneV
             Some(c) => (r * *n).dot(c - x) > 0.0,
             None => true,
         };
+        if !faces {
+            continue;
+        }
+        facing += 1;
         match scene.visibility(x.as_dvec3(), p.free_tolerance) {
-            Visibility::FreeSpace => sum -= p.lambda,
-            Visibility::Seen | Visibility::Unknown if faces => {
+            Visibility::FreeSpace(_) => sum -= p.lambda,
+            Visibility::Seen(_) | Visibility::Unknown | Visibility::NoReturn => {
                 sum += surface.eval(x).min(1.0) as f64
             }
             _ => {}
-        }
-        if faces {
-            facing += 1;
         }
     }
     sum / (facing.max(model.points.len() / 4).max(1)) as f64

@@ -154,11 +154,17 @@ impl Chain {
         if joints.len() > MAX_DOF {
             return Err(Error::new(
                 ErrorKind::Unsupported,
-                format!("chain has {} joints, at most {MAX_DOF} supported", joints.len()),
+                format!(
+                    "chain has {} joints, at most {MAX_DOF} supported",
+                    joints.len()
+                ),
             ));
         }
         if !tip_offset.is_finite() || (tip_offset.r.length() - 1.0).abs() > 1e-6 {
-            return Err(Error::new(ErrorKind::NonFinite, "chain tip offset is not a finite rigid pose"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "chain tip offset is not a finite rigid pose",
+            ));
         }
         for j in &mut joints {
             if !j.origin.is_finite() || (j.origin.r.length() - 1.0).abs() > 1e-6 {
@@ -227,7 +233,10 @@ impl Chain {
             if j.mimic.is_some() {
                 return Err(Error::new(
                     ErrorKind::Unsupported,
-                    format!("joint '{}': mimic joints in a chain are not supported", j.name),
+                    format!(
+                        "joint '{}': mimic joints in a chain are not supported",
+                        j.name
+                    ),
                 ));
             }
             let kind = match j.joint_type {
@@ -336,7 +345,11 @@ impl Chain {
         if q.len() != self.joints.len() {
             return Err(Error::new(
                 ErrorKind::Mismatch,
-                format!("configuration has {} values, the chain {} joints", q.len(), self.joints.len()),
+                format!(
+                    "configuration has {} values, the chain {} joints",
+                    q.len(),
+                    self.joints.len()
+                ),
             ));
         }
         for (v, j) in q.iter().zip(&self.joints) {
@@ -396,7 +409,10 @@ impl Chain {
 
     /// The middle of every joint range.
     pub fn mid_configuration(&self) -> Vec<f64> {
-        self.joints.iter().map(|j| 0.5 * (j.lower + j.upper)).collect()
+        self.joints
+            .iter()
+            .map(|j| 0.5 * (j.lower + j.upper))
+            .collect()
     }
 
     /// Poses of each joint's child link (`frames[i]`) in the base frame; returns the tip pose.
@@ -414,7 +430,7 @@ impl Chain {
                 (j.r0 * c + j.ra * s, j.t)
             };
             t += r * lt;
-            r = r * lr;
+            r *= lr;
             *f = Pose { r, t };
         }
         Pose {
@@ -507,11 +523,15 @@ impl Chain {
         let mut rng = Rng::new(0x5eac);
         let mut best_max: Vec<(f64, Vec<f64>)> = Vec::new();
         let mut best_min: Vec<(f64, Vec<f64>)> = Vec::new();
-        for k in 0..2048 {
-            let q = if k == 0 { self.mid_configuration() } else { self.random_configuration(&mut rng) };
+        for k in 0..512 {
+            let q = if k == 0 {
+                self.mid_configuration()
+            } else {
+                self.random_configuration(&mut rng)
+            };
             let d = dist(&q);
-            keep(&mut best_max, -d, &q, 6);
-            keep(&mut best_min, d, &q, 6);
+            keep(&mut best_max, -d, &q, 3);
+            keep(&mut best_min, d, &q, 3);
         }
         let mut hi = f64::NEG_INFINITY;
         for (_, q) in best_max {
@@ -535,8 +555,12 @@ impl Chain {
     /// Projected coordinate ascent of `sign * f` within the limits; returns the best value.
     fn refine(&self, mut q: Vec<f64>, sign: f64, f: &dyn Fn(&[f64]) -> f64) -> f64 {
         let mut best = sign * f(&q);
-        let mut step: Vec<f64> = self.joints.iter().map(|j| 0.25 * (j.upper - j.lower)).collect();
-        for _ in 0..60 {
+        let mut step: Vec<f64> = self
+            .joints
+            .iter()
+            .map(|j| 0.25 * (j.upper - j.lower))
+            .collect();
+        for _ in 0..40 {
             for i in 0..q.len() {
                 let j = &self.joints[i];
                 for dir in [1.0, -1.0] {
@@ -558,7 +582,10 @@ impl Chain {
 
 fn keep(best: &mut Vec<(f64, Vec<f64>)>, key: f64, q: &[f64], k: usize) {
     if best.len() < k || key < best[best.len() - 1].0 {
-        let pos = best.iter().position(|(v, _)| key < *v).unwrap_or(best.len());
+        let pos = best
+            .iter()
+            .position(|(v, _)| key < *v)
+            .unwrap_or(best.len());
         best.insert(pos, (key, q.to_vec()));
         best.truncate(k);
     }
@@ -570,8 +597,7 @@ fn meet(lines: &[(DVec3, DVec3)]) -> Option<DVec3> {
     let mut a = glam::DMat3::ZERO;
     let mut b = DVec3::ZERO;
     for (p, d) in lines {
-        let m = glam::DMat3::IDENTITY
-            - glam::DMat3::from_cols(*d * d.x, *d * d.y, *d * d.z);
+        let m = glam::DMat3::IDENTITY - glam::DMat3::from_cols(*d * d.x, *d * d.y, *d * d.z);
         a += m;
         b += m * *p;
     }
@@ -606,12 +632,20 @@ mod tests {
         assert_eq!(c.dof(), 7);
         assert_eq!(c.link_names().len(), 9);
         let r = c.reach().unwrap();
-        assert!((r.shoulder - DVec3::new(0.0, 0.0, 0.34)).length() < 1e-9, "{r:?}");
+        assert!(
+            (r.shoulder - DVec3::new(0.0, 0.0, 0.34)).length() < 1e-9,
+            "{r:?}"
+        );
         // Wrist centre 0.126 m behind the flange along its axis... 0.0607 + 0.081 - 0.0607 = 0.081 + 0.045.
-        assert!((r.wrist_in_tip - DVec3::new(0.0, 0.0, -0.126)).length() < 1e-9, "{r:?}");
+        assert!(
+            (r.wrist_in_tip - DVec3::new(0.0, 0.0, -0.126)).length() < 1e-9,
+            "{r:?}"
+        );
         assert!((r.max - 0.8).abs() < 1e-6, "{r:?}");
         assert!((r.min - 0.4).abs() < 1e-6, "{r:?}");
-        assert!((wrap_angle(3.0 * core::f64::consts::PI) - core::f64::consts::PI).abs() < 1e-12
-            || (wrap_angle(3.0 * core::f64::consts::PI) + core::f64::consts::PI).abs() < 1e-12);
+        assert!(
+            (wrap_angle(3.0 * core::f64::consts::PI) - core::f64::consts::PI).abs() < 1e-12
+                || (wrap_angle(3.0 * core::f64::consts::PI) + core::f64::consts::PI).abs() < 1e-12
+        );
     }
 }

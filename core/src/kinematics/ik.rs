@@ -12,7 +12,9 @@
 //! a solution (fast final convergence) and grows far from one or near singularities (robust
 //! steps); `mu` halves after an accepted step (down to 0.01) and grows fourfold after a step
 //! that does not lower `E`, which is then retried. The new configuration is clamped into the
-//! joint limits (continuous joints wrapped).
+//! joint limits (continuous joints wrapped); joints at a limit that the step pushes further out
+//! are locked for that step (their Jacobian columns dropped and the step recomputed), so the
+//! other joints compensate instead of the attempt stalling at the limit.
 //!
 //! An attempt stops when both tolerances are met, after [`IkOptions::max_iterations`], or when
 //! it stalls (`E` not halved in 8 iterations: a joint limit or a local minimum). Attempts
@@ -24,10 +26,12 @@
 //! solutions of a redundant arm the one nearest the preference is found.
 //!
 //! Measured on the iiwa (10,000 poses `FK(q)`, `q` uniform within the limits): every pose
-//! solved, 1.16 attempts and 12.7 iterations on average; 90.5 % in the first attempt, 99.5 %
-//! within 5, 99.97 % within 20 (the default [`IkOptions::max_attempts`]). A pose that passes
-//! the reach pre-check but has no solution costs all the attempts (about 17 iterations each):
-//! callers that try many doubtful poses may lower `max_attempts` (8 still solves 99.8 %).
+//! solved, in 8.3 iterations and 1.04 attempts on average; 96.7 % in the first attempt,
+//! 99.93 % within 4, all within 7 (the default [`IkOptions::max_attempts`] is 10); about 13 us
+//! per pose on a loaded 2-core machine. On 1,000 random poses in a 1.6 x 1.6 x 1.2 m box around
+//! the base, 4 attempts find every solution that 400 attempts find. A pose that passes the
+//! reach pre-check but has no solution costs all the attempts (about 20 us each, 0.2 ms at the
+//! default): lower `max_attempts` (4 loses 0.07 % of reachable poses) where many are doubtful.
 //!
 //! Before any iteration a reach pre-check rejects poses whose wrist centre is farther from (or
 //! nearer to) the shoulder than any configuration allows ([`crate::kinematics::chain::Reach`]):
@@ -36,6 +40,9 @@
 //!
 //! The same target, preference, options and seed give the same result on every target
 //! platform (all arithmetic is `libm`/glam, no threads).
+
+// Small dense linear algebra reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::Pose;
@@ -57,7 +64,7 @@ pub struct IkOptions {
     /// Iterations per attempt (default 100).
     pub max_iterations: usize,
     /// Attempts (the first from the preferred or a random configuration, then restarts;
-    /// default 20).
+    /// default 10).
     pub max_attempts: usize,
     /// Seed of the restart configurations (default 0).
     pub seed: u64,
@@ -73,7 +80,7 @@ impl Default for IkOptions {
             position_tolerance: 1e-4,
             orientation_tolerance: 1e-3,
             max_iterations: 100,
-            max_attempts: 20,
+            max_attempts: 10,
             seed: 0,
             rotation_weight: 0.3,
             preference_gain: 0.1,
@@ -84,7 +91,10 @@ impl Default for IkOptions {
 impl IkOptions {
     fn check(&self) -> Result<()> {
         crate::error::positive("IkOptions::position_tolerance", self.position_tolerance)?;
-        crate::error::positive("IkOptions::orientation_tolerance", self.orientation_tolerance)?;
+        crate::error::positive(
+            "IkOptions::orientation_tolerance",
+            self.orientation_tolerance,
+        )?;
         crate::error::positive("IkOptions::rotation_weight", self.rotation_weight)?;
         if !(self.preference_gain.is_finite() && self.preference_gain >= 0.0) {
             return Err(Error::param(format!(
@@ -352,42 +362,76 @@ impl Chain {
                 }
             }
             let mut accepted = false;
-            for _ in 0..6 {
+            // A step with the preference pull that is rejected is retried without it first.
+            let mut pull = preferred.filter(|_| opts.preference_gain > 0.0);
+            // Joints at a limit that the step pushes further out are locked (their Jacobian
+            // columns dropped) and the step recomputed, so the others compensate.
+            let mut locked = [false; MAX_DOF];
+            let mut trials = 0;
+            'trial: while trials < 8 {
+                trials += 1;
                 let lambda = mu * (en + LAMBDA0);
-                let mut a = jjt;
-                for (k, row) in a.iter_mut().enumerate() {
-                    row[k] += lambda;
-                }
-                if !cholesky6(&mut a) {
-                    mu *= 4.0;
-                    continue;
-                }
-                let mut y = ew;
-                cholesky6_solve(&a, &mut y);
-                for (i, c) in w.jac[..n].iter().enumerate() {
-                    let mut d = 0.0;
-                    for k in 0..6 {
-                        d += c[k] * y[k];
+                let mut a = [[0.0; 6]; 6];
+                let mut dq = [0.0; MAX_DOF];
+                for _pass in 0..4 {
+                    a = jjt;
+                    for (k, row) in a.iter_mut().enumerate() {
+                        row[k] += lambda;
                     }
-                    w.trial[i] = w.q[i] + d;
+                    if !cholesky6(&mut a) {
+                        mu *= 4.0;
+                        continue 'trial;
+                    }
+                    let mut y = ew;
+                    cholesky6_solve(&a, &mut y);
+                    for (i, c) in w.jac[..n].iter().enumerate() {
+                        dq[i] = if locked[i] {
+                            0.0
+                        } else {
+                            (0..6).map(|k| c[k] * y[k]).sum()
+                        };
+                    }
+                    let mut newly = false;
+                    for (i, j) in self.joints().iter().enumerate() {
+                        if !locked[i]
+                            && j.is_limited()
+                            && ((w.q[i] <= j.lower && dq[i] < 0.0)
+                                || (w.q[i] >= j.upper && dq[i] > 0.0))
+                        {
+                            locked[i] = true;
+                            newly = true;
+                            let c = w.jac[i];
+                            for r in 0..6 {
+                                for s in 0..=r {
+                                    jjt[r][s] -= c[r] * c[s];
+                                }
+                            }
+                        }
+                    }
+                    if !newly {
+                        break;
+                    }
                 }
-                if let Some(p) = preferred {
-                    if opts.preference_gain > 0.0 {
-                        // z = gain (p - q); step += z - J^T (J J^T + lambda)^-1 J z.
-                        let mut jz = [0.0; 6];
-                        let mut z = [0.0; MAX_DOF];
-                        for i in 0..n {
+                for i in 0..n {
+                    w.trial[i] = w.q[i] + dq[i];
+                }
+                if let Some(p) = pull {
+                    // z = gain (p - q); step += z - J^T (J J^T + lambda)^-1 J z (locked
+                    // joints excluded).
+                    let mut jz = [0.0; 6];
+                    let mut z = [0.0; MAX_DOF];
+                    for i in 0..n {
+                        if !locked[i] {
                             z[i] = opts.preference_gain * (p[i] - w.q[i]);
                             for k in 0..6 {
                                 jz[k] += w.jac[i][k] * z[i];
                             }
                         }
-                        cholesky6_solve(&a, &mut jz);
-                        for (i, c) in w.jac[..n].iter().enumerate() {
-                            let mut d = 0.0;
-                            for k in 0..6 {
-                                d += c[k] * jz[k];
-                            }
+                    }
+                    cholesky6_solve(&a, &mut jz);
+                    for (i, c) in w.jac[..n].iter().enumerate() {
+                        if !locked[i] {
+                            let d: f64 = (0..6).map(|k| c[k] * jz[k]).sum();
                             w.trial[i] += z[i] - d;
                         }
                     }
@@ -410,7 +454,11 @@ impl Chain {
                     accepted = true;
                     break;
                 }
-                mu *= 4.0;
+                if pull.is_some() {
+                    pull = None;
+                } else {
+                    mu *= 4.0;
+                }
             }
             if !accepted {
                 // Restore frames of the current configuration and give up on this attempt.
@@ -441,7 +489,10 @@ mod tests {
         }
         let far = Pose::from_translation(DVec3::new(2.0, 0.0, 0.5));
         assert!(!c.may_reach(&far));
-        assert_eq!(c.inverse(&far, None, &opts).unwrap_err().kind(), ErrorKind::NoConvergence);
+        assert_eq!(
+            c.inverse(&far, None, &opts).unwrap_err().kind(),
+            ErrorKind::NoConvergence
+        );
     }
 
     #[test]
@@ -449,7 +500,11 @@ mod tests {
         let mut a = [[0.0; 6]; 6];
         for (i, row) in a.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = if i == j { 4.0 } else { 1.0 / (1.0 + (i + j) as f64) };
+                *v = if i == j {
+                    4.0
+                } else {
+                    1.0 / (1.0 + (i + j) as f64)
+                };
             }
         }
         let x = [1.0, -2.0, 3.0, 0.5, 0.0, -1.0];

@@ -209,7 +209,6 @@ impl Preshape {
     }
 }
 
-
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]
 pub struct Sdh {
@@ -233,7 +232,10 @@ impl Sdh {
                 Some(x) => {
                     return Err(Error::new(
                         ErrorKind::Mismatch,
-                        format!("SDH joint '{j}' is {}, expected revolute", x.joint_type.as_str()),
+                        format!(
+                            "SDH joint '{j}' is {}, expected revolute",
+                            x.joint_type.as_str()
+                        ),
                     ))
                 }
                 None => {
@@ -254,9 +256,8 @@ impl Sdh {
             }
         }
         for l in FINGER_LINKS {
-            urdf.path(PALM_LINK, l).map_err(|e| {
-                Error::new(ErrorKind::Mismatch, e.message()).context("SDH URDF")
-            })?;
+            urdf.path(PALM_LINK, l)
+                .map_err(|e| Error::new(ErrorKind::Mismatch, e.message()).context("SDH URDF"))?;
         }
         let mut sdh = Sdh {
             urdf,
@@ -302,7 +303,11 @@ impl Sdh {
 
     /// Every SDH revolute joint at the end of the closing motion of `preshape`.
     pub fn closed_joints(&self, preshape: Preshape) -> Vec<(&'static str, f64)> {
-        self.joints_with(preshape.knuckle(), CLOSED_PROXIMAL, preshape.closed_distal())
+        self.joints_with(
+            preshape.knuckle(),
+            CLOSED_PROXIMAL,
+            preshape.closed_distal(),
+        )
     }
 
     /// The closing motion: joints at `s` in `[0, 1]` (0 = preshape, 1 = closed), linear in
@@ -422,11 +427,8 @@ fn region(p: Preshape, boxes: &[Obb]) -> Aabb {
     // Pad face centre of a distal box: its +x face (the link's +x points toward the axis).
     let pad = |b: &Obb| {
         let c = DISTAL_MESH_BOX.center();
-        b.pose.transform_point(DVec3::new(
-            DISTAL_MESH_BOX.max.x - c.x,
-            0.0,
-            0.0,
-        ))
+        b.pose
+            .transform_point(DVec3::new(DISTAL_MESH_BOX.max.x - c.x, 0.0, 0.0))
     };
     match p {
         Preshape::Parallel => {
@@ -471,7 +473,10 @@ mod tests {
             h.check_limits(&h.hand_joints(p)).unwrap();
             h.check_limits(&h.closed_joints(p)).unwrap();
         }
-        assert_eq!("cylindric".parse::<Preshape>().unwrap(), Preshape::Cylindric);
+        assert_eq!(
+            "cylindric".parse::<Preshape>().unwrap(),
+            Preshape::Cylindric
+        );
         assert!(h.closing_joints(Preshape::Parallel, f64::NAN).is_err());
     }
 }

@@ -196,7 +196,10 @@ impl Urdf {
         if robot.tag_name().name() != "robot" {
             return Err(err_at(
                 robot,
-                format!("root element is <{}>, expected <robot>", robot.tag_name().name()),
+                format!(
+                    "root element is <{}>, expected <robot>",
+                    robot.tag_name().name()
+                ),
             ));
         }
         let name = robot.attribute("name").unwrap_or("").to_string();
@@ -268,7 +271,10 @@ impl Urdf {
                     None => {
                         return Err(err_at(
                             node,
-                            format!("joint '{}': <mimic> joint '{}' is not defined", j.name, m.joint),
+                            format!(
+                                "joint '{}': <mimic> joint '{}' is not defined",
+                                j.name, m.joint
+                            ),
                         ))
                     }
                     Some(t) if t.mimic.is_some() || !t.joint_type.is_movable() => {
@@ -415,7 +421,11 @@ impl Urdf {
         if matches!(j.joint_type, JointType::Floating | JointType::Planar) {
             return Err(Error::new(
                 ErrorKind::Unsupported,
-                format!("joint '{}': {} joints are not supported", j.name, j.joint_type.as_str()),
+                format!(
+                    "joint '{}': {} joints are not supported",
+                    j.name,
+                    j.joint_type.as_str()
+                ),
             ));
         }
         if !j.joint_type.is_movable() {
@@ -611,7 +621,9 @@ fn parse_link(node: Node) -> Result<Link> {
     let mut collisions = Vec::new();
     for c in node.children().filter(Node::is_element) {
         match c.tag_name().name() {
-            "visual" => visuals.push(parse_shape(c).map_err(|e| e.context(format!("link '{name}'")))?),
+            "visual" => {
+                visuals.push(parse_shape(c).map_err(|e| e.context(format!("link '{name}'")))?)
+            }
             "collision" => {
                 collisions.push(parse_shape(c).map_err(|e| e.context(format!("link '{name}'")))?)
             }
@@ -749,7 +761,10 @@ mod tests {
         );
         let poses = u.link_poses("a", &[("j", 0.5)]).unwrap();
         assert_eq!(poses.len(), 2);
-        assert!((poses[1].1.angle_to(&Pose::IDENTITY) - (0.5 + core::f64::consts::FRAC_PI_2)).abs() < 1e-12);
+        assert!(
+            (poses[1].1.angle_to(&Pose::IDENTITY) - (0.5 + core::f64::consts::FRAC_PI_2)).abs()
+                < 1e-12
+        );
     }
 
     fn fails(xml: &str, kind: ErrorKind, needle: &str) {
@@ -767,21 +782,61 @@ mod tests {
             ErrorKind::Format,
             "attribute 'xyz': expected 3 numbers",
         );
-        fails(&MINI.replace("upper=\"1\"", "upper=\"x\""), ErrorKind::Format, "'upper'");
-        fails(&MINI.replace("upper=\"1\"", "upper=\"-2\""), ErrorKind::InvalidParameter, "lower");
-        fails(&MINI.replace("revolute", "rotary"), ErrorKind::Format, "unknown joint type 'rotary'");
-        fails(&MINI.replace("<child link=\"b\"/>", "<child link=\"c\"/>"), ErrorKind::Format, "child link 'c'");
-        fails(&MINI.replace("0 0 2", "0 0 0"), ErrorKind::InvalidParameter, "axis is zero");
-        fails(&MINI.replace("0 0 2", "0 0 NaN"), ErrorKind::NonFinite, "xyz");
-        fails(&MINI.replace("<box size=\"0.1 0.2 0.3\"/>", "<box/>"), ErrorKind::Format, "'size'");
-        fails(&MINI.replace("<link name=\"a\"/>", "<link name=\"a\"/><link name=\"b\"/>"), ErrorKind::Format, "duplicate link 'b'");
         fails(
-            &MINI.replace("<limit lower=\"-1\" upper=\"1\" velocity=\"2\" effort=\"3\"/>", ""),
+            &MINI.replace("upper=\"1\"", "upper=\"x\""),
+            ErrorKind::Format,
+            "'upper'",
+        );
+        fails(
+            &MINI.replace("upper=\"1\"", "upper=\"-2\""),
+            ErrorKind::InvalidParameter,
+            "lower",
+        );
+        fails(
+            &MINI.replace("revolute", "rotary"),
+            ErrorKind::Format,
+            "unknown joint type 'rotary'",
+        );
+        fails(
+            &MINI.replace("<child link=\"b\"/>", "<child link=\"c\"/>"),
+            ErrorKind::Format,
+            "child link 'c'",
+        );
+        fails(
+            &MINI.replace("0 0 2", "0 0 0"),
+            ErrorKind::InvalidParameter,
+            "axis is zero",
+        );
+        fails(
+            &MINI.replace("0 0 2", "0 0 NaN"),
+            ErrorKind::NonFinite,
+            "xyz",
+        );
+        fails(
+            &MINI.replace("<box size=\"0.1 0.2 0.3\"/>", "<box/>"),
+            ErrorKind::Format,
+            "'size'",
+        );
+        fails(
+            &MINI.replace("<link name=\"a\"/>", "<link name=\"a\"/><link name=\"b\"/>"),
+            ErrorKind::Format,
+            "duplicate link 'b'",
+        );
+        fails(
+            &MINI.replace(
+                "<limit lower=\"-1\" upper=\"1\" velocity=\"2\" effort=\"3\"/>",
+                "",
+            ),
             ErrorKind::Format,
             "needs a <limit>",
         );
         // Line numbers and the enclosing element: the bad <origin> is on line 5.
-        let e = Urdf::parse(&MINI.replace("rpy=\"0 0 1.5707963267948966\"", "rpy=\"a b c\"")).unwrap_err();
-        assert!(e.message().contains("line 5: <joint name='j'> <origin>: attribute 'rpy'"), "{e}");
+        let e = Urdf::parse(&MINI.replace("rpy=\"0 0 1.5707963267948966\"", "rpy=\"a b c\""))
+            .unwrap_err();
+        assert!(
+            e.message()
+                .contains("line 5: <joint name='j'> <origin>: attribute 'rpy'"),
+            "{e}"
+        );
     }
 }
