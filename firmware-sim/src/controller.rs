@@ -5,10 +5,10 @@
 //!
 //! | mode | entered by | accepts (besides `GetState`, `Heartbeat`, `Stop`, `ClearFault`) |
 //! |---|---|---|
-//! | `Idle` | start, end of a move with the hand open, `OpenHand`, `Stop`, `ClearFault` | `MoveJoints`, `SetPreshape`, `CloseHand`, `OpenHand`, `Lift` |
+//! | `Idle` | start, end of a move or `Stop` with the hand open, `OpenHand`, `ClearFault` | `MoveJoints`, `SetPreshape`, `CloseHand`, `OpenHand`, `Lift` |
 //! | `Moving` | `MoveJoints`, `Lift` | `MoveJoints` (re-target, same session), `SetPreshape` (hand open) |
 //! | `Grasping` | `CloseHand` | `OpenHand` |
-//! | `Holding` | fingers stalled or fully closed, end of a move with the hand closed | `MoveJoints`, `OpenHand`, `Lift` |
+//! | `Holding` | fingers stalled or fully closed, end of a move or `Stop` with the hand closed | `MoveJoints`, `OpenHand`, `Lift` |
 //! | `Fault` | watchdog, hardware fault | `ClearFault` only |
 //!
 //! Anything else is refused with [`ErrorCode::InvalidState`]. While a motion runs (`Moving`,
@@ -28,9 +28,9 @@ use crate::limits::Limits;
 use crate::robot::Robot;
 use heapless::Vec;
 use protograsp::wire::{
-    decode_payload, encode_frame, seq_newer, Ack, CommandKind, ErrorCode, FaultCause, Field,
-    Frame, HandMotion, Hello, Mode, Preshape, Request, Response, RobotState, Welcome, DOF,
-    MAX_FRAME_LEN, MIN_PROTOCOL_VERSION, PROTOCOL_VERSION,
+    decode_payload, encode_frame, seq_newer, Ack, CommandKind, ErrorCode, FaultCause, Field, Frame,
+    HandMotion, Hello, Mode, Preshape, Request, Response, RobotState, Welcome, DOF, MAX_FRAME_LEN,
+    MIN_PROTOCOL_VERSION, PROTOCOL_VERSION,
 };
 
 /// Number of host sessions remembered at once (least recently heard is forgotten first).

@@ -49,7 +49,8 @@ pub struct Options {
 }
 
 /// Usage text.
-pub const USAGE: &str = "usage: firmware-sim [--listen ADDR:PORT] [--allow-remote] [--serial [DEVICE]]
+pub const USAGE: &str =
+    "usage: firmware-sim [--listen ADDR:PORT] [--allow-remote] [--serial [DEVICE]]
                     [--watchdog-ms MS]
                     [--object MESH --object-pose tx,ty,tz,qw,qx,qy,qz --mass KG --friction MU]
        firmware-sim bench [--round-trips N] [--garbage-mib N]
@@ -63,7 +64,9 @@ fn parse_f64s(s: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
     match v {
         Ok(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
-        _ => Err(format!("{what}: expected {n} finite comma-separated numbers, got {s:?}")),
+        _ => Err(format!(
+            "{what}: expected {n} finite comma-separated numbers, got {s:?}"
+        )),
     }
 }
 
@@ -104,11 +107,10 @@ impl Options {
                 }
                 "--watchdog-ms" => {
                     let v = value(&mut i, "--watchdog-ms")?;
-                    o.watchdog_ms = v
-                        .parse()
-                        .ok()
-                        .filter(|&w| w > 0)
-                        .ok_or_else(|| format!("--watchdog-ms {v:?}: want a positive integer"))?;
+                    o.watchdog_ms =
+                        v.parse().ok().filter(|&w| w > 0).ok_or_else(|| {
+                            format!("--watchdog-ms {v:?}: want a positive integer")
+                        })?;
                 }
                 "--object" => mesh = Some(value(&mut i, "--object")?),
                 "--object-pose" => {
@@ -448,7 +450,8 @@ pub fn run(opts: &Options) -> Result<(), String> {
     let sim = Sim::start(cfg, opts.object.clone());
     let mut stdout = io::stdout();
     if let Some(addr) = opts.listen {
-        let listener = TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        let listener =
+            TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
         let local = listener.local_addr().map_err(|e| e.to_string())?;
         writeln!(stdout, "listening on {local}").map_err(|e| e.to_string())?;
         sim.serve_tcp(listener);
@@ -460,7 +463,8 @@ pub fn run(opts: &Options) -> Result<(), String> {
         }
         .map_err(|e| format!("serial: {e}"))?;
         writeln!(stdout, "serial on {}", serial.path).map_err(|e| e.to_string())?;
-        sim.serve_serial(serial).map_err(|e| format!("serial: {e}"))?;
+        sim.serve_serial(serial)
+            .map_err(|e| format!("serial: {e}"))?;
     }
     stdout.flush().map_err(|e| e.to_string())?;
     if let Some(o) = &opts.object {

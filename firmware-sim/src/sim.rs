@@ -276,6 +276,8 @@ fn fk(q: &[f64; DOF]) -> (DMat3, DVec3, [DVec3; DOF], [DVec3; DOF]) {
     (r, p, axes, pos)
 }
 
+// Dense matrix code reads best with indices.
+#[allow(clippy::needless_range_loop)]
 /// Solve `a x = b` for a 6x6 system by Gaussian elimination with partial pivoting.
 fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
     for c in 0..6 {
@@ -310,7 +312,8 @@ fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
 }
 
 /// Joints that put the flange `distance` metres higher than at `q` with the same orientation,
-/// by damped least squares; `None` if it does not converge to 0.1 mm / 1 mrad.
+/// by damped least squares; `None` if it does not converge to 10 um and 0.1 mrad.
+#[allow(clippy::needless_range_loop)]
 pub fn lift_ik(q: &[f64; DOF], distance: f64) -> Option<[f64; DOF]> {
     let (r0, p0) = flange_pose(q);
     let goal_p = p0 + DVec3::Z * distance;
@@ -330,14 +333,7 @@ pub fn lift_ik(q: &[f64; DOF], distance: f64) -> Option<[f64; DOF]> {
         }
         // Limit the task-space step for a stable iteration.
         let scale = (0.05 / ep.length().max(1e-12)).min(1.0);
-        let e = [
-            ep.x * scale,
-            ep.y * scale,
-            ep.z * scale,
-            er.x,
-            er.y,
-            er.z,
-        ];
+        let e = [ep.x * scale, ep.y * scale, ep.z * scale, er.x, er.y, er.z];
         let mut jac = [[0.0; DOF]; 6];
         for i in 0..DOF {
             let v = axes[i].cross(p - pos[i]);

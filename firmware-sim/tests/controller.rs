@@ -221,7 +221,10 @@ fn grasp_sequence_and_state_machine() {
     ) else {
         panic!()
     };
-    assert_eq!((a.command, a.mode, a.eta_ms), (CommandKind::MoveJoints, Mode::Moving, 1000));
+    assert_eq!(
+        (a.command, a.mode, a.eta_ms),
+        (CommandKind::MoveJoints, Mode::Moving, 1000)
+    );
     // Not while moving.
     assert!(matches!(
         refused(send(&mut c, &mut p, 2, Request::CloseHand { force: 10.0 })),
@@ -252,7 +255,12 @@ fn grasp_sequence_and_state_machine() {
         seq
     };
     assert!(matches!(
-        send(&mut c, &mut p, next(), Request::SetPreshape(Preshape::Cylindric)),
+        send(
+            &mut c,
+            &mut p,
+            next(),
+            Request::SetPreshape(Preshape::Cylindric)
+        ),
         Response::Ack(_)
     ));
     assert!(matches!(
@@ -534,7 +542,11 @@ fn fuzz_controller_with_mutated_frames() {
             .iter()
             .any(|o| f.windows(o.len() - 1).any(|w| w == &o[..o.len() - 1]));
         if !intact {
-            assert_eq!(c.stats().executed, before, "round {round}: altered frame executed");
+            assert_eq!(
+                c.stats().executed,
+                before,
+                "round {round}: altered frame executed"
+            );
         }
         seq += 2;
         if round % 50 == 0 {
@@ -556,7 +568,15 @@ fn fuzz_controller_with_hostile_values() {
     let mut p = Port::new();
     hello(&mut c, &mut p, 1);
     let lim = c.config().limits;
-    let specials = [f64::NAN, f64::INFINITY, -f64::INFINITY, 0.0, -0.0, 1e308, -1e-300];
+    let specials = [
+        f64::NAN,
+        f64::INFINITY,
+        -f64::INFINITY,
+        0.0,
+        -0.0,
+        1e308,
+        -1e-300,
+    ];
     let val = |rng: &mut Rng, scale: f64| -> f64 {
         if rng.below(10) == 0 {
             specials[rng.below(specials.len())]

@@ -126,7 +126,7 @@ pub enum ClientError {
         /// What was asked.
         request: &'static str,
         /// What came back.
-        response: Response,
+        response: Box<Response>,
     },
     /// The request could not be encoded.
     Encode(EncodeError),
@@ -292,7 +292,7 @@ impl<L: Link> Client<L> {
             Response::Error(code) => Err(ClientError::Refused(code)),
             other => Err(ClientError::Unexpected {
                 request: "Hello",
-                response: other,
+                response: Box::new(other),
             }),
         }
     }
@@ -329,7 +329,8 @@ impl<L: Link> Client<L> {
 
     fn exchange(&mut self, seq: u32, req: &Request) -> Result<Response, ClientError> {
         let mut frame = [0u8; MAX_FRAME_LEN + 1];
-        let n = encode_frame(self.version, seq, req, &mut frame[1..]).map_err(ClientError::Encode)?;
+        let n =
+            encode_frame(self.version, seq, req, &mut frame[1..]).map_err(ClientError::Encode)?;
         let start = Instant::now();
         let attempts = self.cfg.retries.saturating_add(1);
         for _ in 0..attempts {
@@ -404,7 +405,7 @@ impl<L: Link> Client<L> {
             Response::Error(code) => Err(ClientError::Refused(code)),
             other => Err(ClientError::Unexpected {
                 request: name,
-                response: other,
+                response: Box::new(other),
             }),
         }
     }
@@ -416,7 +417,7 @@ impl<L: Link> Client<L> {
             Response::Error(code) => Err(ClientError::Refused(code)),
             other => Err(ClientError::Unexpected {
                 request: "GetState",
-                response: other,
+                response: Box::new(other),
             }),
         }
     }

@@ -150,7 +150,7 @@ impl core::fmt::Display for DecodeError {
 /// Decode a postcard payload completely (trailing bytes are an error).
 pub fn decode_payload<'de, M: serde::Deserialize<'de>>(payload: &'de [u8]) -> Option<M> {
     match postcard::take_from_bytes::<M>(payload) {
-        Ok((m, rest)) if rest.is_empty() => Some(m),
+        Ok((m, [])) => Some(m),
         _ => None,
     }
 }

@@ -53,6 +53,10 @@ pub struct RoundTrip {
     pub p99: Duration,
     /// Median of the raw TCP echo baseline.
     pub echo_median: Duration,
+    /// Request frame bytes on the wire.
+    pub request_bytes: usize,
+    /// Reply frame bytes on the wire.
+    pub reply_bytes: usize,
 }
 
 /// `n` GetState round trips through the simulator's TCP server, and `n` round trips of a raw
@@ -126,6 +130,8 @@ pub fn round_trip(n: usize) -> Result<RoundTrip, String> {
         median: percentile(&times, 0.5),
         p99: percentile(&times, 0.99),
         echo_median: percentile(&echo, 0.5),
+        request_bytes: req_len,
+        reply_bytes: reply_len,
     })
 }
 
@@ -182,7 +188,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     println!("firmware-sim bench ({} round trips, {mib} MiB garbage)", n);
     let rt = round_trip(n)?;
     println!(
-        "round trip GetState over loopback TCP: median {:.1} us, p99 {:.1} us (raw TCP echo of the same sizes: median {:.1} us, ratio {:.2})",
+        "round trip GetState ({} B out, {} B back) over loopback TCP: median {:.1} us, p99 {:.1} us (raw TCP echo of the same sizes: median {:.1} us, ratio {:.2})",
+        rt.request_bytes,
+        rt.reply_bytes,
         us(rt.median),
         us(rt.p99),
         us(rt.echo_median),
