@@ -33,7 +33,84 @@ fn centred(points: Vec<DVec3>) -> Vec<DVec3> {
     points.into_iter().map(|p| p - c + DVec3::new(0.0, 0.0, 0.15)).collect()
 }
 
-pub fn run(quick: bool, demos: &Path) -> Result<(), Error> {
+pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
+    match only {
+        None => {
+            learning(quick, demos)?;
+            fitting(quick, demos)
+        }
+        Some("learn") => learning(quick, demos),
+        Some("fit") => fitting(quick, demos),
+        Some(o) => Err(Error::param(format!("--only must be learn or fit, got {o:?}"))),
+    }
+}
+
+fn on_table(m: &protograsp::TriMesh, x: f64, y: f64, yaw: f64) -> Pose {
+    let r = protograsp::geometry::DQuat::from_rotation_z(yaw);
+    let lo = m.vertices.iter().map(|v| (r * *v).z).fold(f64::INFINITY, f64::min);
+    Pose::new(r, DVec3::new(x, y, -lo))
+}
+
+/// Alignment accuracy and time, and whole-dictionary fit time, on rendered 640x480 snapshots.
+fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
+    use protograsp::fit::{add_s, align, fit, FitParams, SnapshotView};
+    use protograsp::render::{render, Camera, Placed, RenderOptions, Table};
+    use protograsp::snapshot::{prepare, PrepareParams};
+    let cam = Camera::look_at(DVec3::new(0.0, 0.0, 0.9), DVec3::new(0.6, 0.0, 0.05), DVec3::Z)?;
+    let objects = ["tomato_soup_can", "master_chef_can", "mustard_bottle", "bleach_cleanser", "cracker_box", "sugar_box", "potted_meat_can", "shampoo"];
+    let n = if quick { 4 } else { objects.len() };
+    println!("\n## align (rendered 640x480 Kinect-noise snapshots, camera 0.9 m up, table included; {} threads)", rayon::current_num_threads());
+    let mut errs = Vec::new();
+    let mut times = Vec::new();
+    for (k, name) in objects.iter().take(n).enumerate() {
+        let m = read_mesh_file(Path::new(&format!("data/meshes/ycb/{name}.obj")))?;
+        let truth = on_table(&m, 0.55 + 0.03 * (k % 3) as f64, -0.06 + 0.04 * (k % 4) as f64, 0.7 * k as f64);
+        let img = render(&cam, &[Placed::new(&m, truth)], &Table::rect(0.6, 0.0, 1.2, 0.8), &RenderOptions { seed: k as u64, ..Default::default() })?;
+        let cloud = img.cloud_camera();
+        let model = m.sample_surface(3000, 7)?;
+        let t0 = Instant::now();
+        let scene = prepare(&cloud, Some(cam.pose), &PrepareParams::default())?;
+        let t_prep = t0.elapsed().as_secs_f64();
+        let a = align(&model.points, model.normals.as_ref().unwrap(), &SnapshotView::new(&scene), &FitParams { seed: 1, ..Default::default() })?;
+        let t = t0.elapsed().as_secs_f64();
+        let e = add_s(&model.points, &a.pose, &truth);
+        println!("{name:18} ADD-S {:5.2} mm   {:.3} s (prepare {:.3} s)", e * 1e3, t, t_prep);
+        errs.push(e);
+        times.push(t);
+    }
+    errs.sort_by(f64::total_cmp);
+    times.sort_by(f64::total_cmp);
+    println!("median ADD-S {:.2} mm, worst {:.2} mm; median time {:.3} s, worst {:.3} s (Nuklei pe: 7.6 s, ~1 mm on a clean 6920-point scene)", errs[errs.len() / 2] * 1e3, errs[errs.len() - 1] * 1e3, times[times.len() / 2], times[times.len() - 1]);
+
+    if demos.exists() {
+        let bar = Bar::new(true);
+        let (dict, _) = learn_file(demos, &LearnParams::default(), &bar)?;
+        println!("\n## fit of the whole dictionary ({} prototypes) onto a 640x480 snapshot", dict.prototypes.len());
+        let arm = protograsp::kinematics::Chain::iiwa7()?;
+        for name in ["ycb-novel/mug", "tomato_soup_can"] {
+            let path = format!("data/meshes/{}.obj", if name.contains('/') { name.to_string() } else { format!("ycb/{name}") });
+            let Ok(m) = read_mesh_file(Path::new(&path)) else { continue };
+            let truth = on_table(&m, 0.6, 0.0, 0.5);
+            let img = render(&cam, &[Placed::new(&m, truth)], &Table::rect(0.6, 0.0, 1.2, 0.8), &RenderOptions::default())?;
+            let cloud = img.cloud_camera();
+            let t0 = Instant::now();
+            let scene = prepare(&cloud, Some(cam.pose), &PrepareParams::default())?;
+            let t_prep = t0.elapsed().as_secs_f64();
+            let r = fit(&dict, &SnapshotView::new(&scene), &arm, &FitParams::default(), &bar)?;
+            let t = t0.elapsed().as_secs_f64();
+            println!(
+                "{name:18} {:.3} s wall (prepare {:.3} s, fit {:.3} s); best: {}",
+                t,
+                t_prep,
+                t - t_prep,
+                r.best.as_ref().map(|b| format!("prototype #{} {} score {:.3}", b.prototype, b.preshape.name(), b.score)).unwrap_or_else(|| "none".into())
+            );
+        }
+    }
+    Ok(())
+}
+
+fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
     let reps = if quick { 5 } else { 31 };
     let mesh_a = read_mesh_file(Path::new("data/meshes/ycb/tomato_soup_can.obj"))?;
     let mesh_b = read_mesh_file(Path::new("data/meshes/ycb/master_chef_can.obj"))?;

@@ -136,6 +136,15 @@ enum Cmd {
         camera_pose: Option<String>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Annealing chains per prototype.
+        #[arg(long, default_value_t = 8)]
+        chains: usize,
+        /// Steps per chain.
+        #[arg(long, default_value_t = 1500)]
+        steps: usize,
+        /// Model points per evaluation in the chains.
+        #[arg(long, default_value_t = 120)]
+        chain_points: usize,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -180,6 +189,9 @@ enum Cmd {
         /// Demo file for the end-to-end learn figure.
         #[arg(long, default_value = "data/demos.json")]
         demos: PathBuf,
+        /// Only `learn` or `fit` figures.
+        #[arg(long)]
+        only: Option<String>,
     },
 }
 
@@ -358,8 +370,8 @@ fn run(cmd: Cmd) -> Result<(), Error> {
         }
         Cmd::CheckDemos { demos, json } => demos::check_file(&demos, json),
         Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
-        Cmd::Bench { quick, demos } => bench::run(quick, &demos),
-        Cmd::Fit { snapshot, dict, camera_pose, seed, json, quiet } => snap::fit(&snapshot, &dict, camera_pose.as_deref(), seed, json, quiet),
+        Cmd::Bench { quick, demos, only } => bench::run(quick, &demos, only.as_deref()),
+        Cmd::Fit { snapshot, dict, camera_pose, seed, chains, steps, chain_points, json, quiet } => snap::fit(&snapshot, &dict, camera_pose.as_deref(), seed, (chains, steps, chain_points), json, quiet),
         Cmd::Align { model, snapshot, camera_pose, seed, json } => snap::align(&model, &snapshot, camera_pose.as_deref(), seed, json),
         Cmd::Render { mesh, object_pose, camera_pose, out, no_noise, base_frame, seed } => snap::render(&mesh, &object_pose, &camera_pose, &out, !no_noise, base_frame, seed),
     }

@@ -25,12 +25,15 @@ fn read_dict(path: &Path) -> Result<Dictionary, Error> {
     Dictionary::from_json(&text).map_err(|e| e.context(path.display()))
 }
 
-pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, json: bool, quiet: bool) -> Result<(), Error> {
+pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chains, steps, chain_points): (usize, usize, usize), json: bool, quiet: bool) -> Result<(), Error> {
     let t0 = Instant::now();
     let cloud = read_cloud_file(snapshot)?;
     let dict = read_dict(dict)?;
     let camera = camera.map(|c| parse_pose(c, "--camera-pose")).transpose()?;
-    let params = FitParams { seed, ..Default::default() };
+    let mut params = FitParams { seed, ..Default::default() };
+    params.anneal.chains = chains;
+    params.anneal.steps = steps;
+    params.chain_points = chain_points;
     let bar = Bar::new(quiet || json);
     let (report, scene) = fit_snapshot(&dict, &cloud, camera, &params, &bar).map_err(|e| e.context(snapshot.display()))?;
     bar.finish();

@@ -47,6 +47,8 @@ pub struct FitParams {
     pub polish_points: usize,
     /// Polish steps.
     pub polish_steps: usize,
+    /// How many of the best chain results are polished (the best polished one wins).
+    pub polish_top: usize,
     /// Clearance kept between hand boxes and the table (m).
     pub table_clearance: f64,
     /// Seed (overrides the annealing seed).
@@ -59,9 +61,10 @@ impl Default for FitParams {
             sigma: crate::density::DEFAULT_SIGMA,
             anneal: AnnealParams::default(),
             score: ScoreParams::default(),
-            chain_points: 250,
+            chain_points: 120,
             polish_points: 1000,
             polish_steps: 150,
+            polish_top: 3,
             table_clearance: 0.0,
             seed: 0,
         }
@@ -108,6 +111,8 @@ pub struct PrototypeFit {
     pub refusals: Refusals,
     /// Objective evaluations spent.
     pub evaluations: u64,
+    /// Terms of the score at the best pose (fine model).
+    pub terms: Option<score::ScoreTerms>,
 }
 
 /// Summary of the scene a fit ran on.
@@ -194,6 +199,8 @@ pub fn fit(
         });
     }
     let surface = SurfaceField::build(scene.object_points(), params.sigma)?;
+    // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
+    let broad = SurfaceField::build(scene.object_points(), params.sigma * 2.0)?;
     let obstacles = SpatialGrid::build(scene.object_points(), 0.02)?;
     let world = World {
         obstacles: &obstacles,
@@ -224,7 +231,7 @@ pub fn fit(
         };
         let f_coarse = |t: &Pose| {
             evals.fetch_add(1, Ordering::Relaxed);
-            score(&coarse, t, &surface, scene, &params.score)
+            score(&coarse, t, &broad, scene, &params.score)
         };
         let f_fine = |t: &Pose| {
             evals.fetch_add(1, Ordering::Relaxed);
@@ -234,10 +241,8 @@ pub fn fit(
         let mut p = ap;
         p.seed = Rng::stream(params.seed, &[k as u64]).next_u64();
         let chains = run_chains(&f_coarse, &check, &g, pivot, &p)?;
-        let best = chains
-            .iter()
-            .filter(|c| c.value.is_finite())
-            .max_by(|a, b| a.value.total_cmp(&b.value));
+        let mut ranked: Vec<&anneal::ChainResult> = chains.iter().filter(|c| c.value.is_finite()).collect();
+        ranked.sort_by(|a, b| b.value.total_cmp(&a.value));
         let mut out = PrototypeFit {
             prototype: proto.id,
             preshape: proto.preshape,
@@ -247,14 +252,20 @@ pub fn fit(
             joints: None,
             refusals: Refusals::default(),
             evaluations: 0,
+            terms: None,
         };
-        if let Some(b) = best {
-            let (pose, val) = polish(&f_fine, &check, b.pose, pivot, &p, params.polish_steps);
+        let polished = ranked
+            .iter()
+            .take(params.polish_top.max(1))
+            .map(|c| polish(&f_fine, &check, c.pose, pivot, &p, params.polish_steps))
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((pose, val)) = polished {
             if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, &pose) {
                 out.score = Some(val);
                 out.part_pose = Some(pose);
                 out.wrist_pose = Some(pose.mul_pose(&proto.grasp.wrist_in_part));
                 out.joints = Some(q);
+                out.terms = Some(score::score_terms(&fine, &pose, &surface, scene, &params.score));
             }
         }
         out.refusals = Refusals {
@@ -347,6 +358,9 @@ impl SceneView for SnapshotView<'_> {
             Some(d) => d.visibility(self.camera_inverse.transform_point(x), tolerance),
         }
     }
+    fn depth_map(&self) -> Option<(&crate::snapshot::DepthMap, Pose)> {
+        self.scene.depth.as_ref().map(|d| (d, self.camera_inverse))
+    }
 }
 
 /// Prepare a snapshot and fit the dictionary with the default arm (KUKA LBR iiwa 7 R800).
@@ -384,7 +398,14 @@ pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneV
     let mut ap = params.anneal;
     ap.seed = params.seed;
     ap.validate()?;
-    let surface = SurfaceField::build(scene.all_points(), params.sigma)?;
+    // The scene near the segmented objects (table included), so the field stays small.
+    let region = if scene.object_points().is_empty() {
+        crate::geometry::Aabb::from_points(scene.all_points().iter())
+    } else {
+        crate::geometry::Aabb::from_points(scene.object_points().iter()).expanded(0.1)
+    };
+    let near: Vec<DVec3> = scene.all_points().iter().copied().filter(|p| region.contains(*p)).collect();
+    let surface = SurfaceField::build(&near, params.sigma)?;
     let coarse = Model::new(model_points, model_normals, params.chain_points);
     let fine = Model::new(model_points, model_normals, params.polish_points);
     let pivot = coarse.centroid();
@@ -397,8 +418,12 @@ pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneV
         .iter()
         .max_by(|a, b| a.value.total_cmp(&b.value))
         .ok_or_else(|| Error::new(ErrorKind::Empty, "no chain"))?;
-    let (pose, s) = polish(&ff, &any, b.pose, pivot, &ap, params.polish_steps);
-    Ok(Alignment { pose, score: s })
+    let (pose, _) = polish(&ff, &any, b.pose, pivot, &ap, params.polish_steps);
+    // Final polish on a field of half the bandwidth: sharper peak, finer pose.
+    let sharp = SurfaceField::build(&near, params.sigma * 0.5)?;
+    let fs = |t: &Pose| score(&fine, t, &sharp, scene, &params.score);
+    let (pose, _) = polish(&fs, &any, pose, pivot, &ap, params.polish_steps);
+    Ok(Alignment { pose, score: ff(&pose) })
 }
 
 /// ADD-S: the mean distance from each model point under `est` to the nearest model point under

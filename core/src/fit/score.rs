@@ -22,6 +22,7 @@
 use crate::density::DensityField;
 use crate::geometry::Pose;
 pub use crate::snapshot::Visibility;
+use crate::snapshot::DepthMap;
 use alloc::vec::Vec;
 use glam::{DVec3, Mat3, Vec3};
 
@@ -39,6 +40,11 @@ pub trait SceneView: Sync {
     fn camera_position(&self) -> Option<DVec3>;
     /// What the depth image says about `x`.
     fn visibility(&self, x: DVec3, tolerance: f64) -> Visibility;
+    /// The depth image and the base-to-camera transform, when there is one (lets the score
+    /// project whole models at once instead of asking [`visibility`](Self::visibility) per point).
+    fn depth_map(&self) -> Option<(&DepthMap, Pose)> {
+        None
+    }
 }
 
 /// Score parameters.
@@ -119,29 +125,91 @@ impl Model {
     }
 }
 
-/// Score of `model` at pose `t` in `scene`.
-pub fn score(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> f64 {
+/// The terms of a score, for reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ScoreTerms {
+    /// Model points.
+    pub points: usize,
+    /// Points facing the camera.
+    pub facing: usize,
+    /// Sum of `min(psi, 1)` over facing points that are seen (or without depth information).
+    pub surface: f64,
+    /// Facing points in observed free space.
+    pub free: usize,
+    /// Facing points hidden behind nearer surface.
+    pub occluded: usize,
+    /// The score.
+    pub score: f64,
+}
+
+/// Score of `model` at pose `t` in `scene`, with its terms.
+pub fn score_terms(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> ScoreTerms {
     let r = Mat3::from_quat(t.r.as_quat());
     let tt = t.t.as_vec3();
-    let cam = scene.camera_position().map(|c| c.as_vec3());
-    let (mut sum, mut facing) = (0.0f64, 0usize);
-    for (q, n) in model.points.iter().zip(&model.normals) {
-        let x = r * *q + tt;
-        let faces = match cam {
-            Some(c) => (r * *n).dot(c - x) > 0.0,
-            None => true,
-        };
-        if !faces {
-            continue;
-        }
-        facing += 1;
-        match scene.visibility(x.as_dvec3(), p.free_tolerance) {
-            Visibility::FreeSpace(_) => sum -= p.lambda,
-            Visibility::Seen(_) | Visibility::Unknown | Visibility::NoReturn => {
-                sum += surface.eval(x).min(1.0) as f64
+    let mut terms = ScoreTerms { points: model.points.len(), ..Default::default() };
+    if let Some((dm, base_to_cam)) = scene.depth_map() {
+        // Fast path: move the model straight into the camera frame in f32; the same nearest-
+        // pixel test as `DepthMap::visibility`.
+        let tc = base_to_cam.mul_pose(t);
+        let rc = Mat3::from_quat(tc.r.as_quat());
+        let tcc = tc.t.as_vec3();
+        let k = dm.intrinsics;
+        let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+        let (w, h) = (k.width as f32, k.height as f32);
+        let tol = p.free_tolerance as f32;
+        for (q, n) in model.points.iter().zip(&model.normals) {
+            let xc = rc * *q + tcc;
+            if (rc * *n).dot(-xc) <= 0.0 {
+                continue;
             }
-            _ => {}
+            terms.facing += 1;
+            let x = r * *q + tt;
+            if xc.z <= 0.0 {
+                terms.surface += surface.eval(x).min(1.0) as f64;
+                continue;
+            }
+            let u = libm::roundf(fx * xc.x / xc.z + cx);
+            let v = libm::roundf(fy * xc.y / xc.z + cy);
+            let measured = if u >= 0.0 && v >= 0.0 && u < w && v < h {
+                dm.depth[v as usize * k.width + u as usize]
+            } else {
+                f32::NAN
+            };
+            let diff = xc.z - measured;
+            if diff < -tol {
+                terms.free += 1;
+            } else if diff > tol {
+                terms.occluded += 1;
+            } else {
+                // Seen, or no measurement (NaN compares false both ways).
+                terms.surface += surface.eval(x).min(1.0) as f64;
+            }
+        }
+    } else {
+        let cam = scene.camera_position().map(|c| c.as_vec3());
+        for (q, n) in model.points.iter().zip(&model.normals) {
+            let x = r * *q + tt;
+            let faces = match cam {
+                Some(c) => (r * *n).dot(c - x) > 0.0,
+                None => true,
+            };
+            if !faces {
+                continue;
+            }
+            terms.facing += 1;
+            match scene.visibility(x.as_dvec3(), p.free_tolerance) {
+                Visibility::FreeSpace(_) => terms.free += 1,
+                Visibility::Occluded(_) => terms.occluded += 1,
+                _ => terms.surface += surface.eval(x).min(1.0) as f64,
+            }
         }
     }
-    sum / (facing.max(model.points.len() / 4).max(1)) as f64
+    terms.score = (terms.surface - p.lambda * terms.free as f64)
+        / (terms.facing.max(model.points.len() / 4).max(1)) as f64;
+    terms
+}
+
+/// Score of `model` at pose `t` in `scene` (see the module docs).
+pub fn score(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> f64 {
+    score_terms(model, t, surface, scene, p).score
 }
