@@ -1,15 +1,18 @@
 //! Normalised-cuts clustering (Shi and Malik 2000) in the embedding of Eq. 5 (paper III-D).
 //!
 //! The affinity is `W_ij = exp(-delta_ij^2 / (2 tau^2))` on embedded distances, with the
-//! scale rule `tau` = the median, over items, of the distance to their 7th nearest neighbour
-//! (or the farthest one for fewer than 8 items): local enough that tight clusters stay tight,
-//! global so that one number describes the data. The relaxed problem is solved spectrally
+//! scale rule `tau` = the median, over items, of the distance to their `m`-th nearest
+//! neighbour, `m = clamp(n / 4, 1, 7)`: local enough that tight clusters stay tight (a cluster
+//! of a quarter of the items or more keeps its neighbours inside), global so that one number
+//! describes the data. The relaxed problem is solved spectrally
 //! (Ng-Jordan-Weiss form): the top `k` eigenvectors of `D^-1/2 W D^-1/2`, rows normalised, then
 //! k-means with seeded k-means++ starts (the best of 16 by inertia).
 //!
 //! The number of clusters is given, or chosen by the largest eigengap of `D^-1/2 W D^-1/2`
-//! among `k = 1..=k_max` (the relaxation's own criterion: a gap after `k` eigenvalues near 1
-//! means `k` nearly disconnected groups). Labels are renumbered by first appearance.
+//! among `k = 2..=k_max` (the relaxation's own criterion: a gap after `k` eigenvalues near 1
+//! means `k` nearly disconnected groups; `k = 1` is never chosen automatically for 4 items or
+//! more, since a one-prototype dictionary is not a clustering). Labels are renumbered by first
+//! appearance.
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::rng::Rng;
@@ -92,7 +95,8 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
         ClusterCount::Fixed(k) => k,
         ClusterCount::Auto { max } => {
             let kmax = max.min(n - 1);
-            (1..=kmax)
+            let kmin = if n >= 4 { 2.min(kmax) } else { 1 };
+            (kmin..=kmax)
                 .max_by(|&a, &b| {
                     let ga = eigenvalues[a - 1] - eigenvalues[a];
                     let gb = eigenvalues[b - 1] - eigenvalues[b];
@@ -125,7 +129,7 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
 }
 
 fn scale(dist2: &[f64], n: usize) -> f64 {
-    let kth = 7.min(n - 1);
+    let kth = (n / 4).clamp(1, 7).min(n - 1);
     let mut per: Vec<f64> = (0..n)
         .map(|i| {
             let mut d: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| dist2[i * n + j].max(0.0)).collect();
@@ -259,6 +263,13 @@ mod tests {
             assert_eq!(c.k, 3, "{count:?}");
             assert_eq!(c.labels, renumber(&truth), "{count:?}");
         }
+    }
+
+    #[test]
+    fn two_blocks_of_two() {
+        let d = [0.0, 1.0, 25.0, 25.0, 1.0, 0.0, 25.0, 25.0, 25.0, 25.0, 0.0, 1.0, 25.0, 25.0, 1.0, 0.0];
+        let c = normalized_cuts(&d, 4, ClusterCount::Auto { max: 3 }, 1).unwrap();
+        assert_eq!(c.labels, vec![0, 0, 1, 1]);
     }
 
     #[test]
