@@ -32,6 +32,10 @@ use feasibility::{feasible, Refusal, Refusals, World};
 use score::{score, Model, SceneView, ScoreParams, SurfaceField};
 use serde::{Deserialize, Serialize};
 
+/// Object points farther than this from the robot base are out of the arm's reach (iiwa 7
+/// R800: 0.8 m to the wrist, plus the hand and the part) and ignored by the fit.
+pub const WORKSPACE_RADIUS: f64 = 1.2;
+
 /// Everything that controls a fit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FitParams {
@@ -190,6 +194,17 @@ pub fn fit(
         table_offset: td,
         camera: scene.camera_position().map(|c| c.to_array()),
     };
+    // Only what the hand can reach matters: object points within WORKSPACE_RADIUS of the base.
+    if scene.object_points().iter().all(|p| p.length() > WORKSPACE_RADIUS) {
+        return Ok(FitReport {
+            best: None,
+            reason: Some(alloc::format!(
+                "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
+            )),
+            prototypes: Vec::new(),
+            scene: summary,
+        });
+    }
     if scene.object_points().is_empty() {
         return Ok(FitReport {
             best: None,
@@ -198,9 +213,14 @@ pub fn fit(
             scene: summary,
         });
     }
-    let surface = SurfaceField::build(scene.object_points(), params.sigma)?;
+    let reachable: Vec<usize> = (0..scene.object_points().len())
+        .filter(|&i| scene.object_points()[i].length() <= WORKSPACE_RADIUS)
+        .collect();
+    let obj: Vec<DVec3> = reachable.iter().map(|&i| scene.object_points()[i]).collect();
+    let obj_n: Vec<DVec3> = reachable.iter().map(|&i| scene.object_normals()[i]).collect();
+    let surface = SurfaceField::build(&obj, params.sigma)?;
     // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
-    let broad = SurfaceField::build(scene.object_points(), params.sigma * 2.0)?;
+    let broad = SurfaceField::build(&obj, params.sigma * 2.0)?;
     let obstacles = SpatialGrid::build(scene.object_points(), 0.02)?;
     let world = World {
         obstacles: &obstacles,
@@ -237,7 +257,7 @@ pub fn fit(
             evals.fetch_add(1, Ordering::Relaxed);
             score(&fine, t, &surface, scene, &params.score)
         };
-        let g = |r: &mut Rng| global_proposal(&coarse, scene.object_points(), scene.object_normals(), r);
+        let g = |r: &mut Rng| global_proposal(&coarse, &obj, &obj_n, r);
         let mut p = ap;
         p.seed = Rng::stream(params.seed, &[k as u64]).next_u64();
         let chains = run_chains(&f_coarse, &check, &g, pivot, &p)?;
@@ -374,7 +394,18 @@ pub fn fit_snapshot(
     params: &FitParams,
     progress: &dyn Progress,
 ) -> Result<(FitReport, Scene)> {
-    let scene = prepare(cloud, camera_pose.or(cloud.viewpoint), &PrepareParams::default())?;
+    let params_prep = PrepareParams::default();
+    let scene = match (camera_pose, cloud.viewpoint) {
+        (Some(c), _) => prepare(cloud, Some(c), &params_prep)?,
+        (None, Some(v)) => match prepare(cloud, Some(v), &params_prep) {
+            Ok(s) => s,
+            // The viewpoint did not describe a base frame with the table below (PCL writes
+            // sensor conventions there too): place the robot by the default rule instead.
+            Err(e) if e.kind() == ErrorKind::NoConvergence => prepare(cloud, None, &params_prep)?,
+            Err(e) => return Err(e),
+        },
+        (None, None) => prepare(cloud, None, &params_prep)?,
+    };
     let arm = Chain::iiwa7()?;
     let report = fit(dict, &SnapshotView::new(&scene), &arm, params, progress)?;
     Ok((report, scene))

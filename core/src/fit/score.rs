@@ -73,9 +73,17 @@ pub struct SurfaceField {
 }
 
 impl SurfaceField {
-    /// Build from scene points (already cropped to the region of interest).
+    /// Build from scene points (already cropped to the region of interest). The grid spacing
+    /// is sigma / 2.5, coarsened (up to sigma) when the points span so much space that the grid
+    /// would exceed [`crate::density::MAX_CELLS`].
     pub fn build(points: &[DVec3], sigma: f64) -> crate::Result<Self> {
-        let field = DensityField::build(points, sigma, crate::density::DEFAULT_SPACING)?;
+        let b = crate::geometry::Aabb::from_points(points.iter()).expanded(crate::density::CUTOFF_SIGMAS * sigma + sigma);
+        let s = b.size();
+        let volume = (s.x * s.y * s.z).max(0.0);
+        let max_cells = crate::density::MAX_CELLS as f64 * 0.8;
+        let h_needed = libm::cbrt(volume / max_cells);
+        let spacing = (h_needed / sigma).max(crate::density::DEFAULT_SPACING).min(1.0);
+        let field = DensityField::build(points, sigma, spacing)?;
         // Median of phi_S at (a deterministic subset of) the scene points.
         let step = (points.len() / 2000).max(1);
         let mut v: Vec<f32> = points.iter().step_by(step).map(|p| field.eval(p.as_vec3())).collect();
