@@ -38,7 +38,7 @@
 //! on the depth error's standard deviation is about `sqrt(sigma_z^2 + dz^2 / 12)` (2.09 mm at
 //! 1 m, 11 % above `sigma_z`); turn [`DepthNoise::quantize`] off for a total that is exactly
 //! `sigma_z`. Deviates are drawn pixel by pixel in row-major order from one
-//! [`Rng`](crate::rng::Rng) seeded by [`RenderOptions::seed`]. Lateral noise, incidence-angle
+//! [`Rng`] seeded by [`RenderOptions::seed`]. Lateral noise, incidence-angle
 //! effects and the projector's shadow are not modelled.
 //!
 //! ```
@@ -54,6 +54,10 @@
 //! assert_eq!((world.width, world.height), (640, 480));
 //! assert!(world.points.iter().filter(|p| p.is_finite()).all(|p| p.z.abs() < 1e-9));
 //! ```
+
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![allow(clippy::needless_range_loop)]
 
 use crate::cloud::PointCloud;
 use crate::error::{Error, ErrorKind, Result};
@@ -125,7 +129,11 @@ impl Intrinsics {
         if !(self.cx.is_finite() && self.cy.is_finite()) {
             return Err(Error::new(
                 ErrorKind::NonFinite,
-                alloc::format!("camera principal point ({}, {}) is not finite", self.cx, self.cy),
+                alloc::format!(
+                    "camera principal point ({}, {}) is not finite",
+                    self.cx,
+                    self.cy
+                ),
             ));
         }
         Ok(())
@@ -276,7 +284,10 @@ impl Camera {
     /// Errors: [`ErrorKind::NonFinite`] for non-finite input, [`ErrorKind::InvalidParameter`]
     /// when `eye == target` or `up` is parallel to the viewing direction.
     pub fn look_at(eye: DVec3, target: DVec3, up: DVec3) -> Result<Camera> {
-        Ok(Camera::new(Intrinsics::KINECT, look_at_pose(eye, target, up)?))
+        Ok(Camera::new(
+            Intrinsics::KINECT,
+            look_at_pose(eye, target, up)?,
+        ))
     }
 
     /// The same camera with other intrinsics.
@@ -578,7 +589,10 @@ pub fn render(
     let k = camera.intrinsics;
     k.validate()?;
     if !camera.pose.is_finite() {
-        return Err(Error::new(ErrorKind::NonFinite, "render: camera pose is not finite"));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            "render: camera pose is not finite",
+        ));
     }
     if !(opts.min_range.is_finite()
         && opts.max_range.is_finite()
@@ -596,14 +610,19 @@ pub fn render(
     }
     if let Table::Rect { center, size } = table {
         if !(center[0].is_finite() && center[1].is_finite()) {
-            return Err(Error::new(ErrorKind::NonFinite, "render: table centre is not finite"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "render: table centre is not finite",
+            ));
         }
         crate::error::positive("table size x", size[0])?;
         crate::error::positive("table size y", size[1])?;
     }
     let mut total_faces = 0usize;
     for (i, o) in objects.iter().enumerate() {
-        o.mesh.validate().map_err(|e| e.context(alloc::format!("render: object {i}")))?;
+        o.mesh
+            .validate()
+            .map_err(|e| e.context(alloc::format!("render: object {i}")))?;
         if !o.pose.is_finite() {
             return Err(Error::new(
                 ErrorKind::NonFinite,
@@ -636,7 +655,11 @@ pub fn render(
         vcam.extend(o.mesh.vertices.iter().map(|v| m * *v + t.t));
         let label = LABEL_OBJECT0 + oi as u32;
         for f in &o.mesh.faces {
-            let tri = [vcam[f[0] as usize], vcam[f[1] as usize], vcam[f[2] as usize]];
+            let tri = [
+                vcam[f[0] as usize],
+                vcam[f[1] as usize],
+                vcam[f[2] as usize],
+            ];
             let n = r.triangle(tri, face_id, label);
             if opts.normals {
                 r.face_normals.push(n);
@@ -661,7 +684,12 @@ pub fn render(
         let corner = |sx: f64, sy: f64| {
             cam_inv.transform_point(DVec3::new(c[0] + sx * h[0], c[1] + sy * h[1], 0.0))
         };
-        let q = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
+        let q = [
+            corner(-1.0, -1.0),
+            corner(1.0, -1.0),
+            corner(1.0, 1.0),
+            corner(-1.0, 1.0),
+        ];
         r.triangle([q[0], q[1], q[2]], TABLE_FACE, LABEL_TABLE);
         r.triangle([q[0], q[2], q[3]], TABLE_FACE, LABEL_TABLE);
     }
@@ -794,7 +822,12 @@ impl Raster {
             return unit;
         }
         let sgn = if area > 0.0 { 1.0 } else { -1.0 };
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for i in 0..np {
             x0 = x0.min(px[i]);
             x1 = x1.max(px[i]);
@@ -871,17 +904,26 @@ mod tests {
 
     #[test]
     fn look_at_axes() {
-        let c = Camera::look_at(DVec3::new(0.0, 0.0, 1.0), DVec3::new(1.0, 0.0, 1.0), DVec3::Z).unwrap();
+        let c = Camera::look_at(
+            DVec3::new(0.0, 0.0, 1.0),
+            DVec3::new(1.0, 0.0, 1.0),
+            DVec3::Z,
+        )
+        .unwrap();
         let r = c.pose;
         assert!((r.transform_vector(DVec3::Z) - DVec3::X).length() < 1e-12);
         assert!((r.transform_vector(DVec3::Y) + DVec3::Z).length() < 1e-12);
         assert!((r.transform_vector(DVec3::X) + DVec3::Y).length() < 1e-12);
         assert_eq!(
-            Camera::look_at(DVec3::ZERO, DVec3::Z, DVec3::Z).unwrap_err().kind(),
+            Camera::look_at(DVec3::ZERO, DVec3::Z, DVec3::Z)
+                .unwrap_err()
+                .kind(),
             ErrorKind::InvalidParameter
         );
         assert_eq!(
-            Camera::look_at(DVec3::ZERO, DVec3::ZERO, DVec3::Z).unwrap_err().kind(),
+            Camera::look_at(DVec3::ZERO, DVec3::ZERO, DVec3::Z)
+                .unwrap_err()
+                .kind(),
             ErrorKind::InvalidParameter
         );
     }
@@ -902,9 +944,14 @@ mod tests {
         let img = render(&cam, &[], &Table::Infinite, &RenderOptions::default()).unwrap();
         let (k, rms) = Intrinsics::estimate(&img.cloud_camera()).unwrap();
         assert!(rms < 1e-6, "{rms}");
-        assert!((k.fx - 525.0).abs() < 1e-6 && (k.cy - 239.5).abs() < 1e-6, "{k:?}");
+        assert!(
+            (k.fx - 525.0).abs() < 1e-6 && (k.cy - 239.5).abs() < 1e-6,
+            "{k:?}"
+        );
         assert_eq!(
-            Intrinsics::estimate(&PointCloud::from_points(vec![DVec3::Z])).unwrap_err().kind(),
+            Intrinsics::estimate(&PointCloud::from_points(vec![DVec3::Z]))
+                .unwrap_err()
+                .kind(),
             ErrorKind::Unsupported
         );
     }

@@ -17,7 +17,8 @@
 //!   visited; a cell whose centre is farther than its half diagonal outside the box (in the
 //!   box's own axes) is skipped, and the points of the remaining cells get the exact test.
 //!   `any_in_obb` stops at the first point found;
-//! - [`nearest`](SpatialGrid::nearest) within a maximum radius, by expanding shells of cells;
+//! - [`nearest`](SpatialGrid::nearest) within a maximum radius, by radius queries of doubling
+//!   radius;
 //! - [`k_nearest`](SpatialGrid::k_nearest) within a maximum radius.
 //!
 //! Determinism: the `Vec`-returning queries give indices in increasing order (nearest-first for
@@ -36,6 +37,9 @@
 //! assert_eq!(g.count_in_obb(&b), 8);
 //! assert_eq!(g.nearest(DVec3::splat(-0.001), 0.1).unwrap().0, 0);
 //! ```
+
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{Aabb, DMat3, DVec3, Obb};
@@ -389,70 +393,29 @@ impl SpatialGrid {
     }
 
     /// The nearest point within `max_r` of `x` as `(index, distance)` (ties: smaller index).
+    ///
+    /// Radius queries of doubling radius (one cell, two, four, ... up to `max_r`) until one
+    /// finds a point: the cost is that of a radius query about twice the nearest distance.
     pub fn nearest(&self, x: DVec3, max_r: f64) -> Option<(usize, f64)> {
         if self.points.is_empty() || !(max_r >= 0.0) || !x.is_finite() {
             return None;
         }
-        let (l, h) = self.cell_range(x - DVec3::splat(max_r), x + DVec3::splat(max_r))?;
-        // Cell of x, not clamped (it may lie outside the grid).
-        let q = (x - self.origin) * self.inv_cell;
-        let cx = [libm::floor(q.x), libm::floor(q.y), libm::floor(q.z)];
-        let ci = [cx[0] as i64, cx[1] as i64, cx[2] as i64];
-        let max_r2 = max_r * max_r;
-        let mut best: Option<(f64, u32)> = None;
-        // Shell k holds the cells at Chebyshev distance k from x's cell; every point in it is
-        // at least (k - 1) * cell from x.
-        let kmax = {
-            let mut m = 0i64;
-            for a in 0..3 {
-                m = m.max((ci[a] - l[a] as i64).abs()).max((h[a] as i64 - ci[a]).abs());
-            }
-            m
-        };
-        for k in 0..=kmax {
-            if let Some((d2, _)) = best {
-                let reach = (k - 1) as f64 * self.cell;
-                if k > 0 && d2 <= reach * reach {
-                    break;
+        let mut r = self.cell.min(max_r);
+        loop {
+            let mut best: Option<(f64, usize)> = None;
+            self.for_each_within_radius(x, r, |i, d2| {
+                if best.is_none_or(|b| (d2, i) < b) {
+                    best = Some((d2, i));
                 }
+            });
+            if let Some((d2, i)) = best {
+                return Some((i, libm::sqrt(d2)));
             }
-            let lo = |a: usize| (ci[a] - k).max(l[a] as i64);
-            let hi = |a: usize| (ci[a] + k).min(h[a] as i64);
-            for z in lo(2)..=hi(2) {
-                let zs = (z - ci[2]).abs() == k;
-                for y in lo(1)..=hi(1) {
-                    let ys = zs || (y - ci[1]).abs() == k;
-                    let mut visit = |x0: i64, x1: i64| {
-                        if x0 > x1 {
-                            return;
-                        }
-                        let (s, e) = self.row_points(x0 as u64, x1 as u64, y as u64, z as u64);
-                        for j in s..e {
-                            let d2 = (self.points[j] - x).length_squared();
-                            if d2 <= max_r2 {
-                                let cand = (d2, self.index[j]);
-                                if best.is_none_or(|b| cand < b) {
-                                    best = Some(cand);
-                                }
-                            }
-                        }
-                    };
-                    if ys {
-                        visit(lo(0), hi(0));
-                    } else {
-                        // Only the two ends of the row belong to shell k.
-                        let (a, b) = (ci[0] - k, ci[0] + k);
-                        if a >= lo(0) && a <= hi(0) {
-                            visit(a, a);
-                        }
-                        if b >= lo(0) && b <= hi(0) && b != a {
-                            visit(b, b);
-                        }
-                    }
-                }
+            if r >= max_r {
+                return None;
             }
+            r = (2.0 * r).min(max_r);
         }
-        best.map(|(d2, i)| (i as usize, libm::sqrt(d2)))
     }
 
     /// Visit the stored points that may lie in `b`; `f(stored_slot)` returns true to stop.
@@ -486,7 +449,7 @@ impl SpatialGrid {
         // `(y, z)` is within cell / sqrt(2) of the row's centre line, so its `x` lies where that
         // line crosses the box grown by cell / sqrt(2).
         let g_level = half + DVec3::splat(0.5 * cell);
-        let g_line = half + DVec3::splat(0.707_106_781_2 * cell);
+        let g_line = half + DVec3::splat(core::f64::consts::FRAC_1_SQRT_2 * cell);
         let mut corners = [DVec3::ZERO; 8];
         for (i, k) in corners.iter_mut().enumerate() {
             let sgn = DVec3::new(
@@ -498,6 +461,7 @@ impl SpatialGrid {
         }
         // Box-axes direction of world x, and its inverse per axis.
         let a = rt * DVec3::X;
+        let inv_a = DVec3::new(1.0 / a.x, 1.0 / a.y, 1.0 / a.z);
         let to_cell = |v: f64, axis: usize| libm::floor((v - o[axis]) * self.inv_cell);
         for z in l[2]..=h[2] {
             let zc = o.z + (z as f64 + 0.5) * cell;
@@ -538,8 +502,8 @@ impl SpatialGrid {
                             xa = f64::INFINITY;
                         }
                     } else {
-                        let t1 = (-g_line[i] - q0[i]) / a[i];
-                        let t2 = (g_line[i] - q0[i]) / a[i];
+                        let t1 = (-g_line[i] - q0[i]) * inv_a[i];
+                        let t2 = (g_line[i] - q0[i]) * inv_a[i];
                         xa = xa.max(t1.min(t2));
                         xb = xb.min(t1.max(t2));
                     }
@@ -637,8 +601,9 @@ mod tests {
             for _ in 0..50 {
                 let x = DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 1.2 - 0.1;
                 let rad = 0.02 + 0.1 * r.uniform();
-                let brute: Vec<usize> =
-                    (0..pts.len()).filter(|&i| (pts[i] - x).length() <= rad).collect();
+                let brute: Vec<usize> = (0..pts.len())
+                    .filter(|&i| (pts[i] - x).length() <= rad)
+                    .collect();
                 assert_eq!(g.within_radius(x, rad), brute);
                 let nn = (0..pts.len())
                     .map(|i| ((pts[i] - x).length(), i))
@@ -667,7 +632,9 @@ mod tests {
             ErrorKind::InvalidParameter
         );
         assert_eq!(
-            SpatialGrid::build(&[DVec3::ZERO, DVec3::splat(1e6)], 1e-3).unwrap_err().kind(),
+            SpatialGrid::build(&[DVec3::ZERO, DVec3::splat(1e6)], 1e-3)
+                .unwrap_err()
+                .kind(),
             ErrorKind::InvalidParameter
         );
         let g = SpatialGrid::build(&[], 0.1).unwrap();

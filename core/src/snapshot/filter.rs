@@ -1,5 +1,8 @@
 //! Dropping invalid points and voxel-grid downsampling.
 
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::cloud::PointCloud;
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{Aabb, DVec3};

@@ -6,7 +6,9 @@
 //!
 //! 1. **Camera frame.** The cloud's points are in a frame `C`; `cloud.viewpoint` (when set)
 //!    is the camera pose in `C`, otherwise `C` is the camera's optical frame (`x` right, `y`
-//!    down, `z` forward: a Kinect PCD). Points go to the camera frame.
+//!    down, `z` forward: a Kinect PCD). Points go to the camera frame. A viewpoint that has
+//!    most points behind it while the cloud frame's origin has them in front is taken for a
+//!    display convention and ignored ([`Scene::viewpoint_ignored`]).
 //! 2. **Invalid points.** NaN points are dropped ([`finite_points`], which keeps the pixel of
 //!    each point), and so are points farther than [`PrepareParams::max_distance`].
 //! 3. **Depth image.** For an organised cloud the camera-frame depth `z` of every pixel is kept
@@ -18,7 +20,9 @@
 //! 5. **Table plane** by seeded RANSAC on the voxel centroids then least squares on the
 //!    full-resolution inliers ([`fit_plane_ransac`], [`refine_plane`]); the normal points to
 //!    the camera's side. With a known camera pose, hypotheses must lie within
-//!    [`PlaneParams::max_tilt`] of [`PrepareParams::table_normal_hint`] (base frame).
+//!    [`PlaneParams::max_tilt`] of [`PrepareParams::table_normal_hint`] (base frame);
+//!    without, their normal must not point down in the image
+//!    ([`PrepareParams::camera_upright`]).
 //! 6. **Normals**: table points (within [`PrepareParams::table_margin`] of the plane) get the
 //!    plane's normal, the others PCA over their neighbours ([`estimate_normals_at`]), facing
 //!    the camera.
@@ -50,6 +54,9 @@
 //! assert!(matches!(scene.visibility(DVec3::new(0.0, 0.0, 0.1)), Visibility::Seen(_)));
 //! assert!(matches!(scene.visibility(DVec3::new(0.0, 0.0, 0.2)), Visibility::FreeSpace(_)));
 //! ```
+
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod filter;
 mod normals;
@@ -86,6 +93,11 @@ pub struct PrepareParams {
     /// Expected table normal in the base frame, used only when the camera pose is given
     /// (`+z`), with [`PlaneParams::max_tilt`].
     pub table_normal_hint: DVec3,
+    /// With the camera pose unknown, assume an upright camera (rolled less than about 80
+    /// degrees): table hypotheses whose normal, toward the camera, points down in the image by
+    /// more than 10 degrees (`n . (-y) < -sin 10 deg`) are rejected (true). This keeps
+    /// the table when a larger background plane (a wall, a far floor) fills the image.
+    pub camera_upright: bool,
     /// Points at most this high above the table plane are table (and removed), metres (0.01).
     pub table_margin: f64,
     /// Keep only points that project inside the table's convex hull (true).
@@ -120,6 +132,7 @@ impl Default for PrepareParams {
             normals: NormalParams::default(),
             plane: PlaneParams::default(),
             table_normal_hint: DVec3::Z,
+            camera_upright: true,
             table_margin: 0.01,
             crop_to_table: true,
             table_hull_margin: 0.03,
@@ -144,7 +157,9 @@ impl PrepareParams {
         positive("normal radius", self.normals.radius)?;
         self.plane.validate()?;
         if !self.table_normal_hint.is_finite() || !(self.table_normal_hint.length() > 1e-12) {
-            return Err(Error::param("table_normal_hint must be finite and non-zero"));
+            return Err(Error::param(
+                "table_normal_hint must be finite and non-zero",
+            ));
         }
         for (name, v) in [
             ("table_margin", self.table_margin),
@@ -204,7 +219,8 @@ pub struct DepthMap {
     pub intrinsics: Intrinsics,
     /// Row-major depth per pixel, metres (NaN where nothing was measured).
     pub depth: Vec<f32>,
-    /// RMS reprojection error of the cloud's points with these intrinsics, pixels.
+    /// RMS reprojection error of the cloud's points with fitted intrinsics, pixels (NaN when
+    /// the intrinsics were given).
     pub reprojection_rms: f64,
 }
 
@@ -215,7 +231,10 @@ impl DepthMap {
     /// Errors: [`ErrorKind::Unsupported`] for an unorganised cloud, [`ErrorKind::Mismatch`]
     /// when the given intrinsics' size differs from the cloud's, errors of
     /// [`Intrinsics::estimate`].
-    pub fn from_camera_cloud(cloud: &PointCloud, intrinsics: Option<Intrinsics>) -> Result<DepthMap> {
+    pub fn from_camera_cloud(
+        cloud: &PointCloud,
+        intrinsics: Option<Intrinsics>,
+    ) -> Result<DepthMap> {
         if !cloud.is_organized() {
             return Err(Error::new(
                 ErrorKind::Unsupported,
@@ -248,7 +267,13 @@ impl DepthMap {
         let depth = cloud
             .points
             .iter()
-            .map(|p| if p.is_finite() && p.z > 0.0 { p.z as f32 } else { f32::NAN })
+            .map(|p| {
+                if p.is_finite() && p.z > 0.0 {
+                    p.z as f32
+                } else {
+                    f32::NAN
+                }
+            })
             .collect();
         Ok(DepthMap {
             intrinsics,
@@ -310,6 +335,9 @@ pub struct Scene {
     pub camera_pose: Pose,
     /// Whether `camera_pose` is the default placement (the caller gave none).
     pub camera_pose_estimated: bool,
+    /// Whether the cloud's `viewpoint` was ignored because most points lay behind it while
+    /// they lie in front of the cloud frame's origin (see [`prepare`], step 1).
+    pub viewpoint_ignored: bool,
     /// Segmented objects, largest first.
     pub objects: Vec<ObjectCluster>,
     /// Organised depth for visibility tests (None for unorganised clouds).
@@ -358,18 +386,49 @@ impl Scene {
 /// cloud without a finite point within range, [`ErrorKind::NonFinite`] for a non-finite
 /// viewpoint or camera pose, [`ErrorKind::Mismatch`] for intrinsics whose size differs from
 /// the cloud's, [`ErrorKind::NoConvergence`] when no table plane is found.
-pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PrepareParams) -> Result<Scene> {
+pub fn prepare(
+    cloud: &PointCloud,
+    camera_pose: Option<Pose>,
+    params: &PrepareParams,
+) -> Result<Scene> {
     params.validate()?;
     cloud.require_finite("snapshot")?;
     let vp = cloud.viewpoint.unwrap_or(Pose::IDENTITY);
     if !vp.is_finite() {
-        return Err(Error::new(ErrorKind::NonFinite, "snapshot: cloud viewpoint is not finite"));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            "snapshot: cloud viewpoint is not finite",
+        ));
     }
     if let Some(p) = &camera_pose {
         if !p.is_finite() {
-            return Err(Error::new(ErrorKind::NonFinite, "snapshot: camera pose is not finite"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "snapshot: camera pose is not finite",
+            ));
         }
     }
+    // A viewpoint with most points behind it, when the cloud's own frame has them in front, is
+    // a display convention (PCL's stereo test cloud has a half turn about x): ignore it.
+    let in_front = |t: &Pose| {
+        cloud
+            .points
+            .iter()
+            .filter(|p| p.is_finite() && t.transform_point(**p).z > 0.0)
+            .count()
+    };
+    let mut viewpoint_ignored = false;
+    let vp = if vp != Pose::IDENTITY {
+        let n = cloud.finite_count();
+        if 2 * in_front(&vp.inverse()) < n && 2 * in_front(&Pose::IDENTITY) >= n {
+            viewpoint_ignored = true;
+            Pose::IDENTITY
+        } else {
+            vp
+        }
+    } else {
+        vp
+    };
     let to_cam = vp.inverse();
     let cam_cloud = if vp == Pose::IDENTITY {
         None
@@ -381,7 +440,10 @@ pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PreparePa
     // Depth image.
     let depth = if cloud.is_organized() {
         match DepthMap::from_camera_cloud(cam_cloud_ref, params.intrinsics) {
-            Ok(d) if params.intrinsics.is_some() || d.reprojection_rms <= params.max_reprojection_rms => {
+            Ok(d)
+                if params.intrinsics.is_some()
+                    || d.reprojection_rms <= params.max_reprojection_rms =>
+            {
                 Some(d)
             }
             Ok(_) => None,
@@ -416,7 +478,9 @@ pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PreparePa
         Some(cp) => Some(cp.r.conjugate() * params.table_normal_hint.normalize()),
         None => pp.up_hint,
     };
-    pp.min_inliers = pp.min_inliers.min(params.plane.min_inliers);
+    if camera_pose.is_none() && params.camera_upright && pp.half_space.is_none() {
+        pp.half_space = Some((DVec3::NEG_Y, -libm::sin(10f64.to_radians())));
+    }
     let coarse = fit_plane_ransac(&pts, DVec3::ZERO, &pp).map_err(|e| e.context("table plane"))?;
     let fine = refine_plane(
         &raw,
@@ -464,13 +528,19 @@ pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PreparePa
     let (camera_pose, estimated) = match camera_pose {
         Some(p) => (p, false),
         None => {
-            let focus = clusters.first().map(|c| {
-                c.iter().map(|&i| pts[i]).sum::<DVec3>() / c.len() as f64
-            });
-            (default_camera_pose_from_table(&table_cam, focus, params.reach)?, true)
+            let focus = clusters
+                .first()
+                .map(|c| c.iter().map(|&i| pts[i]).sum::<DVec3>() / c.len() as f64);
+            (
+                default_camera_pose_from_table(&table_cam, focus, params.reach)?,
+                true,
+            )
         }
     };
-    let points: Vec<DVec3> = pts.iter().map(|p| camera_pose.transform_point(*p)).collect();
+    let points: Vec<DVec3> = pts
+        .iter()
+        .map(|p| camera_pose.transform_point(*p))
+        .collect();
     let normals: Vec<DVec3> = normals_cam
         .iter()
         .map(|n| camera_pose.transform_vector(*n))
@@ -490,7 +560,12 @@ pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PreparePa
         objects.push(ObjectCluster::new(&points, c, &table));
     }
     let table_outline = hull
-        .map(|h| h.vertices().into_iter().map(|v| camera_pose.transform_point(v)).collect())
+        .map(|h| {
+            h.vertices()
+                .into_iter()
+                .map(|v| camera_pose.transform_point(v))
+                .collect()
+        })
         .unwrap_or_default();
 
     Ok(Scene {
@@ -503,6 +578,7 @@ pub fn prepare(cloud: &PointCloud, camera_pose: Option<Pose>, params: &PreparePa
         table_outline,
         camera_pose,
         camera_pose_estimated: estimated,
+        viewpoint_ignored,
         objects,
         depth,
         visibility_tolerance: params.visibility_tolerance,
@@ -516,19 +592,50 @@ mod tests {
     #[test]
     fn bad_clouds_give_typed_errors() {
         let p = PrepareParams::default();
-        assert_eq!(prepare(&PointCloud::default(), None, &p).unwrap_err().kind(), ErrorKind::Empty);
+        assert_eq!(
+            prepare(&PointCloud::default(), None, &p)
+                .unwrap_err()
+                .kind(),
+            ErrorKind::Empty
+        );
         let nan = PointCloud::from_points(vec![DVec3::NAN; 10]);
-        assert_eq!(prepare(&nan, None, &p).unwrap_err().kind(), ErrorKind::Empty);
-        let line = PointCloud::from_points((0..500).map(|i| DVec3::new(0.0, 0.0, 1.0 + i as f64 * 1e-3)).collect());
-        assert_eq!(prepare(&line, None, &p).unwrap_err().kind(), ErrorKind::NoConvergence);
+        assert_eq!(
+            prepare(&nan, None, &p).unwrap_err().kind(),
+            ErrorKind::Empty
+        );
+        let line = PointCloud::from_points(
+            (0..500)
+                .map(|i| DVec3::new(0.0, 0.0, 1.0 + i as f64 * 1e-3))
+                .collect(),
+        );
+        assert_eq!(
+            prepare(&line, None, &p).unwrap_err().kind(),
+            ErrorKind::NoConvergence
+        );
         let far = PointCloud::from_points(vec![DVec3::new(0.0, 0.0, 100.0); 10]);
-        assert_eq!(prepare(&far, None, &p).unwrap_err().kind(), ErrorKind::Empty);
+        assert_eq!(
+            prepare(&far, None, &p).unwrap_err().kind(),
+            ErrorKind::Empty
+        );
         let bad = PrepareParams { voxel: -1.0, ..p };
-        assert_eq!(prepare(&far, None, &bad).unwrap_err().kind(), ErrorKind::InvalidParameter);
-        let bad = PrepareParams { min_cluster_points: 10, max_cluster_points: 5, ..p };
-        assert_eq!(prepare(&far, None, &bad).unwrap_err().kind(), ErrorKind::InvalidParameter);
+        assert_eq!(
+            prepare(&far, None, &bad).unwrap_err().kind(),
+            ErrorKind::InvalidParameter
+        );
+        let bad = PrepareParams {
+            min_cluster_points: 10,
+            max_cluster_points: 5,
+            ..p
+        };
+        assert_eq!(
+            prepare(&far, None, &bad).unwrap_err().kind(),
+            ErrorKind::InvalidParameter
+        );
         let mut vp = PointCloud::from_points(vec![DVec3::Z; 10]);
         vp.viewpoint = Some(Pose::from_translation(DVec3::splat(f64::NAN)));
-        assert_eq!(prepare(&vp, None, &p).unwrap_err().kind(), ErrorKind::NonFinite);
+        assert_eq!(
+            prepare(&vp, None, &p).unwrap_err().kind(),
+            ErrorKind::NonFinite
+        );
     }
 }

@@ -1,6 +1,9 @@
 //! Surface normals by principal component analysis over neighbourhoods, oriented toward the
 //! viewpoint.
 
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::DVec3;
 use crate::spatial::SpatialGrid;
@@ -39,10 +42,10 @@ pub(crate) fn sym3_eigen(m: [[f64; 3]; 3]) -> ([f64; 3], [DVec3; 3]) {
                 row[p] = c * akp - s * akq;
                 row[q] = s * akp + c * akq;
             }
+            let (rp, rq) = (a[p], a[q]);
             for k in 0..3 {
-                let (apk, aqk) = (a[p][k], a[q][k]);
-                a[p][k] = c * apk - s * aqk;
-                a[q][k] = s * apk + c * aqk;
+                a[p][k] = c * rp[k] - s * rq[k];
+                a[q][k] = s * rp[k] + c * rq[k];
             }
             for row in v.iter_mut() {
                 let (vkp, vkq) = (row[p], row[q]);
@@ -117,7 +120,10 @@ pub fn estimate_normals_at(
         )));
     }
     if !viewpoint.is_finite() {
-        return Err(Error::new(ErrorKind::NonFinite, "normals: viewpoint is not finite"));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            "normals: viewpoint is not finite",
+        ));
     }
     if let Some(&i) = indices.iter().find(|&&i| i >= points.len()) {
         return Err(Error::new(
@@ -223,7 +229,8 @@ mod tests {
         let pts: Vec<DVec3> = (0..4000)
             .map(|_| DVec3::new(r.uniform() * 0.3, r.uniform() * 0.3, 0.0005 * r.normal()))
             .collect();
-        let n = estimate_normals(&pts, DVec3::new(0.0, 0.0, -1.0), &NormalParams::default()).unwrap();
+        let n =
+            estimate_normals(&pts, DVec3::new(0.0, 0.0, -1.0), &NormalParams::default()).unwrap();
         let good = n.iter().filter(|v| v.dot(DVec3::NEG_Z) > 0.98).count();
         assert!(good > 3900, "{good}");
     }

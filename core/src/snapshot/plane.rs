@@ -1,6 +1,9 @@
 //! Planes, the table-plane fit (seeded RANSAC, then least squares on the inliers), and the
 //! default robot base placement relative to the table.
 
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::normals::sym3_eigen;
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{DMat3, DVec3, Pose};
@@ -50,7 +53,10 @@ impl Plane {
     }
 
     /// The plane `z = 0` with `n = +z`.
-    pub const XY: Plane = Plane { n: DVec3::Z, d: 0.0 };
+    pub const XY: Plane = Plane {
+        n: DVec3::Z,
+        d: 0.0,
+    };
 
     /// Signed distance `n . x - d` (positive on the side `n` points to).
     #[inline]
@@ -107,6 +113,9 @@ pub struct PlaneParams {
     /// With `up_hint`, hypotheses tilted more than this from it are rejected, radians (0.5,
     /// about 29 degrees).
     pub max_tilt: f64,
+    /// `(v, c)`: hypotheses whose normal, oriented toward the viewpoint, has `n . v < c` are
+    /// rejected (None). [`prepare`](super::prepare) uses it for an upright camera.
+    pub half_space: Option<(DVec3, f64)>,
     /// Seed of the hypotheses (0).
     pub seed: u64,
 }
@@ -122,6 +131,7 @@ impl Default for PlaneParams {
             min_inliers: 200,
             up_hint: None,
             max_tilt: 0.5,
+            half_space: None,
             seed: 0,
         }
     }
@@ -159,6 +169,13 @@ impl PlaneParams {
                 return Err(Error::param(alloc::format!(
                     "plane max_tilt {} must be in (0, pi]",
                     self.max_tilt
+                )));
+            }
+        }
+        if let Some((v, c)) = self.half_space {
+            if !(v.is_finite() && c.is_finite() && v.length() > 1e-12) {
+                return Err(Error::param(alloc::format!(
+                    "plane half_space ({v}, {c}) must be finite with a non-zero direction"
                 )));
             }
         }
@@ -237,7 +254,11 @@ fn finish(points: &[DVec3], plane: Plane, threshold: f64, viewpoint: DVec3) -> P
     PlaneFit {
         plane,
         inliers: n,
-        rms: if n > 0 { libm::sqrt(s2 / n as f64) } else { 0.0 },
+        rms: if n > 0 {
+            libm::sqrt(s2 / n as f64)
+        } else {
+            0.0
+        },
     }
 }
 
@@ -297,7 +318,10 @@ pub fn fit_plane_ransac(points: &[DVec3], viewpoint: DVec3, p: &PlaneParams) -> 
         ));
     }
     if !viewpoint.is_finite() {
-        return Err(Error::new(ErrorKind::NonFinite, "plane fit: viewpoint is not finite"));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            "plane fit: viewpoint is not finite",
+        ));
     }
     let mut rng = Rng::new(p.seed);
     // The scoring subset: a seeded partial Fisher-Yates shuffle.
@@ -307,12 +331,16 @@ pub fn fit_plane_ransac(points: &[DVec3], viewpoint: DVec3, p: &PlaneParams) -> 
             let j = i + rng.below(idx.len() - i);
             idx.swap(i, j);
         }
-        idx[..p.score_points].iter().map(|&i| points[i as usize]).collect()
+        idx[..p.score_points]
+            .iter()
+            .map(|&i| points[i as usize])
+            .collect()
     } else {
         points.to_vec()
     };
     let m = score.len();
     let cos_tilt = p.up_hint.map(|h| (h.normalize(), libm::cos(p.max_tilt)));
+    let half = p.half_space.map(|(v, c)| (v.normalize(), c));
     let mut best: Option<(usize, Plane)> = None;
     let mut needed = p.max_iterations;
     let mut it = 0;
@@ -329,6 +357,16 @@ pub fn fit_plane_ransac(points: &[DVec3], viewpoint: DVec3, p: &PlaneParams) -> 
         };
         if let Some((h, ct)) = cos_tilt {
             if pl.n.dot(h).abs() < ct {
+                continue;
+            }
+        }
+        if let Some((v, c)) = half {
+            let toward = if pl.signed_distance(viewpoint) < 0.0 {
+                -pl.n
+            } else {
+                pl.n
+            };
+            if toward.dot(v) < c {
                 continue;
             }
         }
@@ -357,7 +395,11 @@ pub fn fit_plane_ransac(points: &[DVec3], viewpoint: DVec3, p: &PlaneParams) -> 
             ErrorKind::NoConvergence,
             alloc::format!(
                 "plane fit: no valid hypothesis in {it} draws{}",
-                if p.up_hint.is_some() { " within the tilt limit" } else { "" }
+                if p.up_hint.is_some() {
+                    " within the tilt limit"
+                } else {
+                    ""
+                }
             ),
         ));
     };
@@ -374,6 +416,17 @@ pub fn fit_plane_ransac(points: &[DVec3], viewpoint: DVec3, p: &PlaneParams) -> 
                     "plane fit: refined normal {} is tilted more than {} rad from the hint {h}",
                     fit.plane.n,
                     p.max_tilt
+                ),
+            ));
+        }
+    }
+    if let Some((v, c)) = half {
+        if fit.plane.n.dot(v) < c {
+            return Err(Error::new(
+                ErrorKind::NoConvergence,
+                alloc::format!(
+                    "plane fit: refined normal {} leaves the half-space n . {v} >= {c}",
+                    fit.plane.n
                 ),
             ));
         }
@@ -452,7 +505,11 @@ pub fn default_camera_pose_from_table(
         Some(f) => plane.project(f),
         None => {
             // Optical axis t * z_cam meets n . x = d at t = d / n_z.
-            let t = if n.z.abs() > 1e-12 { plane.d / n.z } else { -1.0 };
+            let t = if n.z.abs() > 1e-12 {
+                plane.d / n.z
+            } else {
+                -1.0
+            };
             if t > 0.0 {
                 DVec3::Z * t
             } else {
@@ -474,27 +531,47 @@ mod tests {
     fn ransac_on_noisy_plane_with_clutter() {
         let mut r = Rng::new(4);
         let truth = Plane::new(DVec3::new(0.1, -0.8, -0.5), -0.9).unwrap();
-        let (u, v) = (truth.n.any_orthonormal_pair().0, truth.n.any_orthonormal_pair().1);
+        let (u, v) = (
+            truth.n.any_orthonormal_pair().0,
+            truth.n.any_orthonormal_pair().1,
+        );
         let base = truth.n * truth.d;
         let mut pts = Vec::new();
         for _ in 0..3000 {
-            pts.push(base + u * (r.uniform() - 0.5) + v * (r.uniform() - 0.5) + truth.n * (0.002 * r.normal()));
+            pts.push(
+                base + u * (r.uniform() - 0.5)
+                    + v * (r.uniform() - 0.5)
+                    + truth.n * (0.002 * r.normal()),
+            );
         }
         for _ in 0..1500 {
             pts.push(base + r.normal_vec3(0.2));
         }
         let fit = fit_plane_ransac(&pts, DVec3::ZERO, &PlaneParams::default()).unwrap();
         assert!(fit.plane.signed_distance(DVec3::ZERO) > 0.0);
-        let t = if truth.signed_distance(DVec3::ZERO) > 0.0 { truth } else { truth.flipped() };
+        let t = if truth.signed_distance(DVec3::ZERO) > 0.0 {
+            truth
+        } else {
+            truth.flipped()
+        };
         assert!(fit.plane.angle_to(&t) < 0.005, "{fit:?}");
         assert!((fit.plane.d - t.d).abs() < 0.001);
         // Same seed, same answer.
-        assert_eq!(fit, fit_plane_ransac(&pts, DVec3::ZERO, &PlaneParams::default()).unwrap());
+        assert_eq!(
+            fit,
+            fit_plane_ransac(&pts, DVec3::ZERO, &PlaneParams::default()).unwrap()
+        );
         // A hint at right angles rejects it.
-        let p = PlaneParams { up_hint: Some(u), max_tilt: 0.2, ..Default::default() };
+        let p = PlaneParams {
+            up_hint: Some(u),
+            max_tilt: 0.2,
+            ..Default::default()
+        };
         assert!(fit_plane_ransac(&pts, DVec3::ZERO, &p).is_err());
         assert_eq!(
-            fit_plane_ransac(&pts[..2], DVec3::ZERO, &PlaneParams::default()).unwrap_err().kind(),
+            fit_plane_ransac(&pts[..2], DVec3::ZERO, &PlaneParams::default())
+                .unwrap_err()
+                .kind(),
             ErrorKind::Empty
         );
     }
@@ -502,12 +579,17 @@ mod tests {
     #[test]
     fn default_pose_puts_the_focus_ahead() {
         // Camera 0.8 m above the table, pitched down 45 degrees.
-        let cam = crate::render::look_at_pose(DVec3::new(-0.8, 0.0, 0.8), DVec3::ZERO, DVec3::Z).unwrap();
+        let cam =
+            crate::render::look_at_pose(DVec3::new(-0.8, 0.0, 0.8), DVec3::ZERO, DVec3::Z).unwrap();
         let table_cam = Plane::XY.transformed(&cam.inverse());
         let pose = default_camera_pose_from_table(&table_cam, None, 0.6).unwrap();
         // The optical axis hits the table at base (0.6, 0, 0); the camera is 0.8 m up.
         let hit = pose.transform_point(DVec3::Z * 0.8 * 2f64.sqrt());
         assert!((hit - DVec3::new(0.6, 0.0, 0.0)).length() < 1e-9, "{hit}");
-        assert!((pose.t - DVec3::new(-0.2, 0.0, 0.8)).length() < 1e-9, "{}", pose.t);
+        assert!(
+            (pose.t - DVec3::new(-0.2, 0.0, 0.8)).length() < 1e-9,
+            "{}",
+            pose.t
+        );
     }
 }

@@ -1,5 +1,8 @@
 //! Table removal and object segmentation (Euclidean clustering of the points above the table).
 
+// `!(x > 0.0)` is meant: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::plane::Plane;
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{Aabb, DMat3, DVec3, Obb, Pose};
@@ -90,7 +93,9 @@ impl TableHull {
     /// (each edge moved outward by `margin`).
     pub fn contains(&self, x: DVec3, margin: f64) -> bool {
         let (px, py) = (x.dot(self.e1), x.dot(self.e2));
-        self.edges.iter().all(|e| e[0] * px + e[1] * py + e[2] >= -margin)
+        self.edges
+            .iter()
+            .all(|e| e[0] * px + e[1] * py + e[2] >= -margin)
     }
 
     /// Hull corners on the plane, counter-clockwise about the normal.
@@ -280,7 +285,15 @@ mod tests {
         let o = ObjectCluster::new(&pts, c[0].clone(), &Plane::XY);
         assert!((o.height - 0.05).abs() < 1e-12);
         assert!(c[0].iter().all(|&i| o.obb.expanded_contains(pts[i])));
-        let hull = TableHull::new(&pts, &Plane { n: DVec3::Z, d: 0.05 }, 1e-6).unwrap();
+        let hull = TableHull::new(
+            &pts,
+            &Plane {
+                n: DVec3::Z,
+                d: 0.05,
+            },
+            1e-6,
+        )
+        .unwrap();
         assert!(hull.contains(DVec3::new(0.2, 0.02, 0.0), 0.0));
         assert!(!hull.contains(DVec3::new(0.2, 0.5, 0.0), 0.0));
     }
