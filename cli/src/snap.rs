@@ -35,7 +35,22 @@ pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chain
     params.anneal.steps = steps;
     params.chain_points = chain_points;
     let bar = Bar::new(quiet || json);
-    let (report, scene) = fit_snapshot(&dict, &cloud, camera, &params, &bar).map_err(|e| e.context(snapshot.display()))?;
+    let (report, scene) = match fit_snapshot(&dict, &cloud, camera, &params, &bar) {
+        Ok(r) => r,
+        // No table plane in the snapshot (an object-only cloud): nothing to plan against, a
+        // clear `best: null` rather than a failure.
+        Err(e) if e.kind() == ErrorKind::NoConvergence => {
+            bar.finish();
+            let reason = format!("cannot plan: {e}");
+            if json {
+                println!("{}", serde_json::json!({"best": null, "reason": reason, "prototypes": [], "seconds": t0.elapsed().as_secs_f64()}));
+            } else {
+                println!("best: none ({reason})");
+            }
+            return Ok(());
+        }
+        Err(e) => return Err(e.context(snapshot.display())),
+    };
     bar.finish();
     let secs = t0.elapsed().as_secs_f64();
     if json {

@@ -194,6 +194,14 @@ pub fn fit(
         table_offset: td,
         camera: scene.camera_position().map(|c| c.to_array()),
     };
+    if scene.object_points().is_empty() {
+        return Ok(FitReport {
+            best: None,
+            reason: Some(String::from("no object above the table in the snapshot")),
+            prototypes: Vec::new(),
+            scene: summary,
+        });
+    }
     // Only what the hand can reach matters: object points within WORKSPACE_RADIUS of the base.
     if scene.object_points().iter().all(|p| p.length() > WORKSPACE_RADIUS) {
         return Ok(FitReport {
@@ -201,14 +209,6 @@ pub fn fit(
             reason: Some(alloc::format!(
                 "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
             )),
-            prototypes: Vec::new(),
-            scene: summary,
-        });
-    }
-    if scene.object_points().is_empty() {
-        return Ok(FitReport {
-            best: None,
-            reason: Some(String::from("no object above the table in the snapshot")),
             prototypes: Vec::new(),
             scene: summary,
         });
