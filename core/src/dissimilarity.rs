@@ -290,20 +290,9 @@ mod tests {
     use glam::{DQuat, DVec3};
 
     fn box_part(h: DVec3, seed: u64) -> Vec<DVec3> {
-        let v: Vec<DVec3> = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    if i & 1 == 0 { -h.x } else { h.x },
-                    if i & 2 == 0 { -h.y } else { h.y },
-                    if i & 4 == 0 { -h.z } else { h.z },
-                ) + DVec3::new(0.0, 0.0, 0.12)
-            })
-            .collect();
-        let f = vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
-        ];
-        TriMesh::try_new(v, f).unwrap().sample_surface(1500, seed).unwrap().points
+        let mut m = TriMesh::cuboid(h);
+        m.transform(&Pose::from_translation(DVec3::new(0.0, 0.0, 0.12)));
+        m.sample_surface(1500, seed).unwrap().points
     }
 
     #[test]

@@ -58,6 +58,24 @@ impl TriMesh {
         Ok(())
     }
 
+    /// A closed box `[-half, half]` of 12 triangles wound outward (tests, examples, obstacles).
+    pub fn cuboid(half: DVec3) -> TriMesh {
+        let vertices: Vec<DVec3> = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { -half.x } else { half.x },
+                    if i & 2 == 0 { -half.y } else { half.y },
+                    if i & 4 == 0 { -half.z } else { half.z },
+                )
+            })
+            .collect();
+        let faces = alloc::vec![
+            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        ];
+        TriMesh { vertices, normals: None, faces }
+    }
+
     /// Triangle `i` as three points.
     #[inline]
     pub fn triangle(&self, i: usize) -> [DVec3; 3] {
@@ -196,28 +214,10 @@ impl TriMesh {
 mod tests {
     use super::*;
 
-    /// Closed-box mesh of half extents h (12 triangles, outward winding).
-    pub(crate) fn cube(h: DVec3) -> TriMesh {
-        let v: Vec<DVec3> = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    if i & 1 == 0 { -h.x } else { h.x },
-                    if i & 2 == 0 { -h.y } else { h.y },
-                    if i & 4 == 0 { -h.z } else { h.z },
-                )
-            })
-            .collect();
-        let f = vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
-        ];
-        TriMesh::try_new(v, f).unwrap()
-    }
-
     #[test]
     fn area_uniform_on_box() {
         // Box 2 x 1 x 1: faces x=+-1 have area 1 each, the four others 2 each (total 10).
-        let m = cube(DVec3::new(1.0, 0.5, 0.5));
+        let m = TriMesh::cuboid(DVec3::new(1.0, 0.5, 0.5));
         assert!((m.area() - 10.0).abs() < 1e-12);
         let c = m.sample_surface(100_000, 5).unwrap();
         let on_x = c.points.iter().filter(|p| (p.x.abs() - 1.0).abs() < 1e-9).count();

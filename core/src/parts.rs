@@ -184,15 +184,7 @@ mod tests {
         }
         // A 9 cm cube centred between the pads: all three ROIs catch surface, the small one
         // only what lies inside it, the medium one all of it.
-        let h = 0.045;
-        let v: Vec<DVec3> = (0..8)
-            .map(|i| DVec3::new(if i & 1 == 0 { -h } else { h }, if i & 2 == 0 { -h } else { h }, if i & 4 == 0 { -h } else { h }))
-            .collect();
-        let f = alloc::vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
-        ];
-        let m = TriMesh::try_new(v, f).unwrap();
+        let m = TriMesh::cuboid(DVec3::splat(0.045));
         let demo = Demo {
             id: "t".into(),
             object: "cube".into(),

@@ -508,18 +508,13 @@ mod tests {
 
     fn slab() -> TriMesh {
         // An L-shaped, asymmetric solid: two boxes (so the pose is unique).
-        let mut v = Vec::new();
-        let mut f = Vec::new();
-        for (c, h) in [(DVec3::ZERO, DVec3::new(0.05, 0.03, 0.02)), (DVec3::new(0.04, 0.05, 0.0), DVec3::new(0.01, 0.03, 0.02))] {
-            let o = v.len() as u32;
-            for i in 0..8 {
-                v.push(c + DVec3::new(if i & 1 == 0 { -h.x } else { h.x }, if i & 2 == 0 { -h.y } else { h.y }, if i & 4 == 0 { -h.z } else { h.z }));
-            }
-            for t in [[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]] {
-                f.push([o + t[0], o + t[1], o + t[2]]);
-            }
-        }
-        TriMesh::try_new(v, f).unwrap()
+        let mut m = TriMesh::cuboid(DVec3::new(0.05, 0.03, 0.02));
+        let mut arm = TriMesh::cuboid(DVec3::new(0.01, 0.03, 0.02));
+        arm.transform(&Pose::from_translation(DVec3::new(0.04, 0.05, 0.0)));
+        let o = m.vertices.len() as u32;
+        m.vertices.extend(arm.vertices);
+        m.faces.extend(arm.faces.iter().map(|f| [f[0] + o, f[1] + o, f[2] + o]));
+        m
     }
 
     #[test]
