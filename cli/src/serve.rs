@@ -11,7 +11,7 @@
 
 use protograsp::{Error, ErrorKind};
 use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{Ipv4Addr, TcpListener, TcpStream};
+use std::net::{Ipv4Addr, Shutdown, TcpListener, TcpStream};
 use std::path::{Component, Path, PathBuf};
 use std::time::Duration;
 
@@ -35,11 +35,17 @@ pub fn run(port: u16, root: &Path) -> Result<(), Error> {
 
 /// Bind the listener and resolve the root directory (canonical path).
 pub fn bind(port: u16, root: &Path) -> Result<(TcpListener, PathBuf), Error> {
-    let root = root
-        .canonicalize()
-        .map_err(|e| Error::new(ErrorKind::Io, format!("serve: root {}: {e}", root.display())))?;
+    let root = root.canonicalize().map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("serve: root {}: {e}", root.display()),
+        )
+    })?;
     if !root.is_dir() {
-        return Err(Error::new(ErrorKind::Io, format!("serve: root {} is not a directory", root.display())));
+        return Err(Error::new(
+            ErrorKind::Io,
+            format!("serve: root {} is not a directory", root.display()),
+        ));
     }
     if !root.join("index.html").is_file() {
         eprintln!(
@@ -47,8 +53,12 @@ pub fn bind(port: u16, root: &Path) -> Result<(TcpListener, PathBuf), Error> {
             root.display()
         );
     }
-    let listener = TcpListener::bind((Ipv4Addr::LOCALHOST, port))
-        .map_err(|e| Error::new(ErrorKind::Io, format!("serve: cannot listen on 127.0.0.1:{port}: {e}")))?;
+    let listener = TcpListener::bind((Ipv4Addr::LOCALHOST, port)).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("serve: cannot listen on 127.0.0.1:{port}: {e}"),
+        )
+    })?;
     Ok((listener, root))
 }
 
@@ -119,7 +129,9 @@ pub fn resolve(root: &Path, target: &str) -> Result<PathBuf, u16> {
     if !path.starts_with('/') {
         return Err(400);
     }
-    let decoded = percent_decode(path).and_then(|b| String::from_utf8(b).ok()).ok_or(400u16)?;
+    let decoded = percent_decode(path)
+        .and_then(|b| String::from_utf8(b).ok())
+        .ok_or(400u16)?;
     if decoded.contains('\\') || decoded.contains('\0') {
         return Err(403);
     }
@@ -130,7 +142,9 @@ pub fn resolve(root: &Path, target: &str) -> Result<PathBuf, u16> {
             ".." => return Err(403),
             s => {
                 let p = Path::new(s);
-                if !matches!(p.components().next(), Some(Component::Normal(_))) || p.components().count() != 1 {
+                if !matches!(p.components().next(), Some(Component::Normal(_)))
+                    || p.components().count() != 1
+                {
                     return Err(403);
                 }
                 rel.push(s);
@@ -175,11 +189,21 @@ fn head(code: u16, mime: &str, len: u64, extra: &str) -> String {
 
 fn error(stream: &mut TcpStream, code: u16, body_too: bool) {
     let body = format!("{code} {}\n", status_text(code));
-    let extra = if code == 405 { "Allow: GET, HEAD\r\n" } else { "" };
-    let _ = stream.write_all(head(code, "text/plain; charset=utf-8", body.len() as u64, extra).as_bytes());
+    let extra = if code == 405 {
+        "Allow: GET, HEAD\r\n"
+    } else {
+        ""
+    };
+    let _ = stream
+        .write_all(head(code, "text/plain; charset=utf-8", body.len() as u64, extra).as_bytes());
     if body_too {
         let _ = stream.write_all(body.as_bytes());
     }
+    // Read what the client still sends (briefly) so closing does not reset the connection
+    // before it has read the answer.
+    let _ = stream.shutdown(Shutdown::Write);
+    let _ = stream.set_read_timeout(Some(Duration::from_millis(500)));
+    let _ = std::io::copy(&mut stream.take(1 << 20), &mut std::io::sink());
 }
 
 /// Read the request head (up to the blank line): the request line, or the status to answer.
@@ -198,7 +222,10 @@ fn read_head(stream: &TcpStream) -> Result<String, u16> {
             return Err(431);
         }
         if first.is_empty() {
-            first = String::from_utf8(line).map_err(|_| 400u16)?.trim_end().to_string();
+            first = String::from_utf8(line)
+                .map_err(|_| 400u16)?
+                .trim_end()
+                .to_string();
             if first.is_empty() {
                 return Err(400);
             }
@@ -233,7 +260,10 @@ fn handle(mut stream: TcpStream, root: &Path) {
         return error(&mut stream, 404, body);
     };
     let len = file.metadata().map(|m| m.len()).unwrap_or(0);
-    if stream.write_all(head(200, mime(&path), len, "").as_bytes()).is_err() {
+    if stream
+        .write_all(head(200, mime(&path), len, "").as_bytes())
+        .is_err()
+    {
         return;
     }
     if body {

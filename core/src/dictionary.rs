@@ -179,7 +179,10 @@ impl Dictionary {
         if h.version != Some(VERSION) {
             return Err(Error::new(
                 ErrorKind::Version,
-                alloc::format!("dictionary version {:?}, this build reads version {VERSION}", h.version),
+                match h.version {
+                    Some(v) => alloc::format!("dictionary version {v}, this build reads version {VERSION}; re-learn it with this build"),
+                    None => alloc::format!("dictionary has no version field, this build reads version {VERSION}"),
+                },
             ));
         }
         let d: Dictionary = serde_json::from_str(s)

@@ -1,68 +1,163 @@
-//! protograsp in the browser: the core compiled to WebAssembly, exported with wasm-bindgen.
+//! protograsp in the browser: the core (default features off: no rayon, one thread per Web
+//! Worker) compiled to WebAssembly and exported with wasm-bindgen for the viewer in `www/`.
 //!
-//! This first cut exports file loading and the similarity measures; the viewer pages in
-//! `www/` call them. Errors come back as JavaScript exceptions carrying the core's message.
+//! * files: [`load_geometry`] (PCD, PLY, OBJ, STL to flat `f32` positions, colours, triangles),
+//!   [`Mesh`], [`Dict`] (dictionary JSON and postcard in and out, views for the page);
+//! * learning and teaching: [`teach::Learner`], [`teach::rois`], `teachCandidates`,
+//!   `teachCheck`, `teachPlace`;
+//! * the robot: `armInfo`, `armLinkPoses`, `armIk`, `handLinkPoses`, `handBoxes`,
+//!   `robotVisuals`;
+//! * fitting: [`fit::fit`] once the core has `fit::fit_snapshot` (see `fitAvailable`);
+//! * the similarity measures of the first cut: [`similarity`], [`dissimilarity_js`].
+//!
+//! Errors come back as JavaScript `Error`s carrying the core's message (`"kind: message"`);
+//! nothing panics on input. Long calls take an optional `progress(stage, done, total)`
+//! callback that cancels by returning true ([`progress`]). Every function here has a plain
+//! Rust twin (`*_impl`) returning [`protograsp::Error`], which the native tests call.
+
+pub mod dict;
+pub mod fit;
+pub mod geometry;
+pub mod progress;
+pub mod robot;
+pub mod teach;
+
+pub use dict::Dict;
+pub use geometry::{load_geometry, Geometry, Mesh};
 
 use protograsp::dissimilarity::{dissimilarity, DissimilarityParams};
 use protograsp::geometry::DVec3;
-use protograsp::io::{read_geometry, Geometry};
+use protograsp::io::Geometry as File;
 use protograsp::similarity::{similarity as core_similarity, Estimator, Part};
 use wasm_bindgen::prelude::*;
 
-fn js(e: protograsp::Error) -> JsValue {
-    JsValue::from_str(&e.to_string())
+/// Largest file the viewer reads, bytes (200 MB).
+pub const MAX_BYTES: usize = 200_000_000;
+
+/// A core error as a JavaScript `Error` with the core's message.
+pub(crate) fn err(e: protograsp::Error) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+#[wasm_bindgen]
+extern "C" {
+    #[wasm_bindgen(js_namespace = console, js_name = error)]
+    fn console_error(s: &str);
+}
+
+/// Route Rust panics (bugs, never input) to the console before the trap.
+#[wasm_bindgen(start)]
+pub fn start() {
+    std::panic::set_hook(Box::new(|info| {
+        console_error(&format!("protograsp-web panicked: {info}"))
+    }));
+}
+
+/// `{"crate": version, "dictionary_version": n, "max_bytes": n, "fit": bool}` (JSON).
+#[wasm_bindgen]
+pub fn about() -> String {
+    serde_json::json!({
+        "crate": env!("CARGO_PKG_VERSION"),
+        "dictionary_version": protograsp::dictionary::VERSION,
+        "max_bytes": MAX_BYTES,
+        "fit": fit::AVAILABLE,
+    })
+    .to_string()
 }
 
 /// Points of a cloud, or `mesh_samples` area-uniform samples of a mesh, from file bytes.
-fn points(bytes: &[u8], name: &str, mesh_samples: usize, seed: u64) -> Result<Vec<DVec3>, JsValue> {
-    match read_geometry(bytes, name).map_err(js)? {
-        Geometry::Cloud(c) => {
+fn points(
+    bytes: &[u8],
+    name: &str,
+    mesh_samples: usize,
+    seed: u64,
+) -> Result<Vec<DVec3>, protograsp::Error> {
+    match geometry::parse(bytes, name)? {
+        File::Cloud(c) => {
             let f = c.finite();
-            f.require_finite(name).map_err(js)?;
+            f.require_finite(name)?;
             Ok(f.points)
         }
-        Geometry::Mesh(m) => Ok(m.sample_surface(mesh_samples, seed).map_err(js)?.points),
+        File::Mesh(m) => Ok(m.sample_surface(mesh_samples, seed)?.points),
     }
 }
 
-/// Flat `[x0, y0, z0, x1, ...]` coordinates (f32) of a cloud or mesh file, for drawing.
+/// Flat `[x0, y0, z0, x1, ...]` coordinates (f32) of a cloud or of 20 000 samples of a mesh.
 #[wasm_bindgen(js_name = loadPoints)]
-pub fn load_points(bytes: &[u8], name: &str) -> Result<Vec<f32>, JsValue> {
-    let p = points(bytes, name, 20_000, 0)?;
-    Ok(p.iter().flat_map(|v| [v.x as f32, v.y as f32, v.z as f32]).collect())
+pub fn load_points(bytes: &[u8], name: &str) -> Result<Vec<f32>, JsError> {
+    points(bytes, name, 20_000, 0)
+        .map(|p| geometry::flat(&p))
+        .map_err(err)
+}
+
+pub(crate) fn similarity_impl(
+    a: &[u8],
+    a_name: &str,
+    b: &[u8],
+    b_name: &str,
+    sigma: f64,
+    samples: usize,
+    seed: u64,
+) -> Result<f64, protograsp::Error> {
+    let pa = points(a, a_name, 5000, seed)?;
+    let pb = points(b, b_name, 5000, seed ^ 1)?;
+    let est = if samples == 0 {
+        Estimator::Exact
+    } else {
+        Estimator::MonteCarlo { samples, seed }
+    };
+    core_similarity(&pa, &pb, sigma, est)
 }
 
 /// Normalised similarity s* of two clouds or meshes (file bytes and names), coordinates as
 /// given. `samples == 0` selects the exact closed form.
 #[wasm_bindgen]
-pub fn similarity(a: &[u8], a_name: &str, b: &[u8], b_name: &str, sigma: f64, samples: usize, seed: u64) -> Result<f64, JsValue> {
+pub fn similarity(
+    a: &[u8],
+    a_name: &str,
+    b: &[u8],
+    b_name: &str,
+    sigma: f64,
+    samples: usize,
+    seed: u64,
+) -> Result<f64, JsError> {
+    similarity_impl(a, a_name, b, b_name, sigma, samples, seed).map_err(err)
+}
+
+pub(crate) fn dissimilarity_impl(
+    a: &[u8],
+    a_name: &str,
+    b: &[u8],
+    b_name: &str,
+    perturbations: usize,
+    seed: u64,
+) -> Result<f64, protograsp::Error> {
+    let params = DissimilarityParams {
+        perturbations,
+        seed,
+        ..Default::default()
+    };
+    params.validate()?;
     let pa = points(a, a_name, 5000, seed)?;
     let pb = points(b, b_name, 5000, seed ^ 1)?;
-    let est = if samples == 0 { Estimator::Exact } else { Estimator::MonteCarlo { samples, seed } };
-    core_similarity(&pa, &pb, sigma, est).map_err(js)
+    let qa = Part::prepare(&pa, params.sigma, params.samples, seed ^ 2)?;
+    let qb = Part::prepare(&pb, params.sigma, params.samples, seed ^ 3)?;
+    let perts = params.perturbation_set()?;
+    Ok(dissimilarity(&qa, &qb, &perts, &params).d)
 }
 
 /// Pose-robust dissimilarity d of Eq. 4 with default parameters and `perturbations`.
 #[wasm_bindgen(js_name = dissimilarity)]
-pub fn dissimilarity_js(a: &[u8], a_name: &str, b: &[u8], b_name: &str, perturbations: usize, seed: u64) -> Result<f64, JsValue> {
-    let params = DissimilarityParams { perturbations, seed, ..Default::default() };
-    params.validate().map_err(js)?;
-    let pa = points(a, a_name, 5000, seed)?;
-    let pb = points(b, b_name, 5000, seed ^ 1)?;
-    let qa = Part::prepare(&pa, params.sigma, params.samples, seed ^ 2).map_err(js)?;
-    let qb = Part::prepare(&pb, params.sigma, params.samples, seed ^ 3).map_err(js)?;
-    let perts = params.perturbation_set().map_err(js)?;
-    Ok(dissimilarity(&qa, &qb, &perts, &params).d)
+pub fn dissimilarity_js(
+    a: &[u8],
+    a_name: &str,
+    b: &[u8],
+    b_name: &str,
+    perturbations: usize,
+    seed: u64,
+) -> Result<f64, JsError> {
+    dissimilarity_impl(a, a_name, b, b_name, perturbations, seed).map_err(err)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn similarity_of_a_cloud_with_itself_is_one() {
-        let pcd = b"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nPOINTS 3\nDATA ascii\n0 0 0\n0.01 0 0\n0 0.01 0\n";
-        let s = similarity(pcd, "a.pcd", pcd, "b.pcd", 0.01, 0, 0).unwrap();
-        assert!((s - 1.0).abs() < 1e-9);
-    }
-}
+mod tests;

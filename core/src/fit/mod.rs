@@ -259,7 +259,9 @@ pub fn fit(
         };
         let g = |r: &mut Rng| global_proposal(&coarse, &obj, &obj_n, r);
         let mut p = ap;
-        p.seed = Rng::stream(params.seed, &[k as u64]).next_u64();
+        // Keyed by the prototype's id, so fitting any subset (one Web Worker per few prototypes)
+        // reproduces the whole-dictionary result for those prototypes.
+        p.seed = Rng::stream(params.seed, &[proto.id as u64]).next_u64();
         let chains = run_chains(&f_coarse, &check, &g, pivot, &p)?;
         let mut ranked: Vec<&anneal::ChainResult> = chains.iter().filter(|c| c.value.is_finite()).collect();
         ranked.sort_by(|a, b| b.value.total_cmp(&a.value));

@@ -82,14 +82,14 @@ impl SurfaceField {
         let volume = (s.x * s.y * s.z).max(0.0);
         let max_cells = crate::density::MAX_CELLS as f64 * 0.8;
         let h_needed = libm::cbrt(volume / max_cells);
-        let spacing = (h_needed / sigma).max(crate::density::DEFAULT_SPACING).min(1.0);
+        let spacing = (h_needed / sigma).clamp(crate::density::DEFAULT_SPACING, 1.0);
         let field = DensityField::build(points, sigma, spacing)?;
         // Median of phi_S at (a deterministic subset of) the scene points.
         let step = (points.len() / 2000).max(1);
         let mut v: Vec<f32> = points.iter().step_by(step).map(|p| field.eval(p.as_vec3())).collect();
         v.sort_by(f32::total_cmp);
         let med = v.get(v.len() / 2).copied().unwrap_or(0.0);
-        if !(med > 0.0) {
+        if med.is_nan() || med <= 0.0 {
             return Err(crate::Error::new(crate::ErrorKind::Empty, "scene surface field is empty"));
         }
         Ok(SurfaceField { field, inv_norm: 1.0 / med })
