@@ -30,7 +30,10 @@ fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> f64 {
 
 fn centred(points: Vec<DVec3>) -> Vec<DVec3> {
     let c = points.iter().copied().sum::<DVec3>() / points.len() as f64;
-    points.into_iter().map(|p| p - c + DVec3::new(0.0, 0.0, 0.15)).collect()
+    points
+        .into_iter()
+        .map(|p| p - c + DVec3::new(0.0, 0.0, 0.15))
+        .collect()
 }
 
 pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
@@ -41,13 +44,19 @@ pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
         }
         Some("learn") => learning(quick, demos),
         Some("fit") => fitting(quick, demos),
-        Some(o) => Err(Error::param(format!("--only must be learn or fit, got {o:?}"))),
+        Some(o) => Err(Error::param(format!(
+            "--only must be learn or fit, got {o:?}"
+        ))),
     }
 }
 
 fn on_table(m: &protograsp::TriMesh, x: f64, y: f64, yaw: f64) -> Pose {
     let r = protograsp::geometry::DQuat::from_rotation_z(yaw);
-    let lo = m.vertices.iter().map(|v| (r * *v).z).fold(f64::INFINITY, f64::min);
+    let lo = m
+        .vertices
+        .iter()
+        .map(|v| (r * *v).z)
+        .fold(f64::INFINITY, f64::min);
     Pose::new(r, DVec3::new(x, y, -lo))
 }
 
@@ -56,25 +65,64 @@ fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
     use protograsp::fit::{add_s, align, fit, FitParams, SnapshotView};
     use protograsp::render::{render, Camera, Placed, RenderOptions, Table};
     use protograsp::snapshot::{prepare, PrepareParams};
-    let cam = Camera::look_at(DVec3::new(0.0, 0.0, 0.9), DVec3::new(0.6, 0.0, 0.05), DVec3::Z)?;
-    let objects = ["tomato_soup_can", "master_chef_can", "mustard_bottle", "bleach_cleanser", "cracker_box", "sugar_box", "potted_meat_can", "shampoo"];
+    let cam = Camera::look_at(
+        DVec3::new(0.0, 0.0, 0.9),
+        DVec3::new(0.6, 0.0, 0.05),
+        DVec3::Z,
+    )?;
+    let objects = [
+        "tomato_soup_can",
+        "master_chef_can",
+        "mustard_bottle",
+        "bleach_cleanser",
+        "cracker_box",
+        "sugar_box",
+        "potted_meat_can",
+        "shampoo",
+    ];
     let n = if quick { 4 } else { objects.len() };
     println!("\n## align (rendered 640x480 Kinect-noise snapshots, camera 0.9 m up, table included; {} threads)", rayon::current_num_threads());
     let mut errs = Vec::new();
     let mut times = Vec::new();
     for (k, name) in objects.iter().take(n).enumerate() {
         let m = read_mesh_file(Path::new(&format!("data/meshes/ycb/{name}.obj")))?;
-        let truth = on_table(&m, 0.55 + 0.03 * (k % 3) as f64, -0.06 + 0.04 * (k % 4) as f64, 0.7 * k as f64);
-        let img = render(&cam, &[Placed::new(&m, truth)], &Table::rect(0.6, 0.0, 1.2, 0.8), &RenderOptions { seed: k as u64, ..Default::default() })?;
+        let truth = on_table(
+            &m,
+            0.55 + 0.03 * (k % 3) as f64,
+            -0.06 + 0.04 * (k % 4) as f64,
+            0.7 * k as f64,
+        );
+        let img = render(
+            &cam,
+            &[Placed::new(&m, truth)],
+            &Table::rect(0.6, 0.0, 1.2, 0.8),
+            &RenderOptions {
+                seed: k as u64,
+                ..Default::default()
+            },
+        )?;
         let cloud = img.cloud_camera();
         let model = m.sample_surface(3000, 7)?;
         let t0 = Instant::now();
         let scene = prepare(&cloud, Some(cam.pose), &PrepareParams::default())?;
         let t_prep = t0.elapsed().as_secs_f64();
-        let a = align(&model.points, model.normals.as_ref().unwrap(), &SnapshotView::new(&scene), &FitParams { seed: 1, ..Default::default() })?;
+        let a = align(
+            &model.points,
+            model.normals.as_ref().unwrap(),
+            &SnapshotView::new(&scene),
+            &FitParams {
+                seed: 1,
+                ..Default::default()
+            },
+        )?;
         let t = t0.elapsed().as_secs_f64();
         let e = add_s(&model.points, &a.pose, &truth);
-        println!("{name:18} ADD-S {:5.2} mm   {:.3} s (prepare {:.3} s)", e * 1e3, t, t_prep);
+        println!(
+            "{name:18} ADD-S {:5.2} mm   {:.3} s (prepare {:.3} s)",
+            e * 1e3,
+            t,
+            t_prep
+        );
         errs.push(e);
         times.push(t);
     }
@@ -85,25 +133,56 @@ fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
     if demos.exists() {
         let bar = Bar::new(true);
         let (dict, _) = learn_file(demos, &LearnParams::default(), &bar)?;
-        println!("\n## fit of the whole dictionary ({} prototypes) onto a 640x480 snapshot", dict.prototypes.len());
+        println!(
+            "\n## fit of the whole dictionary ({} prototypes) onto a 640x480 snapshot",
+            dict.prototypes.len()
+        );
         let arm = protograsp::kinematics::Chain::iiwa7()?;
         for name in ["ycb-novel/mug", "tomato_soup_can"] {
-            let path = format!("data/meshes/{}.obj", if name.contains('/') { name.to_string() } else { format!("ycb/{name}") });
-            let Ok(m) = read_mesh_file(Path::new(&path)) else { continue };
+            let path = format!(
+                "data/meshes/{}.obj",
+                if name.contains('/') {
+                    name.to_string()
+                } else {
+                    format!("ycb/{name}")
+                }
+            );
+            let Ok(m) = read_mesh_file(Path::new(&path)) else {
+                continue;
+            };
             let truth = on_table(&m, 0.6, 0.0, 0.5);
-            let img = render(&cam, &[Placed::new(&m, truth)], &Table::rect(0.6, 0.0, 1.2, 0.8), &RenderOptions::default())?;
+            let img = render(
+                &cam,
+                &[Placed::new(&m, truth)],
+                &Table::rect(0.6, 0.0, 1.2, 0.8),
+                &RenderOptions::default(),
+            )?;
             let cloud = img.cloud_camera();
             let t0 = Instant::now();
             let scene = prepare(&cloud, Some(cam.pose), &PrepareParams::default())?;
             let t_prep = t0.elapsed().as_secs_f64();
-            let r = fit(&dict, &SnapshotView::new(&scene), &arm, &FitParams::default(), &bar)?;
+            let r = fit(
+                &dict,
+                &SnapshotView::new(&scene),
+                &arm,
+                &FitParams::default(),
+                &bar,
+            )?;
             let t = t0.elapsed().as_secs_f64();
             println!(
                 "{name:18} {:.3} s wall (prepare {:.3} s, fit {:.3} s); best: {}",
                 t,
                 t_prep,
                 t - t_prep,
-                r.best.as_ref().map(|b| format!("prototype #{} {} score {:.3}", b.prototype, b.preshape.name(), b.score)).unwrap_or_else(|| "none".into())
+                r.best
+                    .as_ref()
+                    .map(|b| format!(
+                        "prototype #{} {} score {:.3}",
+                        b.prototype,
+                        b.preshape.name(),
+                        b.score
+                    ))
+                    .unwrap_or_else(|| "none".into())
             );
         }
     }
@@ -117,7 +196,10 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
     let a = centred(mesh_a.sample_surface(5000, 1)?.points);
     let b = centred(mesh_b.sample_surface(5000, 2)?.points);
     let sigma = 0.01;
-    println!("# protograsp bench ({} repetitions, median; single thread unless stated)", reps);
+    println!(
+        "# protograsp bench ({} repetitions, median; single thread unless stated)",
+        reps
+    );
     println!("parts: 5000 points each (YCB tomato soup can, master chef can), sigma = 1 cm");
 
     // 1. One Monte Carlo s* with 1000 samples.
@@ -128,61 +210,139 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
     // Baseline: the same estimator evaluating phi_P by summing over P's points.
     let da = Density::try_new(a.clone(), sigma)?;
     let draws: Vec<DVec3> = pb.draws().iter().map(|v| v.as_dvec3()).collect();
-    let t_brute = time(reps.min(9), || draws.iter().map(|x| da.eval(*x)).sum::<f64>() * MC_SCALE / 1000.0);
+    let t_brute = time(reps.min(9), || {
+        draws.iter().map(|x| da.eval(*x)).sum::<f64>() * MC_SCALE / 1000.0
+    });
     println!("\n## s* Monte Carlo, M = 1000, |P| = 5000");
-    println!("grid field (protograsp)       {:9.4} ms   ({:.1} ns per evaluation)", t_field * 1e3, t_field * 1e9 / 1000.0);
-    println!("sum over points (baseline)    {:9.4} ms   ratio {:.0}x", t_brute * 1e3, t_brute / t_field);
-    println!("Nuklei (SPEC anchor, k-d tree)   3.2000 ms   ratio {:.0}x", 3.2e-3 / t_field);
-    println!("part preparation (field + self term, once per part) {:.2} ms", t_prep * 1e3);
+    println!(
+        "grid field (protograsp)       {:9.4} ms   ({:.1} ns per evaluation)",
+        t_field * 1e3,
+        t_field * 1e9 / 1000.0
+    );
+    println!(
+        "sum over points (baseline)    {:9.4} ms   ratio {:.0}x",
+        t_brute * 1e3,
+        t_brute / t_field
+    );
+    println!(
+        "Nuklei (SPEC anchor, k-d tree)   3.2000 ms   ratio {:.0}x",
+        3.2e-3 / t_field
+    );
+    println!(
+        "part preparation (field + self term, once per part) {:.2} ms",
+        t_prep * 1e3
+    );
 
     // 2. d(P, Q) with l = 50.
     println!("\n## d(P, Q), l = 50, M = 1000");
-    let mut params = DissimilarityParams { sigma, perturbations: 50, samples: 1000, seed: 5, search: Search::Random, ..Default::default() };
+    let mut params = DissimilarityParams {
+        sigma,
+        perturbations: 50,
+        samples: 1000,
+        seed: 5,
+        search: Search::Random,
+        ..Default::default()
+    };
     let perts = params.perturbation_set()?;
     let t_random = time(reps, || dissimilarity(&pa, &pb, &perts, &params));
     let r_random = dissimilarity(&pa, &pb, &perts, &params);
     params.search = Search::Refine;
     let t_refine = time(reps, || dissimilarity(&pa, &pb, &perts, &params));
     let r_refine = dissimilarity(&pa, &pb, &perts, &params);
-    println!("random search (paper)         {:9.4} ms   max s* {:.4}  evaluations {}", t_random * 1e3, r_random.max_similarity, r_random.evaluations);
-    println!("refine search (default)       {:9.4} ms   max s* {:.4}  evaluations {}", t_refine * 1e3, r_refine.max_similarity, r_refine.evaluations);
-    println!("Nuklei (SPEC anchor)            52.0000 ms   ratio {:.0}x (random), {:.0}x (refine)", 52e-3 / t_random, 52e-3 / t_refine);
+    println!(
+        "random search (paper)         {:9.4} ms   max s* {:.4}  evaluations {}",
+        t_random * 1e3,
+        r_random.max_similarity,
+        r_random.evaluations
+    );
+    println!(
+        "refine search (default)       {:9.4} ms   max s* {:.4}  evaluations {}",
+        t_refine * 1e3,
+        r_refine.max_similarity,
+        r_refine.evaluations
+    );
+    println!(
+        "Nuklei (SPEC anchor)            52.0000 ms   ratio {:.0}x (random), {:.0}x (refine)",
+        52e-3 / t_random,
+        52e-3 / t_refine
+    );
 
     // 3. Convergence of the max in l, over pairs of real candidates.
-    println!("\n## convergence of max s* in l (random search, 6 part pairs from rotated/shifted copies)");
+    println!(
+        "\n## convergence of max s* in l (random search, 6 part pairs from rotated/shifted copies)"
+    );
     let mut rng = Rng::new(11);
     let pairs: Vec<(Part, Part)> = (0..6)
         .map(|k| {
             let t = Pose::new(
-                protograsp::perturbation::sample_vmf(protograsp::perturbation::kappa_for_angle(10.0).unwrap(), &mut rng),
+                protograsp::perturbation::sample_vmf(
+                    protograsp::perturbation::kappa_for_angle(10.0).unwrap(),
+                    &mut rng,
+                ),
                 rng.normal_vec3(0.02),
             );
             let src = if k % 2 == 0 { &a } else { &b };
             let moved: Vec<DVec3> = src.iter().map(|p| t.transform_point(*p)).collect();
-            (Part::prepare(src, sigma, 1000, 20 + k).unwrap(), Part::prepare(&moved, sigma, 1000, 40 + k).unwrap())
+            (
+                Part::prepare(src, sigma, 1000, 20 + k).unwrap(),
+                Part::prepare(&moved, sigma, 1000, 40 + k).unwrap(),
+            )
         })
         .collect();
     for l in [10usize, 25, 50, 100, 200, 400] {
-        let mut pr = DissimilarityParams { sigma, perturbations: l, samples: 1000, seed: 9, search: Search::Random, ..Default::default() };
+        let mut pr = DissimilarityParams {
+            sigma,
+            perturbations: l,
+            samples: 1000,
+            seed: 9,
+            search: Search::Random,
+            ..Default::default()
+        };
         let pe = pr.perturbation_set()?;
-        let mean_random: f64 = pairs.iter().map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity).sum::<f64>() / 6.0;
+        let mean_random: f64 = pairs
+            .iter()
+            .map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity)
+            .sum::<f64>()
+            / 6.0;
         pr.search = Search::Refine;
-        let mean_refine: f64 = pairs.iter().map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity).sum::<f64>() / 6.0;
+        let mean_refine: f64 = pairs
+            .iter()
+            .map(|(p, q)| dissimilarity(p, q, &pe, &pr).max_similarity)
+            .sum::<f64>()
+            / 6.0;
         println!("l = {l:4}: mean max s* random {mean_random:.4}   refine {mean_refine:.4}");
     }
 
     // 4. learn end to end.
     if demos.exists() {
-        println!("\n## protograsp learn {} (end to end, {} threads)", demos.display(), rayon::current_num_threads());
+        println!(
+            "\n## protograsp learn {} (end to end, {} threads)",
+            demos.display(),
+            rayon::current_num_threads()
+        );
         let params = LearnParams::default();
         let bar = Bar::new(true);
-        let t = time(if quick { 1 } else { 3 }, || learn_file(demos, &params, &bar).unwrap());
+        let t = time(if quick { 1 } else { 3 }, || {
+            learn_file(demos, &params, &bar).unwrap()
+        });
         let (dict, c) = learn_file(demos, &params, &bar)?;
-        println!("learn: {:.2} s wall, {} candidates, {} prototypes", t, c.len(), dict.prototypes.len());
+        println!(
+            "learn: {:.2} s wall, {} candidates, {} prototypes",
+            t,
+            c.len(),
+            dict.prototypes.len()
+        );
         let bar1 = Bar::new(true);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| Error::param(e.to_string()))?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| Error::param(e.to_string()))?;
         let t1 = pool.install(|| time(1, || learn_file(demos, &params, &bar1).unwrap()));
-        println!("learn on 1 thread: {:.2} s (parallel speed-up {:.2}x)", t1, t1 / t);
+        println!(
+            "learn on 1 thread: {:.2} s (parallel speed-up {:.2}x)",
+            t1,
+            t1 / t
+        );
     }
     Ok(())
 }

@@ -13,11 +13,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn read_text(path: &Path) -> Result<String, Error> {
-    std::fs::read_to_string(path).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
+    std::fs::read_to_string(path)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
 }
 
 /// Load each distinct mesh once; paths are relative to the demo file's folder.
-pub fn load_meshes<'a>(base: &Path, objects: impl Iterator<Item = &'a str>) -> Result<BTreeMap<String, TriMesh>, Error> {
+pub fn load_meshes<'a>(
+    base: &Path,
+    objects: impl Iterator<Item = &'a str>,
+) -> Result<BTreeMap<String, TriMesh>, Error> {
     let mut meshes = BTreeMap::new();
     for o in objects {
         if meshes.contains_key(o) {
@@ -34,7 +38,11 @@ fn base_of(path: &Path) -> PathBuf {
     path.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-pub fn learn_file(path: &Path, params: &LearnParams, bar: &Bar) -> Result<(Dictionary, Vec<PartCandidate>), Error> {
+pub fn learn_file(
+    path: &Path,
+    params: &LearnParams,
+    bar: &Bar,
+) -> Result<(Dictionary, Vec<PartCandidate>), Error> {
     let set = DemoSet::from_json(&read_text(path)?).map_err(|e| e.context(path.display()))?;
     let meshes = load_meshes(&base_of(path), set.demos.iter().map(|d| d.object.as_str()))?;
     let refs: Vec<&TriMesh> = set.demos.iter().map(|d| &meshes[&d.object]).collect();
@@ -61,7 +69,10 @@ pub fn check_file(path: &Path, json: bool) -> Result<(), Error> {
 fn report(results: &[protograsp::teach::DemoCheck], json: bool) -> Result<(), Error> {
     let bad = results.iter().filter(|r| !r.ok).count();
     if json {
-        println!("{}", serde_json::to_string_pretty(results).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(results).unwrap_or_default()
+        );
     } else {
         for r in results {
             let c = |x: Option<f64>| x.map(|s| format!("{s:.2}")).unwrap_or_else(|| "-".into());
@@ -80,7 +91,10 @@ fn report(results: &[protograsp::teach::DemoCheck], json: bool) -> Result<(), Er
         println!("{} demos, {} fail", results.len(), bad);
     }
     if bad > 0 {
-        return Err(Error::new(ErrorKind::Mismatch, format!("{bad} demos fail the geometric checks")));
+        return Err(Error::new(
+            ErrorKind::Mismatch,
+            format!("{bad} demos fail the geometric checks"),
+        ));
     }
     Ok(())
 }
@@ -106,8 +120,14 @@ pub fn teach_file(rules: &Path, out: &Path, json: bool) -> Result<(), Error> {
         demos.push(d);
         checks.push(c);
     }
-    let set = DemoSet { format: DemoSet::FORMAT.into(), version: DemoSet::VERSION, provenance: r.provenance, demos };
-    std::fs::write(out, set.to_json() + "\n").map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", out.display())))?;
+    let set = DemoSet {
+        format: DemoSet::FORMAT.into(),
+        version: DemoSet::VERSION,
+        provenance: r.provenance,
+        demos,
+    };
+    std::fs::write(out, set.to_json() + "\n")
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", out.display())))?;
     eprintln!("wrote {}", out.display());
     report(&checks, json)
 }

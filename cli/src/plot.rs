@@ -4,7 +4,9 @@
 use protograsp::dictionary::Dictionary;
 use std::fmt::Write;
 
-const COLOURS: [&str; 8] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+const COLOURS: [&str; 8] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+];
 
 pub fn fig4(dict: &Dictionary) -> String {
     let (w, h, pad) = (420.0, 380.0, 40.0);
@@ -56,7 +58,11 @@ pub fn fig4(dict: &Dictionary) -> String {
             );
         }
         for p in dict.prototypes.iter().filter(|p| p.preshape == e.preshape) {
-            if let Some(i) = e.candidates.iter().position(|&c| c == p.provenance.candidate) {
+            if let Some(i) = e
+                .candidates
+                .iter()
+                .position(|&c| c == p.provenance.candidate)
+            {
                 let (x, y) = map(&e.coords[i]);
                 let _ = write!(
                     s,

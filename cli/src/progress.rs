@@ -29,7 +29,10 @@ pub struct Bar {
 impl Bar {
     pub fn new(quiet: bool) -> Self {
         install_ctrlc();
-        Bar { bar: Mutex::new(None), quiet }
+        Bar {
+            bar: Mutex::new(None),
+            quiet,
+        }
     }
 
     pub fn finish(&self) {
@@ -47,7 +50,11 @@ impl Progress for Bar {
         }
         let b = ProgressBar::with_draw_target(
             Some(total),
-            if self.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() },
+            if self.quiet {
+                ProgressDrawTarget::hidden()
+            } else {
+                ProgressDrawTarget::stderr()
+            },
         );
         b.set_style(
             ProgressStyle::with_template("{msg:>28} [{bar:30}] {pos}/{len} {elapsed_precise}")

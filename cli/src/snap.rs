@@ -13,24 +13,43 @@ use std::time::Instant;
 /// `tx,ty,tz,qw,qx,qy,qz` to a pose, refusing non-rotations.
 pub fn parse_pose(s: &str, what: &str) -> Result<Pose, Error> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
-    let v = v.map_err(|_| Error::param(format!("{what}: {s:?} is not seven comma-separated numbers")))?;
+    let v = v.map_err(|_| {
+        Error::param(format!(
+            "{what}: {s:?} is not seven comma-separated numbers"
+        ))
+    })?;
     if v.len() != 7 {
-        return Err(Error::param(format!("{what}: expected tx,ty,tz,qw,qx,qy,qz (7 numbers), got {}", v.len())));
+        return Err(Error::param(format!(
+            "{what}: expected tx,ty,tz,qw,qx,qy,qz (7 numbers), got {}",
+            v.len()
+        )));
     }
     Pose::try_from_parts([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]]).map_err(|e| e.context(what))
 }
 
 fn read_dict(path: &Path) -> Result<Dictionary, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))?;
     Dictionary::from_json(&text).map_err(|e| e.context(path.display()))
 }
 
-pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chains, steps, chain_points): (usize, usize, usize), json: bool, quiet: bool) -> Result<(), Error> {
+pub fn fit(
+    snapshot: &Path,
+    dict: &Path,
+    camera: Option<&str>,
+    seed: u64,
+    (chains, steps, chain_points): (usize, usize, usize),
+    json: bool,
+    quiet: bool,
+) -> Result<(), Error> {
     let t0 = Instant::now();
     let cloud = read_cloud_file(snapshot)?;
     let dict = read_dict(dict)?;
     let camera = camera.map(|c| parse_pose(c, "--camera-pose")).transpose()?;
-    let mut params = FitParams { seed, ..Default::default() };
+    let mut params = FitParams {
+        seed,
+        ..Default::default()
+    };
     params.anneal.chains = chains;
     params.anneal.steps = steps;
     params.chain_points = chain_points;
@@ -43,7 +62,10 @@ pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chain
             bar.finish();
             let reason = format!("cannot plan: {e}");
             if json {
-                println!("{}", serde_json::json!({"best": null, "reason": reason, "prototypes": [], "seconds": t0.elapsed().as_secs_f64()}));
+                println!(
+                    "{}",
+                    serde_json::json!({"best": null, "reason": reason, "prototypes": [], "seconds": t0.elapsed().as_secs_f64()})
+                );
             } else {
                 println!("best: none ({reason})");
             }
@@ -65,7 +87,11 @@ pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chain
             scene.points.len(),
             report.scene.object_points,
             scene.objects.len(),
-            if scene.camera_pose_estimated { "placed by default (none given)" } else { "given" }
+            if scene.camera_pose_estimated {
+                "placed by default (none given)"
+            } else {
+                "given"
+            }
         );
         for p in &report.prototypes {
             match p.score {
@@ -87,16 +113,32 @@ pub fn fit(snapshot: &Path, dict: &Path, camera: Option<&str>, seed: u64, (chain
                     "best: prototype #{} ({}), score {:.3}, wrist at [{:.3}, {:.3}, {:.3}] q_wxyz [{:.3}, {:.3}, {:.3}, {:.3}]",
                     b.prototype, b.preshape.name(), b.score, w.t.x, w.t.y, w.t.z, w.r.w, w.r.x, w.r.y, w.r.z
                 );
-                println!("joints: {}", b.joints.iter().map(|q| format!("{q:.4}")).collect::<Vec<_>>().join(" "));
+                println!(
+                    "joints: {}",
+                    b.joints
+                        .iter()
+                        .map(|q| format!("{q:.4}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
             }
-            None => println!("best: none ({})", report.reason.as_deref().unwrap_or("no feasible grasp")),
+            None => println!(
+                "best: none ({})",
+                report.reason.as_deref().unwrap_or("no feasible grasp")
+            ),
         }
         eprintln!("{secs:.2} s");
     }
     Ok(())
 }
 
-pub fn align(model: &Path, snapshot: &Path, camera: Option<&str>, seed: u64, json: bool) -> Result<(), Error> {
+pub fn align(
+    model: &Path,
+    snapshot: &Path,
+    camera: Option<&str>,
+    seed: u64,
+    json: bool,
+) -> Result<(), Error> {
     let t0 = Instant::now();
     let (mp, mn) = match read_geometry_file(model)? {
         Geometry::Mesh(m) => {
@@ -107,7 +149,10 @@ pub fn align(model: &Path, snapshot: &Path, camera: Option<&str>, seed: u64, jso
         Geometry::Cloud(c) => {
             let c = c.finite();
             c.require_finite(&model.display().to_string())?;
-            let n = c.normals.clone().unwrap_or_else(|| vec![Default::default(); c.len()]);
+            let n = c
+                .normals
+                .clone()
+                .unwrap_or_else(|| vec![Default::default(); c.len()]);
             (c.points, n)
         }
     };
@@ -116,16 +161,27 @@ pub fn align(model: &Path, snapshot: &Path, camera: Option<&str>, seed: u64, jso
     // Align in the snapshot's own coordinates: the camera frame, or the cloud's frame when it
     // carries a viewpoint.
     let cam = camera.or(cloud.viewpoint).unwrap_or(Pose::IDENTITY);
-    let scene = prepare(&cloud, Some(cam), &PrepareParams::default()).map_err(|e| e.context(snapshot.display()))?;
-    let params = FitParams { seed, ..Default::default() };
+    let scene = prepare(&cloud, Some(cam), &PrepareParams::default())
+        .map_err(|e| e.context(snapshot.display()))?;
+    let params = FitParams {
+        seed,
+        ..Default::default()
+    };
     let a = core_align(&mp, &mn, &SnapshotView::new(&scene), &params)?;
     // Model -> base -> snapshot coordinates (undo the camera pose when one was given only to
     // locate the table).
-    let to_snapshot = if camera.is_some() { cam.inverse() } else { Pose::IDENTITY };
+    let to_snapshot = if camera.is_some() {
+        cam.inverse()
+    } else {
+        Pose::IDENTITY
+    };
     let pose = to_snapshot.mul_pose(&a.pose);
     let secs = t0.elapsed().as_secs_f64();
     if json {
-        println!("{}", serde_json::json!({"pose": pose, "score": a.score, "seconds": secs}));
+        println!(
+            "{}",
+            serde_json::json!({"pose": pose, "score": a.score, "seconds": secs})
+        );
     } else {
         let q = pose.quaternion_wxyz();
         println!(
@@ -137,15 +193,42 @@ pub fn align(model: &Path, snapshot: &Path, camera: Option<&str>, seed: u64, jso
     Ok(())
 }
 
-pub fn render(mesh: &Path, object_pose: &str, camera_pose: &str, out: &Path, noise: bool, base_frame: bool, seed: u64) -> Result<(), Error> {
+pub fn render(
+    mesh: &Path,
+    object_pose: &str,
+    camera_pose: &str,
+    out: &Path,
+    noise: bool,
+    base_frame: bool,
+    seed: u64,
+) -> Result<(), Error> {
     let m = protograsp::io::read_mesh_file(mesh)?;
     let op = parse_pose(object_pose, "--object-pose")?;
     let cp = parse_pose(camera_pose, "--camera-pose")?;
     let cam = Camera::new(Intrinsics::KINECT, cp);
-    let opts = RenderOptions { noise, seed, ..Default::default() };
-    let img = core_render(&cam, &[Placed::new(&m, op)], &Table::rect(op.t.x, op.t.y, 1.2, 0.8), &opts)?;
-    let cloud = if base_frame { img.cloud_world() } else { img.cloud_camera() };
+    let opts = RenderOptions {
+        noise,
+        seed,
+        ..Default::default()
+    };
+    let img = core_render(
+        &cam,
+        &[Placed::new(&m, op)],
+        &Table::rect(op.t.x, op.t.y, 1.2, 0.8),
+        &opts,
+    )?;
+    let cloud = if base_frame {
+        img.cloud_world()
+    } else {
+        img.cloud_camera()
+    };
     write_cloud_file(out, &cloud)?;
-    eprintln!("wrote {} ({} x {}, {} finite points)", out.display(), cloud.width, cloud.height, cloud.finite_count());
+    eprintln!(
+        "wrote {} ({} x {}, {} finite points)",
+        out.display(),
+        cloud.width,
+        cloud.height,
+        cloud.finite_count()
+    );
     Ok(())
 }

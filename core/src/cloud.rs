@@ -76,7 +76,9 @@ impl PointCloud {
     /// An unorganised copy holding only the finite points (and their attributes; a point whose
     /// normal is not finite keeps a zero normal).
     pub fn finite(&self) -> PointCloud {
-        let keep: Vec<usize> = (0..self.len()).filter(|&i| self.points[i].is_finite()).collect();
+        let keep: Vec<usize> = (0..self.len())
+            .filter(|&i| self.points[i].is_finite())
+            .collect();
         self.select(&keep)
     }
 
@@ -88,7 +90,10 @@ impl PointCloud {
                 .map(|&i| if n[i].is_finite() { n[i] } else { DVec3::ZERO })
                 .collect()
         });
-        c.colors = self.colors.as_ref().map(|col| idx.iter().map(|&i| col[i]).collect());
+        c.colors = self
+            .colors
+            .as_ref()
+            .map(|col| idx.iter().map(|&i| col[i]).collect());
         c.viewpoint = self.viewpoint;
         c
     }

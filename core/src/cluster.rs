@@ -47,7 +47,12 @@ pub struct Clustering {
 }
 
 /// Cluster items given their squared pairwise distances (row-major `n x n`).
-pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) -> Result<Clustering> {
+pub fn normalized_cuts(
+    dist2: &[f64],
+    n: usize,
+    count: ClusterCount,
+    seed: u64,
+) -> Result<Clustering> {
     if n == 0 {
         return Err(Error::new(ErrorKind::Empty, "nothing to cluster"));
     }
@@ -58,7 +63,10 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
         ));
     }
     if dist2.iter().any(|v| !v.is_finite() || *v < -1e-12) {
-        return Err(Error::new(ErrorKind::NonFinite, "distances must be finite and >= 0"));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            "distances must be finite and >= 0",
+        ));
     }
     match count {
         ClusterCount::Fixed(k) if k == 0 || k > n => {
@@ -72,7 +80,12 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
         _ => {}
     }
     if n == 1 {
-        return Ok(Clustering { labels: vec![0], k: 1, tau: 0.0, eigenvalues: vec![1.0] });
+        return Ok(Clustering {
+            labels: vec![0],
+            k: 1,
+            tau: 0.0,
+            eigenvalues: vec![1.0],
+        });
     }
     let tau = scale(dist2, n);
     let w = DMatrix::from_fn(n, n, |i, j| {
@@ -86,10 +99,18 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
     });
     let deg: Vec<f64> = (0..n).map(|i| w.row(i).sum()).collect();
     let m = DMatrix::from_fn(n, n, |i, j| w[(i, j)] / libm::sqrt(deg[i] * deg[j]));
-    let eig = SymmetricEigen::try_new(m, 1e-12, 10_000)
-        .ok_or_else(|| Error::new(ErrorKind::NoConvergence, "eigen-decomposition of the affinity did not converge"))?;
+    let eig = SymmetricEigen::try_new(m, 1e-12, 10_000).ok_or_else(|| {
+        Error::new(
+            ErrorKind::NoConvergence,
+            "eigen-decomposition of the affinity did not converge",
+        )
+    })?;
     let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        eig.eigenvalues[b]
+            .total_cmp(&eig.eigenvalues[a])
+            .then(a.cmp(&b))
+    });
     let eigenvalues: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
     let k = match count {
         ClusterCount::Fixed(k) => k,
@@ -113,8 +134,18 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
                 .map(|&c| {
                     let v = eig.eigenvectors.column(c);
                     // Sign convention for determinism (largest entry positive).
-                    let big = (0..n).fold(0, |b, t| if v[t].abs() > v[b].abs() + 1e-12 { t } else { b });
-                    if v[big] < 0.0 { -v[i] } else { v[i] }
+                    let big = (0..n).fold(0, |b, t| {
+                        if v[t].abs() > v[b].abs() + 1e-12 {
+                            t
+                        } else {
+                            b
+                        }
+                    });
+                    if v[big] < 0.0 {
+                        -v[i]
+                    } else {
+                        v[i]
+                    }
                 })
                 .collect();
             let l = libm::sqrt(r.iter().map(|x| x * x).sum::<f64>());
@@ -125,14 +156,22 @@ pub fn normalized_cuts(dist2: &[f64], n: usize, count: ClusterCount, seed: u64) 
         })
         .collect();
     let labels = kmeans(&rows, k, seed, 16)?;
-    Ok(Clustering { labels, k, tau, eigenvalues: eigenvalues.into_iter().take(10).collect() })
+    Ok(Clustering {
+        labels,
+        k,
+        tau,
+        eigenvalues: eigenvalues.into_iter().take(10).collect(),
+    })
 }
 
 fn scale(dist2: &[f64], n: usize) -> f64 {
     let kth = (n / 4).clamp(1, 7).min(n - 1);
     let mut per: Vec<f64> = (0..n)
         .map(|i| {
-            let mut d: Vec<f64> = (0..n).filter(|&j| j != i).map(|j| dist2[i * n + j].max(0.0)).collect();
+            let mut d: Vec<f64> = (0..n)
+                .filter(|&j| j != i)
+                .map(|j| dist2[i * n + j].max(0.0))
+                .collect();
             d.sort_by(f64::total_cmp);
             libm::sqrt(d[kth - 1])
         })
@@ -146,7 +185,9 @@ fn scale(dist2: &[f64], n: usize) -> f64 {
 pub fn kmeans(rows: &[Vec<f64>], k: usize, seed: u64, restarts: usize) -> Result<Vec<usize>> {
     let n = rows.len();
     if k == 0 || k > n {
-        return Err(Error::param(alloc::format!("k-means with k = {k} on {n} items")));
+        return Err(Error::param(alloc::format!(
+            "k-means with k = {k} on {n} items"
+        )));
     }
     let d2 = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
     let mut best: Option<(f64, Vec<usize>)> = None;
@@ -156,7 +197,12 @@ pub fn kmeans(rows: &[Vec<f64>], k: usize, seed: u64, restarts: usize) -> Result
         while centres.len() < k {
             let w: Vec<f64> = rows
                 .iter()
-                .map(|x| centres.iter().map(|c| d2(x, c)).fold(f64::INFINITY, f64::min))
+                .map(|x| {
+                    centres
+                        .iter()
+                        .map(|c| d2(x, c))
+                        .fold(f64::INFINITY, f64::min)
+                })
                 .collect();
             let total: f64 = w.iter().sum();
             let pick = if total > 0.0 {
@@ -180,7 +226,11 @@ pub fn kmeans(rows: &[Vec<f64>], k: usize, seed: u64, restarts: usize) -> Result
             let mut changed = false;
             for (i, x) in rows.iter().enumerate() {
                 let l = (0..k)
-                    .min_by(|&a, &b| d2(x, &centres[a]).total_cmp(&d2(x, &centres[b])).then(a.cmp(&b)))
+                    .min_by(|&a, &b| {
+                        d2(x, &centres[a])
+                            .total_cmp(&d2(x, &centres[b]))
+                            .then(a.cmp(&b))
+                    })
                     .unwrap_or(0);
                 if l != labels[i] {
                     labels[i] = l;
@@ -188,7 +238,12 @@ pub fn kmeans(rows: &[Vec<f64>], k: usize, seed: u64, restarts: usize) -> Result
                 }
             }
             for (c, centre) in centres.iter_mut().enumerate() {
-                let members: Vec<&Vec<f64>> = rows.iter().zip(&labels).filter(|(_, &l)| l == c).map(|(x, _)| x).collect();
+                let members: Vec<&Vec<f64>> = rows
+                    .iter()
+                    .zip(&labels)
+                    .filter(|(_, &l)| l == c)
+                    .map(|(x, _)| x)
+                    .collect();
                 if members.is_empty() {
                     continue;
                 }
@@ -200,7 +255,11 @@ pub fn kmeans(rows: &[Vec<f64>], k: usize, seed: u64, restarts: usize) -> Result
                 break;
             }
         }
-        let inertia: f64 = rows.iter().zip(&labels).map(|(x, &l)| d2(x, &centres[l])).sum();
+        let inertia: f64 = rows
+            .iter()
+            .zip(&labels)
+            .map(|(x, &l)| d2(x, &centres[l]))
+            .sum();
         if best.as_ref().is_none_or(|b| inertia < b.0 - 1e-12) {
             best = Some((inertia, labels));
         }
@@ -267,7 +326,9 @@ mod tests {
 
     #[test]
     fn two_blocks_of_two() {
-        let d = [0.0, 1.0, 25.0, 25.0, 1.0, 0.0, 25.0, 25.0, 25.0, 25.0, 0.0, 1.0, 25.0, 25.0, 1.0, 0.0];
+        let d = [
+            0.0, 1.0, 25.0, 25.0, 1.0, 0.0, 25.0, 25.0, 25.0, 25.0, 0.0, 1.0, 25.0, 25.0, 1.0, 0.0,
+        ];
         let c = normalized_cuts(&d, 4, ClusterCount::Auto { max: 3 }, 1).unwrap();
         assert_eq!(c.labels, vec![0, 0, 1, 1]);
     }
@@ -277,7 +338,10 @@ mod tests {
         let (pts, _) = blobs(2);
         let n = pts.len();
         let a = normalized_cuts(&d2(&pts), n, ClusterCount::Fixed(2), 3).unwrap();
-        assert_eq!(a, normalized_cuts(&d2(&pts), n, ClusterCount::Fixed(2), 3).unwrap());
+        assert_eq!(
+            a,
+            normalized_cuts(&d2(&pts), n, ClusterCount::Fixed(2), 3).unwrap()
+        );
         assert!(normalized_cuts(&d2(&pts), n, ClusterCount::Fixed(0), 3).is_err());
         assert!(normalized_cuts(&d2(&pts), n, ClusterCount::Fixed(n + 1), 3).is_err());
         assert!(normalized_cuts(&[0.0, f64::NAN, 1.0, 0.0], 2, ClusterCount::Fixed(1), 3).is_err());

@@ -35,7 +35,10 @@ impl Density {
     pub fn try_new(points: Vec<DVec3>, sigma: f64) -> Result<Self> {
         positive("sigma", sigma)?;
         if points.is_empty() {
-            return Err(Error::new(ErrorKind::Empty, "density of an empty point set"));
+            return Err(Error::new(
+                ErrorKind::Empty,
+                "density of an empty point set",
+            ));
         }
         if let Some(i) = points.iter().position(|p| !p.is_finite()) {
             return Err(Error::new(
@@ -137,10 +140,16 @@ impl DensityField {
             )));
         }
         if points.is_empty() {
-            return Err(Error::new(ErrorKind::Empty, "density field of an empty point set"));
+            return Err(Error::new(
+                ErrorKind::Empty,
+                "density field of an empty point set",
+            ));
         }
         if points.iter().any(|p| !p.is_finite()) {
-            return Err(Error::new(ErrorKind::NonFinite, "density field of non-finite points"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "density field of non-finite points",
+            ));
         }
         let h = sigma * spacing_sigmas;
         let margin = CUTOFF_SIGMAS * sigma + h;
@@ -393,7 +402,11 @@ mod tests {
             sum += (e - g).abs() / peak;
         }
         assert!(worst < 0.015, "field error {worst} of the peak");
-        assert!(sum / 500.0 < 0.005, "mean field error {} of the peak", sum / 500.0);
+        assert!(
+            sum / 500.0 < 0.005,
+            "mean field error {} of the peak",
+            sum / 500.0
+        );
         // Far away: zero.
         assert_eq!(f.eval(Vec3::new(1.0, 1.0, 1.0)), 0.0);
     }
@@ -402,13 +415,16 @@ mod tests {
     fn monte_carlo_mean_is_the_exact_cross_term() {
         // E_{x~phi_Q}[phi_P(x)] * 2^(3/2) = exact cross term (SPEC section 3).
         let p = Density::try_new(disc(400, 3), 0.01).unwrap();
-        let q_pts: Vec<DVec3> = disc(400, 4).iter().map(|v| *v + DVec3::new(0.01, 0.0, 0.005)).collect();
+        let q_pts: Vec<DVec3> = disc(400, 4)
+            .iter()
+            .map(|v| *v + DVec3::new(0.01, 0.0, 0.005))
+            .collect();
         let q = Density::try_new(q_pts, 0.01).unwrap();
         let exact = p.exact_inner(&q).unwrap();
         let mut r = Rng::new(5);
         let m = 40_000;
-        let mc: f64 = (0..m).map(|_| p.eval(q.sample(&mut r))).sum::<f64>() / m as f64
-            * libm::pow(2.0, 1.5);
+        let mc: f64 =
+            (0..m).map(|_| p.eval(q.sample(&mut r))).sum::<f64>() / m as f64 * libm::pow(2.0, 1.5);
         assert!((mc - exact).abs() / exact < 0.02, "mc {mc} exact {exact}");
     }
 
@@ -428,13 +444,20 @@ mod tests {
 
     #[test]
     fn bad_parameters() {
-        assert_eq!(Density::try_new(vec![], 0.01).unwrap_err().kind(), ErrorKind::Empty);
         assert_eq!(
-            Density::try_new(vec![DVec3::ZERO], -1.0).unwrap_err().kind(),
+            Density::try_new(vec![], 0.01).unwrap_err().kind(),
+            ErrorKind::Empty
+        );
+        assert_eq!(
+            Density::try_new(vec![DVec3::ZERO], -1.0)
+                .unwrap_err()
+                .kind(),
             ErrorKind::InvalidParameter
         );
         assert_eq!(
-            DensityField::build(&[DVec3::ZERO, DVec3::splat(100.0)], 0.01, 0.4).unwrap_err().kind(),
+            DensityField::build(&[DVec3::ZERO, DVec3::splat(100.0)], 0.01, 0.4)
+                .unwrap_err()
+                .kind(),
             ErrorKind::InvalidParameter
         );
     }

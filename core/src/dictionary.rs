@@ -140,16 +140,27 @@ impl Dictionary {
         }
         for p in &self.prototypes {
             if p.points.is_empty() {
-                return Err(Error::new(ErrorKind::Empty, alloc::format!("prototype {} has no point", p.id)));
+                return Err(Error::new(
+                    ErrorKind::Empty,
+                    alloc::format!("prototype {} has no point", p.id),
+                ));
             }
             if p.points.len() != p.normals.len() {
                 return Err(Error::new(
                     ErrorKind::Mismatch,
-                    alloc::format!("prototype {}: {} points, {} normals", p.id, p.points.len(), p.normals.len()),
+                    alloc::format!(
+                        "prototype {}: {} points, {} normals",
+                        p.id,
+                        p.points.len(),
+                        p.normals.len()
+                    ),
                 ));
             }
             if p.points.iter().chain(&p.normals).any(|v| !v.is_finite()) {
-                return Err(Error::new(ErrorKind::NonFinite, alloc::format!("prototype {} has a non-finite point", p.id)));
+                return Err(Error::new(
+                    ErrorKind::NonFinite,
+                    alloc::format!("prototype {} has a non-finite point", p.id),
+                ));
             }
         }
         Ok(())
@@ -202,12 +213,18 @@ impl Dictionary {
         let (head, _): ((String, u32), _) = postcard::take_from_bytes(b)
             .map_err(|e| Error::format(alloc::format!("dictionary postcard header: {e}")))?;
         if head.0 != FORMAT {
-            return Err(Error::format(alloc::format!("not a protograsp dictionary (format {:?})", head.0)));
+            return Err(Error::format(alloc::format!(
+                "not a protograsp dictionary (format {:?})",
+                head.0
+            )));
         }
         if head.1 != VERSION {
             return Err(Error::new(
                 ErrorKind::Version,
-                alloc::format!("dictionary version {}, this build reads version {VERSION}", head.1),
+                alloc::format!(
+                    "dictionary version {}, this build reads version {VERSION}",
+                    head.1
+                ),
             ));
         }
         let d: Dictionary = postcard::from_bytes(b)
@@ -218,6 +235,8 @@ impl Dictionary {
 
     /// Prototypes of a preshape.
     pub fn of(&self, preshape: Preshape) -> impl Iterator<Item = &Prototype> {
-        self.prototypes.iter().filter(move |p| p.preshape == preshape)
+        self.prototypes
+            .iter()
+            .filter(move |p| p.preshape == preshape)
     }
 }

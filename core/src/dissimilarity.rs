@@ -73,7 +73,10 @@ impl DissimilarityParams {
         positive("sigma", self.sigma)?;
         positive("p", self.p)?;
         if self.p > 16.0 {
-            return Err(Error::param(alloc::format!("p = {} is absurd (at most 16)", self.p)));
+            return Err(Error::param(alloc::format!(
+                "p = {} is absurd (at most 16)",
+                self.p
+            )));
         }
         if self.samples < 16 || self.samples > crate::similarity::MAX_SAMPLES {
             return Err(Error::param(alloc::format!(
@@ -304,13 +307,21 @@ mod tests {
         let d0 = dissimilarity(&pa, &pa, &perts, &params);
         assert!(d0.d < 1e-3, "{d0:?}");
         // A copy moved by 3 degrees and 1 cm: Eq. 4 absorbs the offset, s* alone does not.
-        let t = Pose::new(DQuat::from_rotation_x(3f64.to_radians()), DVec3::new(0.01, 0.0, 0.0));
+        let t = Pose::new(
+            DQuat::from_rotation_x(3f64.to_radians()),
+            DVec3::new(0.01, 0.0, 0.0),
+        );
         let b: Vec<DVec3> = a.iter().map(|x| t.transform_point(*x)).collect();
         let pb = Part::prepare(&b, 0.01, 1000, 3).unwrap();
         let plain = 1.0 - pa.similarity(&pb, &Pose::IDENTITY);
         let robust = dissimilarity(&pa, &pb, &perts, &params);
         assert!(robust.d < 0.01, "{robust:?}");
-        assert!(robust.d < plain * plain * 0.5, "robust {} plain {}", robust.d, plain * plain);
+        assert!(
+            robust.d < plain * plain * 0.5,
+            "robust {} plain {}",
+            robust.d,
+            plain * plain
+        );
         // A different shape stays far.
         let c = box_part(DVec3::new(0.01, 0.08, 0.02), 4);
         let pc = Part::prepare(&c, 0.01, 1000, 5).unwrap();
@@ -324,7 +335,10 @@ mod tests {
         let b: Vec<DVec3> = a.iter().map(|x| t.transform_point(*x)).collect();
         let pa = Part::prepare(&a, 0.01, 1000, 2).unwrap();
         let pb = Part::prepare(&b, 0.01, 1000, 3).unwrap();
-        let mut params = DissimilarityParams { search: Search::Random, ..Default::default() };
+        let mut params = DissimilarityParams {
+            search: Search::Random,
+            ..Default::default()
+        };
         let perts = params.perturbation_set().unwrap();
         let r = dissimilarity(&pa, &pb, &perts, &params);
         params.search = Search::Refine;
@@ -341,7 +355,11 @@ mod tests {
                 Part::prepare(&pts, 0.01, 400, k).unwrap()
             })
             .collect();
-        let params = DissimilarityParams { samples: 400, perturbations: 20, ..Default::default() };
+        let params = DissimilarityParams {
+            samples: 400,
+            perturbations: 20,
+            ..Default::default()
+        };
         let m1 = pairwise(&parts, &params, &Silent).unwrap();
         let m2 = pairwise(&parts, &params, &Silent).unwrap();
         assert_eq!(m1, m2);
@@ -354,8 +372,12 @@ mod tests {
         // Neighbours in size are closer than the extremes.
         assert!(m1.get(0, 1) < m1.get(0, 4));
         let c = Counter::default();
-        c.cancel_after.store(3, core::sync::atomic::Ordering::Relaxed);
-        assert_eq!(pairwise(&parts, &params, &c).unwrap_err().kind(), ErrorKind::Cancelled);
+        c.cancel_after
+            .store(3, core::sync::atomic::Ordering::Relaxed);
+        assert_eq!(
+            pairwise(&parts, &params, &c).unwrap_err().kind(),
+            ErrorKind::Cancelled
+        );
     }
 
     #[test]
@@ -363,7 +385,10 @@ mod tests {
         let mut p = DissimilarityParams::default();
         p.samples = 0;
         assert!(p.validate().is_err());
-        p = DissimilarityParams { rot_deg: f64::NAN, ..Default::default() };
+        p = DissimilarityParams {
+            rot_deg: f64::NAN,
+            ..Default::default()
+        };
         assert!(p.validate().is_err());
         assert!(Matrix::try_from_rows(&[vec![0.0, 1.0], vec![2.0, 0.0]]).is_err());
         assert!(Matrix::try_from_rows(&[vec![0.0, 1.0]]).is_err());

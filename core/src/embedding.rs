@@ -33,7 +33,10 @@ impl Embedding {
             return Err(Error::new(ErrorKind::Empty, "embedding of an empty matrix"));
         }
         if d.data.iter().any(|v| !v.is_finite()) {
-            return Err(Error::new(ErrorKind::NonFinite, "dissimilarity matrix has a non-finite entry"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "dissimilarity matrix has a non-finite entry",
+            ));
         }
         let d2 = DMatrix::from_fn(n, n, |i, j| d.get(i, j) * d.get(i, j));
         let row_mean: Vec<f64> = (0..n).map(|i| d2.row(i).sum() / n as f64).collect();
@@ -43,12 +46,24 @@ impl Embedding {
             -0.5 * (d2[(i, j)] - row_mean[i] - row_mean[j] + all_mean)
         });
         let eig = SymmetricEigen::try_new(k, 1e-12, 10_000).ok_or_else(|| {
-            Error::new(ErrorKind::NoConvergence, "eigen-decomposition of K did not converge")
+            Error::new(
+                ErrorKind::NoConvergence,
+                "eigen-decomposition of K did not converge",
+            )
         })?;
         let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            eig.eigenvalues[b]
+                .total_cmp(&eig.eigenvalues[a])
+                .then(a.cmp(&b))
+        });
         let eigenvalues: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
-        let scale = eigenvalues.first().copied().unwrap_or(0.0).abs().max(1e-300);
+        let scale = eigenvalues
+            .first()
+            .copied()
+            .unwrap_or(0.0)
+            .abs()
+            .max(1e-300);
         let cols: Vec<usize> = order
             .iter()
             .copied()
@@ -85,7 +100,11 @@ impl Embedding {
 
     /// `C_ij` of the PSD approximation.
     pub fn gram(&self, i: usize, j: usize) -> f64 {
-        self.coords[i].iter().zip(&self.coords[j]).map(|(a, b)| a * b).sum()
+        self.coords[i]
+            .iter()
+            .zip(&self.coords[j])
+            .map(|(a, b)| a * b)
+            .sum()
     }
 
     /// Squared embedded distance `delta_ij^2 = C_ii + C_jj - 2 C_ij`.
@@ -101,7 +120,12 @@ impl Embedding {
     pub fn plane(&self) -> Vec<[f64; 2]> {
         self.coords
             .iter()
-            .map(|r| [r.first().copied().unwrap_or(0.0), r.get(1).copied().unwrap_or(0.0)])
+            .map(|r| {
+                [
+                    r.first().copied().unwrap_or(0.0),
+                    r.get(1).copied().unwrap_or(0.0),
+                ]
+            })
             .collect()
     }
 }
@@ -117,7 +141,11 @@ mod tests {
         let pts = [[0.0, 0.0], [1.0, 0.0], [0.0, 2.0], [3.0, 1.0], [-1.0, 0.5]];
         let rows: Vec<Vec<f64>> = pts
             .iter()
-            .map(|a| pts.iter().map(|b| libm::hypot(a[0] - b[0], a[1] - b[1])).collect())
+            .map(|a| {
+                pts.iter()
+                    .map(|b| libm::hypot(a[0] - b[0], a[1] - b[1]))
+                    .collect()
+            })
             .collect();
         let e = Embedding::from_dissimilarities(&Matrix::try_from_rows(&rows).unwrap()).unwrap();
         assert_eq!(e.dim(), 2);
@@ -132,7 +160,11 @@ mod tests {
     fn non_metric_input_is_projected_to_psd() {
         // A triangle-inequality violation gives a negative eigenvalue, which is clipped:
         // C is then the nearest PSD matrix, so ||K - C||_F = |negative eigenvalue|.
-        let rows = vec![vec![0.0, 1.0, 3.0], vec![1.0, 0.0, 1.0], vec![3.0, 1.0, 0.0]];
+        let rows = vec![
+            vec![0.0, 1.0, 3.0],
+            vec![1.0, 0.0, 1.0],
+            vec![3.0, 1.0, 0.0],
+        ];
         let e = Embedding::from_dissimilarities(&Matrix::try_from_rows(&rows).unwrap()).unwrap();
         assert!(e.eigenvalues.iter().any(|&l| l < -1e-9));
         assert!(e.dim() < 3);

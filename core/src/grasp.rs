@@ -99,8 +99,8 @@ impl DemoSet {
 
     /// Parse and check a demo file.
     pub fn from_json(s: &str) -> Result<Self> {
-        let d: DemoSet = serde_json::from_str(s)
-            .map_err(|e| Error::format(alloc::format!("demo file: {e}")))?;
+        let d: DemoSet =
+            serde_json::from_str(s).map_err(|e| Error::format(alloc::format!("demo file: {e}")))?;
         if d.format != Self::FORMAT {
             return Err(Error::format(alloc::format!(
                 "demo file: format is {:?}, expected {:?}",
@@ -111,7 +111,11 @@ impl DemoSet {
         if d.version != Self::VERSION {
             return Err(Error::new(
                 ErrorKind::Version,
-                alloc::format!("demo file version {} (this build reads {})", d.version, Self::VERSION),
+                alloc::format!(
+                    "demo file version {} (this build reads {})",
+                    d.version,
+                    Self::VERSION
+                ),
             ));
         }
         if d.demos.is_empty() {
@@ -119,7 +123,10 @@ impl DemoSet {
         }
         for (i, a) in d.demos.iter().enumerate() {
             if d.demos[..i].iter().any(|b| b.id == a.id) {
-                return Err(Error::format(alloc::format!("demo id {:?} appears twice", a.id)));
+                return Err(Error::format(alloc::format!(
+                    "demo id {:?} appears twice",
+                    a.id
+                )));
             }
         }
         Ok(d)

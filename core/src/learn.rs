@@ -61,7 +61,10 @@ pub fn learn(
         return Err(Error::new(ErrorKind::Empty, "no demo to learn from"));
     }
     if demos.len() != meshes.len() {
-        return Err(Error::new(ErrorKind::Mismatch, "one mesh per demo is required"));
+        return Err(Error::new(
+            ErrorKind::Mismatch,
+            "one mesh per demo is required",
+        ));
     }
     let mut dp = params.dissimilarity;
     dp.seed = Rng::stream(params.seed, &[1]).next_u64();
@@ -98,7 +101,9 @@ pub fn learn(
     };
 
     for preshape in Preshape::ALL {
-        let idx: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].preshape == preshape).collect();
+        let idx: Vec<usize> = (0..cands.len())
+            .filter(|&i| cands[i].preshape == preshape)
+            .collect();
         if idx.is_empty() {
             continue;
         }
@@ -121,40 +126,79 @@ pub fn learn(
             ClusterCount::Fixed(k) => ClusterCount::Fixed(k.min(n)),
             a => a,
         };
-        let cl = normalized_cuts(&d2, n, count, Rng::stream(params.seed, &[3, preshape as u64]).next_u64())?;
+        let cl = normalized_cuts(
+            &d2,
+            n,
+            count,
+            Rng::stream(params.seed, &[3, preshape as u64]).next_u64(),
+        )?;
         for c in 0..cl.k {
             let members: Vec<usize> = (0..n).filter(|&i| cl.labels[i] == c).collect();
             let dim = emb.dim();
             let mean: Vec<f64> = (0..dim)
-                .map(|d| members.iter().map(|&i| emb.coords[i][d]).sum::<f64>() / members.len() as f64)
+                .map(|d| {
+                    members.iter().map(|&i| emb.coords[i][d]).sum::<f64>() / members.len() as f64
+                })
                 .collect();
             let centre = members
                 .iter()
                 .copied()
                 .min_by(|&a, &b| {
-                    let da: f64 = (0..dim).map(|d| { let e = emb.coords[a][d] - mean[d]; e * e }).sum();
-                    let db: f64 = (0..dim).map(|d| { let e = emb.coords[b][d] - mean[d]; e * e }).sum();
+                    let da: f64 = (0..dim)
+                        .map(|d| {
+                            let e = emb.coords[a][d] - mean[d];
+                            e * e
+                        })
+                        .sum();
+                    let db: f64 = (0..dim)
+                        .map(|d| {
+                            let e = emb.coords[b][d] - mean[d];
+                            e * e
+                        })
+                        .sum();
                     da.total_cmp(&db).then(a.cmp(&b))
                 })
                 .ok_or_else(|| Error::new(ErrorKind::Empty, "empty cluster"))?;
             let plane = emb.plane();
-            let m2 = [0, 1].map(|d| members.iter().map(|&i| plane[i][d]).sum::<f64>() / members.len() as f64);
+            let m2 = [0, 1]
+                .map(|d| members.iter().map(|&i| plane[i][d]).sum::<f64>() / members.len() as f64);
             let v2 = [0, 1].map(|d| {
-                members.iter().map(|&i| { let e = plane[i][d] - m2[d]; e * e }).sum::<f64>() / members.len() as f64
+                members
+                    .iter()
+                    .map(|&i| {
+                        let e = plane[i][d] - m2[d];
+                        e * e
+                    })
+                    .sum::<f64>()
+                    / members.len() as f64
             });
             let cand = &cands[idx[centre]];
             let frame = part_frame(&cand.cloud);
             let to_part = frame.inverse();
-            let mut member_demos: Vec<String> = members.iter().map(|&i| cands[idx[i]].demo_id.clone()).collect();
+            let mut member_demos: Vec<String> = members
+                .iter()
+                .map(|&i| cands[idx[i]].demo_id.clone())
+                .collect();
             member_demos.sort();
             member_demos.dedup();
-            let boxes = hand_boxes(preshape).iter().map(|b| b.transformed(&to_part)).collect();
+            let boxes = hand_boxes(preshape)
+                .iter()
+                .map(|b| b.transformed(&to_part))
+                .collect();
             dict.prototypes.push(Prototype {
                 id: dict.prototypes.len(),
                 preshape,
-                points: cand.cloud.points.iter().map(|p| to_part.transform_point(*p)).collect(),
+                points: cand
+                    .cloud
+                    .points
+                    .iter()
+                    .map(|p| to_part.transform_point(*p))
+                    .collect(),
                 normals: cand.cloud.normals.clone().unwrap_or_default(),
-                grasp: Grasp { wrist_in_part: to_part, preshape },
+                grasp: Grasp {
+                    wrist_in_part: to_part,
+                    preshape,
+                },
                 finger_boxes: boxes,
                 provenance: Provenance {
                     candidate: idx[centre],
@@ -194,8 +238,13 @@ fn prepare_parts(
             return Err(Error::cancelled());
         }
         let seed = Rng::stream(dp.seed, &[0x70617274, i as u64]).next_u64();
-        let p = Part::prepare(&cands[i].cloud.points, dp.sigma, dp.samples, seed)
-            .map_err(|e| e.context(alloc::format!("candidate {i} ({} {})", cands[i].demo_id, cands[i].roi)))?;
+        let p = Part::prepare(&cands[i].cloud.points, dp.sigma, dp.samples, seed).map_err(|e| {
+            e.context(alloc::format!(
+                "candidate {i} ({} {})",
+                cands[i].demo_id,
+                cands[i].roi
+            ))
+        })?;
         progress.advance(1);
         Ok(p)
     };

@@ -30,7 +30,7 @@ pub use error::{Error, ErrorKind, Result};
 pub use geometry::{Aabb, Pose};
 pub use mesh::TriMesh;
 pub mod kinematics;
-pub mod wire;
 pub mod render;
 pub mod snapshot;
 pub mod spatial;
+pub mod wire;

@@ -70,10 +70,24 @@ impl TriMesh {
             })
             .collect();
         let faces = alloc::vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
         ];
-        TriMesh { vertices, normals: None, faces }
+        TriMesh {
+            vertices,
+            normals: None,
+            faces,
+        }
     }
 
     /// Triangle `i` as three points.
@@ -220,7 +234,11 @@ mod tests {
         let m = TriMesh::cuboid(DVec3::new(1.0, 0.5, 0.5));
         assert!((m.area() - 10.0).abs() < 1e-12);
         let c = m.sample_surface(100_000, 5).unwrap();
-        let on_x = c.points.iter().filter(|p| (p.x.abs() - 1.0).abs() < 1e-9).count();
+        let on_x = c
+            .points
+            .iter()
+            .filter(|p| (p.x.abs() - 1.0).abs() < 1e-9)
+            .count();
         let frac = on_x as f64 / 1e5;
         assert!((frac - 0.2).abs() < 0.005, "{frac}");
         // Normals point outward on a consistently wound closed box.
@@ -233,10 +251,16 @@ mod tests {
     #[test]
     fn bad_meshes() {
         assert_eq!(
-            TriMesh::try_new(vec![DVec3::ZERO], vec![[0, 1, 2]]).unwrap_err().kind(),
+            TriMesh::try_new(vec![DVec3::ZERO], vec![[0, 1, 2]])
+                .unwrap_err()
+                .kind(),
             ErrorKind::Format
         );
-        let flat = TriMesh::try_new(vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0], vec![[0, 1, 2]]).unwrap();
-        assert_eq!(flat.sample_surface(10, 1).unwrap_err().kind(), ErrorKind::Empty);
+        let flat =
+            TriMesh::try_new(vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0], vec![[0, 1, 2]]).unwrap();
+        assert_eq!(
+            flat.sample_surface(10, 1).unwrap_err().kind(),
+            ErrorKind::Empty
+        );
     }
 }

@@ -179,7 +179,9 @@ mod tests {
         for p in Preshape::ALL {
             let r = Roi::standard(p);
             for w in r.windows(2) {
-                assert!(w[1].region.contains(w[0].region.min) && w[1].region.contains(w[0].region.max));
+                assert!(
+                    w[1].region.contains(w[0].region.min) && w[1].region.contains(w[0].region.max)
+                );
             }
         }
         // A 9 cm cube centred between the pads: all three ROIs catch surface, the small one
@@ -193,7 +195,10 @@ mod tests {
             preshape: Preshape::Parallel,
             note: String::new(),
         };
-        let params = CandidateParams { max_points: 100_000, ..Default::default() };
+        let params = CandidateParams {
+            max_points: 100_000,
+            ..Default::default()
+        };
         let c = candidates(0, &demo, &m, &params).unwrap();
         let small = Roi::standard(Preshape::Parallel)[0].region;
         assert!(c[0].cloud.points.iter().all(|p| small.contains(*p)));
@@ -204,10 +209,18 @@ mod tests {
         // The cap subsamples deterministically.
         let capped = candidates(0, &demo, &m, &CandidateParams::default()).unwrap();
         assert_eq!(capped[1].cloud.len(), 5000);
-        assert_eq!(capped, candidates(0, &demo, &m, &CandidateParams::default()).unwrap());
+        assert_eq!(
+            capped,
+            candidates(0, &demo, &m, &CandidateParams::default()).unwrap()
+        );
         // Moving the cube out of the hand empties the ROIs: a clear error.
         let mut far = demo.clone();
         far.object_pose = Pose::from_translation(DVec3::new(0.5, 0.0, 0.0));
-        assert_eq!(candidates(0, &far, &m, &CandidateParams::default()).unwrap_err().kind(), ErrorKind::Empty);
+        assert_eq!(
+            candidates(0, &far, &m, &CandidateParams::default())
+                .unwrap_err()
+                .kind(),
+            ErrorKind::Empty
+        );
     }
 }

@@ -130,7 +130,9 @@ mod tests {
         let k = kappa_for_angle(10.0).unwrap();
         assert!((800.0..840.0).contains(&k), "{k}");
         let mut rng = Rng::new(1);
-        let mut a: Vec<f64> = (0..20_000).map(|_| rotation_angle(sample_vmf(k, &mut rng)).to_degrees()).collect();
+        let mut a: Vec<f64> = (0..20_000)
+            .map(|_| rotation_angle(sample_vmf(k, &mut rng)).to_degrees())
+            .collect();
         a.sort_by(|x, y| x.partial_cmp(y).unwrap());
         let p90 = a[18_000];
         let p50 = a[10_000];
@@ -138,7 +140,10 @@ mod tests {
         assert!((p50 - 6.2).abs() < 0.3, "median {p50}");
         // Isotropic axes: the mean axis is near zero.
         let mut rng = Rng::new(2);
-        let mean: DVec3 = (0..20_000).map(|_| axis_of(sample_vmf(k, &mut rng))).sum::<DVec3>() / 20_000.0;
+        let mean: DVec3 = (0..20_000)
+            .map(|_| axis_of(sample_vmf(k, &mut rng)))
+            .sum::<DVec3>()
+            / 20_000.0;
         assert!(mean.length() < 0.03, "{mean}");
     }
 
@@ -167,7 +172,13 @@ mod tests {
         assert_eq!(p.poses.len(), 51);
         assert_eq!(p.poses[0], Pose::IDENTITY);
         assert_eq!(p, Perturbations::random(50, 10.0, 0.05, 9).unwrap());
-        let sd = libm::sqrt(p.poses[1..].iter().map(|q| q.t.length_squared()).sum::<f64>() / 150.0);
+        let sd = libm::sqrt(
+            p.poses[1..]
+                .iter()
+                .map(|q| q.t.length_squared())
+                .sum::<f64>()
+                / 150.0,
+        );
         assert!((sd - 0.05).abs() < 0.01, "{sd}");
         assert!(Perturbations::random(5, 0.0, 0.05, 1).is_err());
         assert!(Perturbations::random(5, 10.0, -1.0, 1).is_err());

@@ -246,7 +246,13 @@ mod tests {
     fn exact_closed_form_for_two_points() {
         // One point each, distance d: pq = exp(-d^2/4s^2), pp = qq = 1.
         let d = 0.013;
-        let s = similarity(&[DVec3::ZERO], &[DVec3::new(d, 0.0, 0.0)], 0.01, Estimator::Exact).unwrap();
+        let s = similarity(
+            &[DVec3::ZERO],
+            &[DVec3::new(d, 0.0, 0.0)],
+            0.01,
+            Estimator::Exact,
+        )
+        .unwrap();
         assert!((s - libm::exp(-d * d / 4e-4)).abs() < 1e-12);
     }
 
@@ -259,7 +265,16 @@ mod tests {
                 .map(|v| *v + DVec3::new(0.0, 0.0, shift))
                 .collect();
             let ex = similarity(&p, &q, 0.01, Estimator::Exact).unwrap();
-            let mc = similarity(&p, &q, 0.01, Estimator::MonteCarlo { samples: 20_000, seed: 4 }).unwrap();
+            let mc = similarity(
+                &p,
+                &q,
+                0.01,
+                Estimator::MonteCarlo {
+                    samples: 20_000,
+                    seed: 4,
+                },
+            )
+            .unwrap();
             assert!((ex - mc).abs() < 0.02, "shift {shift}: exact {ex} mc {mc}");
         }
     }
@@ -267,8 +282,14 @@ mod tests {
     #[test]
     fn invariant_under_common_rigid_motion() {
         let p = plate(0.03, 0.02, 600, 5);
-        let q: Vec<DVec3> = plate(0.02, 0.03, 600, 6).iter().map(|v| *v + DVec3::new(0.004, 0.0, 0.006)).collect();
-        let t = Pose::new(glam::DQuat::from_rotation_y(0.9), DVec3::new(0.3, -0.1, 0.2));
+        let q: Vec<DVec3> = plate(0.02, 0.03, 600, 6)
+            .iter()
+            .map(|v| *v + DVec3::new(0.004, 0.0, 0.006))
+            .collect();
+        let t = Pose::new(
+            glam::DQuat::from_rotation_y(0.9),
+            DVec3::new(0.3, -0.1, 0.2),
+        );
         let tp: Vec<DVec3> = p.iter().map(|v| t.transform_point(*v)).collect();
         let tq: Vec<DVec3> = q.iter().map(|v| t.transform_point(*v)).collect();
         let a = similarity(&p, &q, 0.01, Estimator::Exact).unwrap();
@@ -287,7 +308,22 @@ mod tests {
     fn rejects_bad_input() {
         assert!(similarity(&[], &[DVec3::ZERO], 0.01, Estimator::Exact).is_err());
         assert!(similarity(&[DVec3::ZERO], &[DVec3::ZERO], f64::NAN, Estimator::Exact).is_err());
-        assert!(similarity(&[DVec3::ZERO], &[DVec3::ZERO], 0.01, Estimator::MonteCarlo { samples: 0, seed: 1 }).is_err());
-        assert!(similarity(&[DVec3::splat(f64::NAN)], &[DVec3::ZERO], 0.01, Estimator::Exact).is_err());
+        assert!(similarity(
+            &[DVec3::ZERO],
+            &[DVec3::ZERO],
+            0.01,
+            Estimator::MonteCarlo {
+                samples: 0,
+                seed: 1
+            }
+        )
+        .is_err());
+        assert!(similarity(
+            &[DVec3::splat(f64::NAN)],
+            &[DVec3::ZERO],
+            0.01,
+            Estimator::Exact
+        )
+        .is_err());
     }
 }

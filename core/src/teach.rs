@@ -88,9 +88,13 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
                 continue;
             }
             // Proximal and distal links of finger f (the knuckle does not move).
-            let hit = bx[3 * f + 1..3 * f + 3]
-                .iter()
-                .any(|(_, b)| pts.iter().filter(|p| b.contains(**p)).take(CONTACT_POINTS).count() >= CONTACT_POINTS);
+            let hit = bx[3 * f + 1..3 * f + 3].iter().any(|(_, b)| {
+                pts.iter()
+                    .filter(|p| b.contains(**p))
+                    .take(CONTACT_POINTS)
+                    .count()
+                    >= CONTACT_POINTS
+            });
             if hit {
                 *c = Some(s);
             }
@@ -98,14 +102,18 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
     }
     let mut problems = Vec::new();
     if penetrating > 0 {
-        problems.push(alloc::format!("{penetrating} object samples inside the hand at the preshape"));
+        problems.push(alloc::format!(
+            "{penetrating} object samples inside the hand at the preshape"
+        ));
     }
     match demo.preshape {
         Preshape::Parallel => {
             if contacts[2].is_none() || (contacts[0].is_none() && contacts[1].is_none()) {
                 problems.push(alloc::format!(
                     "object not between thumb and fingers (contacts f1 {:?}, f2 {:?}, thumb {:?})",
-                    contacts[0], contacts[1], contacts[2]
+                    contacts[0],
+                    contacts[1],
+                    contacts[2]
                 ));
             }
         }
@@ -156,7 +164,9 @@ pub fn hand_rotation(approach: DVec3, closing: DVec3) -> Result<glam::DQuat> {
     let z = approach.normalize_or_zero();
     let x = (closing - z * closing.dot(z)).normalize_or_zero();
     if z == DVec3::ZERO || x == DVec3::ZERO {
-        return Err(Error::param("approach and closing axis must be non-zero and not parallel"));
+        return Err(Error::param(
+            "approach and closing axis must be non-zero and not parallel",
+        ));
     }
     let y = z.cross(x);
     Ok(Pose::try_from_matrix(DMat3::from_cols(x, y, z), DVec3::ZERO)?.r)
@@ -164,10 +174,16 @@ pub fn hand_rotation(approach: DVec3, closing: DVec3) -> Result<glam::DQuat> {
 
 /// Place a grasp: the deepest non-penetrating standoff along the approach, then check it.
 pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoCheck)> {
-    let r = hand_rotation(DVec3::from_array(p.approach), DVec3::from_array(p.closing_axis))?;
+    let r = hand_rotation(
+        DVec3::from_array(p.approach),
+        DVec3::from_array(p.closing_axis),
+    )?;
     let target = DVec3::from_array(p.target);
     if !target.is_finite() {
-        return Err(Error::new(ErrorKind::NonFinite, alloc::format!("{}: target is not finite", p.id)));
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            alloc::format!("{}: target is not finite", p.id),
+        ));
     }
     let centre = grasp_centre(p.preshape);
     let samples = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?.points;
@@ -193,7 +209,11 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             note: p.note.clone(),
         }
     };
-    let clear = |d: &Demo| hand_points(d, &samples).iter().all(|q| grown.iter().all(|b| !b.contains(*q)));
+    let clear = |d: &Demo| {
+        hand_points(d, &samples)
+            .iter()
+            .all(|q| grown.iter().all(|b| !b.contains(*q)))
+    };
     // Deepest clear offset, scanning from 8 cm deep to 15 cm back in 1 mm steps.
     let mut best = None;
     let mut o = 0.08;
@@ -206,7 +226,10 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
         o -= 0.001;
     }
     let demo = best.ok_or_else(|| {
-        Error::new(ErrorKind::Empty, alloc::format!("{}: no non-penetrating standoff along the approach", p.id))
+        Error::new(
+            ErrorKind::Empty,
+            alloc::format!("{}: no non-penetrating standoff along the approach", p.id),
+        )
     })?;
     let c = check_points(&demo, &samples, sdh)?;
     Ok((demo, c))

@@ -25,29 +25,63 @@ fn mesh(name: &str) -> TriMesh {
 /// Stand a mesh on the table at (x, y) turned by yaw; returns the mesh-to-base pose.
 fn on_table(m: &TriMesh, x: f64, y: f64, yaw: f64) -> Pose {
     let r = DQuat::from_rotation_z(yaw);
-    let lo = m.vertices.iter().map(|v| (r * *v).z).fold(f64::INFINITY, f64::min);
+    let lo = m
+        .vertices
+        .iter()
+        .map(|v| (r * *v).z)
+        .fold(f64::INFINITY, f64::min);
     Pose::new(r, DVec3::new(x, y, -lo))
 }
 
 fn camera() -> Camera {
-    Camera::look_at(DVec3::new(0.0, 0.0, 0.9), DVec3::new(0.6, 0.0, 0.05), DVec3::Z).unwrap()
+    Camera::look_at(
+        DVec3::new(0.0, 0.0, 0.9),
+        DVec3::new(0.6, 0.0, 0.05),
+        DVec3::Z,
+    )
+    .unwrap()
 }
 
 fn snapshot(m: &TriMesh, pose: Pose, seed: u64) -> PointCloud {
-    let img = render(&camera(), &[Placed::new(m, pose)], &Table::rect(0.6, 0.0, 1.2, 0.8), &RenderOptions { seed, ..Default::default() }).unwrap();
+    let img = render(
+        &camera(),
+        &[Placed::new(m, pose)],
+        &Table::rect(0.6, 0.0, 1.2, 0.8),
+        &RenderOptions {
+            seed,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     img.cloud_camera()
 }
 
 #[test]
 fn align_recovers_known_poses_of_scanned_objects() {
     let mut errs = Vec::new();
-    for (k, (name, yaw)) in [("tomato_soup_can.obj", 0.3), ("mustard_bottle.obj", 1.9), ("cracker_box.obj", -0.7)].iter().enumerate() {
+    for (k, (name, yaw)) in [
+        ("tomato_soup_can.obj", 0.3),
+        ("mustard_bottle.obj", 1.9),
+        ("cracker_box.obj", -0.7),
+    ]
+    .iter()
+    .enumerate()
+    {
         let m = mesh(name);
         let truth = on_table(&m, 0.6, 0.05 * k as f64 - 0.05, *yaw);
         let cloud = snapshot(&m, truth, k as u64);
         let scene = prepare(&cloud, Some(camera().pose), &PrepareParams::default()).unwrap();
         let model = m.sample_surface(3000, 7).unwrap();
-        let a = align(&model.points, model.normals.as_ref().unwrap(), &SnapshotView::new(&scene), &FitParams { seed: 1, ..Default::default() }).unwrap();
+        let a = align(
+            &model.points,
+            model.normals.as_ref().unwrap(),
+            &SnapshotView::new(&scene),
+            &FitParams {
+                seed: 1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let e = add_s(&model.points, &a.pose, &truth);
         eprintln!("{name}: ADD-S {:.2} mm, score {:.3}", e * 1000.0, a.score);
         errs.push(e);
@@ -62,8 +96,13 @@ fn dictionary() -> Dictionary {
     use protograsp::grasp::DemoSet;
     use protograsp::kinematics::Sdh;
     use protograsp::learn::{learn, LearnParams};
-    let set = DemoSet::from_json(&std::fs::read_to_string(data().join("demos.json")).unwrap()).unwrap();
-    let meshes: Vec<TriMesh> = set.demos.iter().map(|d| read_mesh_file(&data().join(&d.object)).unwrap()).collect();
+    let set =
+        DemoSet::from_json(&std::fs::read_to_string(data().join("demos.json")).unwrap()).unwrap();
+    let meshes: Vec<TriMesh> = set
+        .demos
+        .iter()
+        .map(|d| read_mesh_file(&data().join(&d.object)).unwrap())
+        .collect();
     let refs: Vec<&TriMesh> = meshes.iter().collect();
     let sdh = Sdh::new().unwrap();
     let boxes = |p| {
@@ -82,11 +121,22 @@ fn fit_is_feasible_deterministic_across_threads_and_checks_its_input() {
     let dict = dictionary();
     let m = mesh("tomato_soup_can.obj");
     let cloud = snapshot(&m, on_table(&m, 0.62, 0.02, 0.4), 3);
-    let params = FitParams { seed: 5, ..Default::default() };
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-    let (a, scene) = one.install(|| fit_snapshot(&dict, &cloud, Some(camera().pose), &params, &Silent).unwrap());
-    let (b, _) = two.install(|| fit_snapshot(&dict, &cloud, Some(camera().pose), &params, &Silent).unwrap());
+    let params = FitParams {
+        seed: 5,
+        ..Default::default()
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (a, scene) =
+        one.install(|| fit_snapshot(&dict, &cloud, Some(camera().pose), &params, &Silent).unwrap());
+    let (b, _) =
+        two.install(|| fit_snapshot(&dict, &cloud, Some(camera().pose), &params, &Silent).unwrap());
     assert!(a == b, "thread count changed the fit");
     let best = a.best.as_ref().expect("a grasp for a soup can");
     assert_eq!(best.joints.len(), 7);
@@ -99,20 +149,42 @@ fn fit_is_feasible_deterministic_across_threads_and_checks_its_input() {
     assert!((wrist.t - best.wrist_pose.t).length() < 1e-3);
     assert!(wrist.angle_to(&best.wrist_pose) < 2e-3);
     // The can lies between the fingers: its axis is inside the grasp region.
-    let centre = wrist.inverse().transform_point(DVec3::new(0.62, 0.02, 0.05));
-    assert!(centre.z > 0.07 && centre.z < 0.25 && centre.x.abs() < 0.08 && centre.y.abs() < 0.08, "can centre in hand frame {centre}");
+    let centre = wrist
+        .inverse()
+        .transform_point(DVec3::new(0.62, 0.02, 0.05));
+    assert!(
+        centre.z > 0.07 && centre.z < 0.25 && centre.x.abs() < 0.08 && centre.y.abs() < 0.08,
+        "can centre in hand frame {centre}"
+    );
     assert!(scene.objects.len() >= 1);
 
     // Bad input: empty and all-NaN clouds, a non-rotation camera pose, another dictionary version.
     let empty = PointCloud::default();
     assert!(fit_snapshot(&dict, &empty, None, &params, &Silent).is_err());
     let mut nan = cloud.clone();
-    nan.points.iter_mut().for_each(|p| *p = DVec3::splat(f64::NAN));
-    assert_eq!(fit_snapshot(&dict, &nan, None, &params, &Silent).unwrap_err().kind(), ErrorKind::Empty);
-    assert_eq!(Pose::try_from_parts([0.0; 3], [0.5, 0.0, 0.0, 0.0]).unwrap_err().kind(), ErrorKind::NotARotation);
+    nan.points
+        .iter_mut()
+        .for_each(|p| *p = DVec3::splat(f64::NAN));
+    assert_eq!(
+        fit_snapshot(&dict, &nan, None, &params, &Silent)
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Empty
+    );
+    assert_eq!(
+        Pose::try_from_parts([0.0; 3], [0.5, 0.0, 0.0, 0.0])
+            .unwrap_err()
+            .kind(),
+        ErrorKind::NotARotation
+    );
     let mut old = dict.clone();
     old.version = 0;
-    assert_eq!(fit(&old, &SnapshotView::new(&scene), &arm, &params, &Silent).unwrap_err().kind(), ErrorKind::Version);
+    assert_eq!(
+        fit(&old, &SnapshotView::new(&scene), &arm, &params, &Silent)
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Version
+    );
 }
 
 #[test]
@@ -122,28 +194,72 @@ fn feasibility_rejects_table_crossings_scene_points_and_unreachable_poses() {
     let arm = Chain::iiwa7().unwrap();
     // A prototype placed so its part frame is 20 cm in front of the base, above the table.
     let empty = SpatialGrid::build(&[DVec3::new(5.0, 5.0, 5.0)], 0.02).unwrap();
-    let world = |g| World { obstacles: g, table: (DVec3::Z, 0.0), arm: &arm, ik: IkOptions::default(), table_clearance: 0.0 };
+    let world = |g| World {
+        obstacles: g,
+        table: (DVec3::Z, 0.0),
+        arm: &arm,
+        ik: IkOptions::default(),
+        table_clearance: 0.0,
+    };
     // Hand pointing down (approach -z) over a point 0.55 m ahead: feasible in free space.
     let down = DQuat::from_rotation_x(std::f64::consts::PI);
-    let part_at = |z: f64| Pose::new(down, DVec3::new(0.55, 0.0, z)).mul_pose(&p.grasp.wrist_in_part.inverse());
+    let part_at = |z: f64| {
+        Pose::new(down, DVec3::new(0.55, 0.0, z)).mul_pose(&p.grasp.wrist_in_part.inverse())
+    };
     let high = part_at(0.45);
-    feasible(&world(&empty), &p.finger_boxes, &p.grasp.wrist_in_part, &high).expect("free pose is feasible");
+    feasible(
+        &world(&empty),
+        &p.finger_boxes,
+        &p.grasp.wrist_in_part,
+        &high,
+    )
+    .expect("free pose is feasible");
     // Lowered until the fingertips pass below the table plane: refused by the table.
     let low = part_at(0.10);
-    assert_eq!(feasible(&world(&empty), &p.finger_boxes, &p.grasp.wrist_in_part, &low).unwrap_err(), Refusal::Table);
+    assert_eq!(
+        feasible(
+            &world(&empty),
+            &p.finger_boxes,
+            &p.grasp.wrist_in_part,
+            &low
+        )
+        .unwrap_err(),
+        Refusal::Table
+    );
     // A scene point inside a finger box: refused as a collision.
     let inside = p.finger_boxes[2].transformed(&high).pose.t;
     let grid = SpatialGrid::build(&[inside], 0.02).unwrap();
-    assert_eq!(feasible(&world(&grid), &p.finger_boxes, &p.grasp.wrist_in_part, &high).unwrap_err(), Refusal::Collision);
+    assert_eq!(
+        feasible(
+            &world(&grid),
+            &p.finger_boxes,
+            &p.grasp.wrist_in_part,
+            &high
+        )
+        .unwrap_err(),
+        Refusal::Collision
+    );
     // 2 m away: unreachable.
-    let far = Pose::new(down, DVec3::new(2.0, 0.0, 0.45)).mul_pose(&p.grasp.wrist_in_part.inverse());
-    assert_eq!(feasible(&world(&empty), &p.finger_boxes, &p.grasp.wrist_in_part, &far).unwrap_err(), Refusal::Unreachable);
+    let far =
+        Pose::new(down, DVec3::new(2.0, 0.0, 0.45)).mul_pose(&p.grasp.wrist_in_part.inverse());
+    assert_eq!(
+        feasible(
+            &world(&empty),
+            &p.finger_boxes,
+            &p.grasp.wrist_in_part,
+            &far
+        )
+        .unwrap_err(),
+        Refusal::Unreachable
+    );
 }
 
 /// The score's fast camera-frame path agrees with the per-point visibility queries.
 #[test]
 fn fast_visibility_path_matches_per_point_queries() {
-    use protograsp::fit::score::{score_terms, Model, SceneView, ScoreParams, SurfaceField, Visibility};
+    use protograsp::fit::score::{
+        score_terms, Model, SceneView, ScoreParams, SurfaceField, Visibility,
+    };
     struct Slow<'a>(&'a SnapshotView<'a>);
     impl SceneView for Slow<'_> {
         fn object_points(&self) -> &[DVec3] {
@@ -167,7 +283,12 @@ fn fast_visibility_path_matches_per_point_queries() {
     }
     let m = mesh("mustard_bottle.obj");
     let truth = on_table(&m, 0.6, 0.0, 0.8);
-    let scene = prepare(&snapshot(&m, truth, 1), Some(camera().pose), &PrepareParams::default()).unwrap();
+    let scene = prepare(
+        &snapshot(&m, truth, 1),
+        Some(camera().pose),
+        &PrepareParams::default(),
+    )
+    .unwrap();
     let view = SnapshotView::new(&scene);
     let s = m.sample_surface(800, 3).unwrap();
     let model = Model::new(&s.points, s.normals.as_ref().unwrap(), 800);
@@ -177,11 +298,23 @@ fn fast_visibility_path_matches_per_point_queries() {
         let t = Pose::from_translation(DVec3::new(0.0, 0.0, dz)).mul_pose(&truth);
         let fast = score_terms(&model, &t, &field, &view, &p);
         let slow = score_terms(&model, &t, &field, &Slow(&view), &p);
-        assert!(fast.facing.abs_diff(slow.facing) <= 2 && fast.free.abs_diff(slow.free) <= 3, "{fast:?} vs {slow:?}");
-        assert!((fast.score - slow.score).abs() < 0.01, "{fast:?} vs {slow:?}");
+        assert!(
+            fast.facing.abs_diff(slow.facing) <= 2 && fast.free.abs_diff(slow.free) <= 3,
+            "{fast:?} vs {slow:?}"
+        );
+        assert!(
+            (fast.score - slow.score).abs() < 0.01,
+            "{fast:?} vs {slow:?}"
+        );
     }
     // At the true pose most facing points are confirmed; lifted 12 cm they are in free space.
     let at = score_terms(&model, &truth, &field, &view, &p);
-    let up = score_terms(&model, &Pose::from_translation(DVec3::new(0.0, 0.0, 0.12)).mul_pose(&truth), &field, &view, &p);
+    let up = score_terms(
+        &model,
+        &Pose::from_translation(DVec3::new(0.0, 0.0, 0.12)).mul_pose(&truth),
+        &field,
+        &view,
+        &p,
+    );
     assert!(at.score > 0.5 && up.score < 0.0, "{at:?} {up:?}");
 }

@@ -14,8 +14,13 @@ fn dictionary() -> Dictionary {
     use protograsp::kinematics::Sdh;
     use protograsp::learn::{learn, LearnParams};
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data");
-    let set = DemoSet::from_json(&std::fs::read_to_string(data.join("demos.json")).unwrap()).unwrap();
-    let meshes: Vec<_> = set.demos.iter().map(|d| read_mesh_file(&data.join(&d.object)).unwrap()).collect();
+    let set =
+        DemoSet::from_json(&std::fs::read_to_string(data.join("demos.json")).unwrap()).unwrap();
+    let meshes: Vec<_> = set
+        .demos
+        .iter()
+        .map(|d| read_mesh_file(&data.join(&d.object)).unwrap())
+        .collect();
     let refs: Vec<_> = meshes.iter().collect();
     let sdh = Sdh::new().unwrap();
     let boxes = |p| sdh.finger_boxes(p);
@@ -29,7 +34,10 @@ fn dictionary() -> Dictionary {
 fn every_real_cloud_gets_a_plan_or_a_clear_answer() {
     let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/clouds");
     if !shared.exists() {
-        eprintln!("skipping: {} is absent (this test reads ../shared/data)", shared.display());
+        eprintln!(
+            "skipping: {} is absent (this test reads ../shared/data)",
+            shared.display()
+        );
         return;
     }
     let dict = dictionary();
@@ -49,7 +57,11 @@ fn every_real_cloud_gets_a_plan_or_a_clear_answer() {
                         assert_eq!(b.joints.len(), 7);
                         planned += 1;
                     }
-                    None => assert!(r.reason.is_some(), "{}: null plan without a reason", p.display()),
+                    None => assert!(
+                        r.reason.is_some(),
+                        "{}: null plan without a reason",
+                        p.display()
+                    ),
                 },
                 // Object-only clouds (milk.pcd) have no table to plan against.
                 Err(e) => assert_eq!(e.kind(), ErrorKind::NoConvergence, "{}: {e}", p.display()),

@@ -21,7 +21,9 @@ fn load() -> (DemoSet, BTreeMap<String, TriMesh>) {
     let set = DemoSet::from_json(&text).unwrap();
     let mut meshes = BTreeMap::new();
     for d in &set.demos {
-        meshes.entry(d.object.clone()).or_insert_with(|| read_mesh_file(&data().join(&d.object)).unwrap());
+        meshes
+            .entry(d.object.clone())
+            .or_insert_with(|| read_mesh_file(&data().join(&d.object)).unwrap());
     }
     (set, meshes)
 }
@@ -63,8 +65,14 @@ fn shipped_demos_pass_the_geometric_checks() {
 fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     let (set, meshes) = load();
     let params = quick_params();
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     let a = one.install(|| run(&set, &meshes, &params));
     let b = two.install(|| run(&set, &meshes, &params));
     assert!(a == b, "thread count changed the dictionary");
@@ -76,7 +84,12 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     assert_eq!(a.of(Preshape::Cylindric).count(), 2);
     // Each prototype is a member of its own cluster, and clusters partition the candidates.
     for e in &a.embeddings {
-        let mut all: Vec<usize> = a.prototypes.iter().filter(|p| p.preshape == e.preshape).flat_map(|p| p.provenance.members.clone()).collect();
+        let mut all: Vec<usize> = a
+            .prototypes
+            .iter()
+            .filter(|p| p.preshape == e.preshape)
+            .flat_map(|p| p.provenance.members.clone())
+            .collect();
         all.sort();
         let mut expect = e.candidates.clone();
         expect.sort();
@@ -96,12 +109,26 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
         assert!(p.provenance.members.contains(&p.provenance.candidate));
         assert_eq!(p.points.len(), p.normals.len());
         // Part frame: origin at the centroid of the points.
-        let c = p.points.iter().copied().sum::<protograsp::geometry::DVec3>() / p.points.len() as f64;
+        let c = p
+            .points
+            .iter()
+            .copied()
+            .sum::<protograsp::geometry::DVec3>()
+            / p.points.len() as f64;
         assert!(c.length() < 1e-9);
         // The wrist maps the part back to the hand frame: the part lies in front of the palm.
         let inv = p.grasp.wrist_in_part.inverse();
-        let z = p.points.iter().map(|q| inv.transform_point(*q).z).sum::<f64>() / p.points.len() as f64;
-        assert!((0.06..0.29).contains(&z), "prototype {} centroid at hand z = {z}", p.id);
+        let z = p
+            .points
+            .iter()
+            .map(|q| inv.transform_point(*q).z)
+            .sum::<f64>()
+            / p.points.len() as f64;
+        assert!(
+            (0.06..0.29).contains(&z),
+            "prototype {} centroid at hand z = {z}",
+            p.id
+        );
     }
 }
 
@@ -113,14 +140,35 @@ fn dictionary_round_trips_and_refuses_other_versions() {
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let protos = v["prototypes"].as_array().unwrap();
     assert_eq!(protos.len(), 5);
-    assert!(protos.iter().all(|p| p["preshape"] == "parallel" || p["preshape"] == "cylindric"));
-    assert!(Dictionary::from_json(&json).unwrap() == d, "JSON round trip changed the dictionary");
-    assert!(Dictionary::from_postcard(&d.to_postcard().unwrap()).unwrap() == d, "postcard round trip changed the dictionary");
+    assert!(protos
+        .iter()
+        .all(|p| p["preshape"] == "parallel" || p["preshape"] == "cylindric"));
+    assert!(
+        Dictionary::from_json(&json).unwrap() == d,
+        "JSON round trip changed the dictionary"
+    );
+    assert!(
+        Dictionary::from_postcard(&d.to_postcard().unwrap()).unwrap() == d,
+        "postcard round trip changed the dictionary"
+    );
     let old = json.replacen("\"version\":1", "\"version\":0", 1);
-    assert_eq!(Dictionary::from_json(&old).unwrap_err().kind(), ErrorKind::Version);
+    assert_eq!(
+        Dictionary::from_json(&old).unwrap_err().kind(),
+        ErrorKind::Version
+    );
     let mut other = d.clone();
     other.version = 7;
-    assert_eq!(Dictionary::from_postcard(&other.to_postcard().unwrap()).unwrap_err().kind(), ErrorKind::Version);
-    assert_eq!(Dictionary::from_json("{\"format\":\"x\"}").unwrap_err().kind(), ErrorKind::Format);
+    assert_eq!(
+        Dictionary::from_postcard(&other.to_postcard().unwrap())
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Version
+    );
+    assert_eq!(
+        Dictionary::from_json("{\"format\":\"x\"}")
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Format
+    );
     assert!(Dictionary::from_json("not json").is_err());
 }

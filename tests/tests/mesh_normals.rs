@@ -17,10 +17,20 @@ fn sampled_normals_point_outward_on_every_training_mesh() {
         let c = m.sample_surface(5000, 1).unwrap();
         let centre = c.centroid().unwrap();
         let nr = c.normals.as_ref().unwrap();
-        let out = c.points.iter().zip(nr).filter(|(x, v)| (**x - centre).dot(**v) > 0.0).count();
+        let out = c
+            .points
+            .iter()
+            .zip(nr)
+            .filter(|(x, v)| (**x - centre).dot(**v) > 0.0)
+            .count();
         let frac = out as f64 / c.len() as f64;
         // Convex-ish objects: nearly every normal points away from the centroid.
-        assert!(frac > 0.9, "{}: only {:.0} % of normals point outward", p.display(), frac * 100.0);
+        assert!(
+            frac > 0.9,
+            "{}: only {:.0} % of normals point outward",
+            p.display(),
+            frac * 100.0
+        );
         n += 1;
     }
     assert_eq!(n, 8);

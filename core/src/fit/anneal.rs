@@ -67,10 +67,16 @@ impl AnnealParams {
         if self.steps == 0 || self.steps > 10_000_000 {
             return bad("steps must be in 1..=1e7");
         }
-        if !(0.0..=1.0).contains(&self.global_fraction) || !(0.0..=1.0).contains(&self.cool_fraction) {
+        if !(0.0..=1.0).contains(&self.global_fraction)
+            || !(0.0..=1.0).contains(&self.cool_fraction)
+        {
             return bad("fractions must be in [0, 1]");
         }
-        if !(self.t_start > 0.0 && self.t_end > 0.0 && self.t_start.is_finite() && self.t_end.is_finite()) {
+        if !(self.t_start > 0.0
+            && self.t_end > 0.0
+            && self.t_start.is_finite()
+            && self.t_end.is_finite())
+        {
             return bad("temperatures must be finite and > 0");
         }
         if !(self.local_sigma_t >= 0.0 && self.local_sigma_t.is_finite()) {
@@ -101,14 +107,23 @@ pub fn temperature(p: &AnnealParams, k: usize) -> f64 {
 
 /// A small SE(3) step around `pose`, scaled by `scale` in (0, 1]: rotation about the point
 /// `pivot` (the model's centre, so turning does not swing it far) and a translation.
-pub fn local_step(pose: &Pose, pivot: glam::DVec3, p: &AnnealParams, scale: f64, rng: &mut Rng) -> Pose {
+pub fn local_step(
+    pose: &Pose,
+    pivot: glam::DVec3,
+    p: &AnnealParams,
+    scale: f64,
+    rng: &mut Rng,
+) -> Pose {
     let deg = (p.local_rot_deg * scale).max(0.05);
     let kappa = kappa_for_angle(deg.min(60.0)).unwrap_or(1e9);
     let dr = sample_vmf(kappa, rng);
     let dt = rng.normal_vec3(p.local_sigma_t * scale);
     let c = pose.transform_point(pivot);
     // x -> dr (x - c) + c + dt, after pose.
-    let step = Pose { r: dr, t: c - dr * c + dt };
+    let step = Pose {
+        r: dr,
+        t: c - dr * c + dt,
+    };
     step.mul_pose(pose)
 }
 
@@ -141,8 +156,16 @@ pub fn run_chain(
             ok = feasible(&cur);
         }
     }
-    let mut val = if ok { objective(&cur) } else { f64::NEG_INFINITY };
-    let mut best = ChainResult { pose: cur, value: val, accepted: 0 };
+    let mut val = if ok {
+        objective(&cur)
+    } else {
+        f64::NEG_INFINITY
+    };
+    let mut best = ChainResult {
+        pose: cur,
+        value: val,
+        accepted: 0,
+    };
     for k in 0..p.steps {
         let t = temperature(p, k);
         let scale = (t / p.t_start).max(0.1);
@@ -224,17 +247,31 @@ mod tests {
     #[test]
     fn finds_the_peak_of_a_pose_function() {
         // Objective peaked at a known pose; global proposals uniform in a 40 cm box.
-        let truth = Pose::new(DQuat::from_rotation_z(0.8) * DQuat::from_rotation_x(0.3), DVec3::new(0.1, -0.05, 0.2));
+        let truth = Pose::new(
+            DQuat::from_rotation_z(0.8) * DQuat::from_rotation_x(0.3),
+            DVec3::new(0.1, -0.05, 0.2),
+        );
         let f = |t: &Pose| -> f64 {
             let dt = (t.t - truth.t).length();
             let da = t.angle_to(&truth);
             libm::exp(-dt * dt / (2.0 * 0.02 * 0.02)) * libm::exp(-da * da / (2.0 * 0.2 * 0.2))
         };
-        let g = |r: &mut Rng| Some(Pose::new(r.uniform_rotation(), DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * 0.4));
-        let p = AnnealParams { steps: 3000, ..Default::default() };
+        let g = |r: &mut Rng| {
+            Some(Pose::new(
+                r.uniform_rotation(),
+                DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * 0.4,
+            ))
+        };
+        let p = AnnealParams {
+            steps: 3000,
+            ..Default::default()
+        };
         let any = |_: &Pose| true;
         let chains = run_chains(&f, &any, &g, DVec3::ZERO, &p).unwrap();
-        let best = chains.iter().max_by(|a, b| a.value.total_cmp(&b.value)).unwrap();
+        let best = chains
+            .iter()
+            .max_by(|a, b| a.value.total_cmp(&b.value))
+            .unwrap();
         let (pose, v) = polish(&f, &any, best.pose, DVec3::ZERO, &p, 300);
         assert!(v > 0.98, "{v}");
         assert!((pose.t - truth.t).length() < 0.005);

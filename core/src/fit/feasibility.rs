@@ -68,10 +68,18 @@ pub struct World<'a> {
 
 /// Test the hand boxes (part frame) at part pose `t` and solve IK for the wrist pose.
 /// Returns the joint solution when feasible.
-pub fn feasible(world: &World<'_>, boxes: &[Obb], wrist_in_part: &Pose, t: &Pose) -> Result<Vec<f64>, Refusal> {
+pub fn feasible(
+    world: &World<'_>,
+    boxes: &[Obb],
+    wrist_in_part: &Pose,
+    t: &Pose,
+) -> Result<Vec<f64>, Refusal> {
     let (n, d) = world.table;
     let placed: Vec<Obb> = boxes.iter().map(|b| b.transformed(t)).collect();
-    if placed.iter().any(|b| b.min_signed_distance_to_plane(n, d) < world.table_clearance) {
+    if placed
+        .iter()
+        .any(|b| b.min_signed_distance_to_plane(n, d) < world.table_clearance)
+    {
         return Err(Refusal::Table);
     }
     if placed.iter().any(|b| world.obstacles.any_in_obb(b)) {

@@ -12,17 +12,17 @@ pub mod anneal;
 pub mod feasibility;
 pub mod score;
 
+use crate::cloud::PointCloud;
 use crate::dictionary::Dictionary;
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{DQuat, DVec3, Obb, Pose};
 use crate::grasp::Preshape;
 use crate::kinematics::{Chain, IkOptions, Sdh, FLANGE_TO_PALM};
 use crate::progress::Progress;
-use crate::rng::Rng;
-use crate::spatial::SpatialGrid;
-use crate::cloud::PointCloud;
 use crate::render::LABEL_OBJECT0;
+use crate::rng::Rng;
 use crate::snapshot::{prepare, PrepareParams, Scene};
+use crate::spatial::SpatialGrid;
 use alloc::collections::BTreeMap;
 use alloc::string::String;
 use alloc::vec::Vec;
@@ -157,7 +157,10 @@ fn global_proposal(model: &Model, pts: &[DVec3], nrm: &[DVec3], rng: &mut Rng) -
     let j = rng.below(pts.len());
     let (mp, mn) = (model.points[i].as_dvec3(), model.normals[i].as_dvec3());
     let (sp, sn) = (pts[j], nrm.get(j).copied().unwrap_or(DVec3::ZERO));
-    let spin = DQuat::from_axis_angle(if sn == DVec3::ZERO { DVec3::Z } else { sn }, rng.uniform() * core::f64::consts::TAU);
+    let spin = DQuat::from_axis_angle(
+        if sn == DVec3::ZERO { DVec3::Z } else { sn },
+        rng.uniform() * core::f64::consts::TAU,
+    );
     let r = if mn == DVec3::ZERO || sn == DVec3::ZERO {
         rng.uniform_rotation()
     } else {
@@ -168,7 +171,10 @@ fn global_proposal(model: &Model, pts: &[DVec3], nrm: &[DVec3], rng: &mut Rng) -
 
 /// The hand joints of a preshape as a name -> angle map.
 pub fn hand_joints(sdh: &Sdh, p: Preshape) -> BTreeMap<String, f64> {
-    sdh.hand_joints(p).into_iter().map(|(n, a)| (String::from(n), a)).collect()
+    sdh.hand_joints(p)
+        .into_iter()
+        .map(|(n, a)| (String::from(n), a))
+        .collect()
 }
 
 /// Fit every prototype of `dict` to `scene` with the arm `arm`.
@@ -203,7 +209,11 @@ pub fn fit(
         });
     }
     // Only what the hand can reach matters: object points within WORKSPACE_RADIUS of the base.
-    if scene.object_points().iter().all(|p| p.length() > WORKSPACE_RADIUS) {
+    if scene
+        .object_points()
+        .iter()
+        .all(|p| p.length() > WORKSPACE_RADIUS)
+    {
         return Ok(FitReport {
             best: None,
             reason: Some(alloc::format!(
@@ -216,8 +226,14 @@ pub fn fit(
     let reachable: Vec<usize> = (0..scene.object_points().len())
         .filter(|&i| scene.object_points()[i].length() <= WORKSPACE_RADIUS)
         .collect();
-    let obj: Vec<DVec3> = reachable.iter().map(|&i| scene.object_points()[i]).collect();
-    let obj_n: Vec<DVec3> = reachable.iter().map(|&i| scene.object_normals()[i]).collect();
+    let obj: Vec<DVec3> = reachable
+        .iter()
+        .map(|&i| scene.object_points()[i])
+        .collect();
+    let obj_n: Vec<DVec3> = reachable
+        .iter()
+        .map(|&i| scene.object_normals()[i])
+        .collect();
     let surface = SurfaceField::build(&obj, params.sigma)?;
     // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
     let broad = SurfaceField::build(&obj, params.sigma * 2.0)?;
@@ -226,7 +242,10 @@ pub fn fit(
         obstacles: &obstacles,
         table: scene.table(),
         arm,
-        ik: IkOptions { seed: params.seed, ..IkOptions::default() },
+        ik: IkOptions {
+            seed: params.seed,
+            ..IkOptions::default()
+        },
         table_clearance: params.table_clearance,
     };
     let sdh = Sdh::new()?;
@@ -240,7 +259,11 @@ pub fn fit(
         let fine = Model::new(&proto.points, &proto.normals, params.polish_points);
         let pivot = coarse.centroid();
         let evals = AtomicUsize::new(0);
-        let refused = [AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0)];
+        let refused = [
+            AtomicUsize::new(0),
+            AtomicUsize::new(0),
+            AtomicUsize::new(0),
+        ];
         let boxes: &[Obb] = &proto.finger_boxes;
         let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t) {
             Ok(_) => true,
@@ -263,7 +286,8 @@ pub fn fit(
         // reproduces the whole-dictionary result for those prototypes.
         p.seed = Rng::stream(params.seed, &[proto.id as u64]).next_u64();
         let chains = run_chains(&f_coarse, &check, &g, pivot, &p)?;
-        let mut ranked: Vec<&anneal::ChainResult> = chains.iter().filter(|c| c.value.is_finite()).collect();
+        let mut ranked: Vec<&anneal::ChainResult> =
+            chains.iter().filter(|c| c.value.is_finite()).collect();
         ranked.sort_by(|a, b| b.value.total_cmp(&a.value));
         let mut out = PrototypeFit {
             prototype: proto.id,
@@ -287,7 +311,13 @@ pub fn fit(
                 out.part_pose = Some(pose);
                 out.wrist_pose = Some(pose.mul_pose(&proto.grasp.wrist_in_part));
                 out.joints = Some(q);
-                out.terms = Some(score::score_terms(&fine, &pose, &surface, scene, &params.score));
+                out.terms = Some(score::score_terms(
+                    &fine,
+                    &pose,
+                    &surface,
+                    scene,
+                    &params.score,
+                ));
             }
         }
         out.refusals = Refusals {
@@ -301,11 +331,17 @@ pub fn fit(
     };
     // Prototypes one after another; each runs its chains in parallel (the chains are the
     // expensive, evenly sized unit of work).
-    let prototypes: Vec<PrototypeFit> = (0..dict.prototypes.len()).map(one).collect::<Result<_>>()?;
+    let prototypes: Vec<PrototypeFit> =
+        (0..dict.prototypes.len()).map(one).collect::<Result<_>>()?;
     let best = prototypes
         .iter()
         .filter(|p| p.score.is_some())
-        .max_by(|a, b| a.score.unwrap_or(f64::MIN).total_cmp(&b.score.unwrap_or(f64::MIN)).then(b.prototype.cmp(&a.prototype)));
+        .max_by(|a, b| {
+            a.score
+                .unwrap_or(f64::MIN)
+                .total_cmp(&b.score.unwrap_or(f64::MIN))
+                .then(b.prototype.cmp(&a.prototype))
+        });
     let (best, reason) = match best {
         Some(b) => (
             Some(GraspPlan {
@@ -321,7 +357,9 @@ pub fn fit(
             None,
         ),
         None => {
-            let r = prototypes.iter().fold(Refusals::default(), |a, p| a.merged(p.refusals));
+            let r = prototypes
+                .iter()
+                .fold(Refusals::default(), |a, p| a.merged(p.refusals));
             (
                 None,
                 Some(alloc::format!(
@@ -331,7 +369,12 @@ pub fn fit(
             )
         }
     };
-    Ok(FitReport { best, reason, prototypes, scene: summary })
+    Ok(FitReport {
+        best,
+        reason,
+        prototypes,
+        scene: summary,
+    })
 }
 
 /// A [`Scene`] as the fit sees it: the points of the segmented objects for the surface
@@ -424,7 +467,12 @@ pub struct Alignment {
 
 /// Pose estimation of a known model (points and normals) in a snapshot, table included (like
 /// Nuklei's `pe`): no hand, no feasibility.
-pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneView, params: &FitParams) -> Result<Alignment> {
+pub fn align(
+    model_points: &[DVec3],
+    model_normals: &[DVec3],
+    scene: &dyn SceneView,
+    params: &FitParams,
+) -> Result<Alignment> {
     if model_points.is_empty() {
         return Err(Error::new(ErrorKind::Empty, "model has no point"));
     }
@@ -437,7 +485,12 @@ pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneV
     } else {
         crate::geometry::Aabb::from_points(scene.object_points().iter()).expanded(0.1)
     };
-    let near: Vec<DVec3> = scene.all_points().iter().copied().filter(|p| region.contains(*p)).collect();
+    let near: Vec<DVec3> = scene
+        .all_points()
+        .iter()
+        .copied()
+        .filter(|p| region.contains(*p))
+        .collect();
     let surface = SurfaceField::build(&near, params.sigma)?;
     let coarse = Model::new(model_points, model_normals, params.chain_points);
     let fine = Model::new(model_points, model_normals, params.polish_points);
@@ -445,7 +498,8 @@ pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneV
     let any = |_: &Pose| true;
     let fc = |t: &Pose| score(&coarse, t, &surface, scene, &params.score);
     let ff = |t: &Pose| score(&fine, t, &surface, scene, &params.score);
-    let g = |r: &mut Rng| global_proposal(&coarse, scene.object_points(), scene.object_normals(), r);
+    let g =
+        |r: &mut Rng| global_proposal(&coarse, scene.object_points(), scene.object_normals(), r);
     let chains = run_chains(&fc, &any, &g, pivot, &ap)?;
     let b = chains
         .iter()
@@ -456,7 +510,10 @@ pub fn align(model_points: &[DVec3], model_normals: &[DVec3], scene: &dyn SceneV
     let sharp = SurfaceField::build(&near, params.sigma * 0.5)?;
     let fs = |t: &Pose| score(&fine, t, &sharp, scene, &params.score);
     let (pose, _) = polish(&fs, &any, pose, pivot, &ap, params.polish_steps);
-    Ok(Alignment { pose, score: ff(&pose) })
+    Ok(Alignment {
+        pose,
+        score: ff(&pose),
+    })
 }
 
 /// ADD-S: the mean distance from each model point under `est` to the nearest model point under
@@ -470,7 +527,10 @@ pub fn add_s(model: &[DVec3], est: &Pose, truth: &Pose) -> f64 {
         .iter()
         .map(|p| {
             let x = est.transform_point(*p);
-            moved.iter().map(|q| (x - *q).length_squared()).fold(f64::INFINITY, f64::min)
+            moved
+                .iter()
+                .map(|q| (x - *q).length_squared())
+                .fold(f64::INFINITY, f64::min)
         })
         .map(libm::sqrt)
         .sum();
@@ -515,24 +575,48 @@ mod tests {
         arm.transform(&Pose::from_translation(DVec3::new(0.04, 0.05, 0.0)));
         let o = m.vertices.len() as u32;
         m.vertices.extend(arm.vertices);
-        m.faces.extend(arm.faces.iter().map(|f| [f[0] + o, f[1] + o, f[2] + o]));
+        m.faces
+            .extend(arm.faces.iter().map(|f| [f[0] + o, f[1] + o, f[2] + o]));
         m
     }
 
     #[test]
     fn align_recovers_a_known_pose() {
         let m = slab();
-        let truth = Pose::new(DQuat::from_rotation_z(2.1) * DQuat::from_rotation_x(0.4), DVec3::new(0.3, -0.1, 0.2));
+        let truth = Pose::new(
+            DQuat::from_rotation_z(2.1) * DQuat::from_rotation_x(0.4),
+            DVec3::new(0.3, -0.1, 0.2),
+        );
         let s = m.sample_surface(6000, 1).unwrap();
         let scene = Cloudy {
             pts: s.points.iter().map(|p| truth.transform_point(*p)).collect(),
-            nrm: s.normals.unwrap().iter().map(|n| truth.transform_vector(*n)).collect(),
+            nrm: s
+                .normals
+                .unwrap()
+                .iter()
+                .map(|n| truth.transform_vector(*n))
+                .collect(),
         };
         let model = m.sample_surface(1500, 2).unwrap();
         let params = FitParams::default();
-        let a = align(&model.points, model.normals.as_ref().unwrap(), &scene, &params).unwrap();
+        let a = align(
+            &model.points,
+            model.normals.as_ref().unwrap(),
+            &scene,
+            &params,
+        )
+        .unwrap();
         let err = add_s(&model.points, &a.pose, &truth);
         assert!(err < 0.003, "ADD-S {err} m, score {}", a.score);
-        assert_eq!(a, align(&model.points, model.normals.as_ref().unwrap(), &scene, &params).unwrap());
+        assert_eq!(
+            a,
+            align(
+                &model.points,
+                model.normals.as_ref().unwrap(),
+                &scene,
+                &params
+            )
+            .unwrap()
+        );
     }
 }

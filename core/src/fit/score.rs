@@ -21,8 +21,8 @@
 
 use crate::density::DensityField;
 use crate::geometry::Pose;
-pub use crate::snapshot::Visibility;
 use crate::snapshot::DepthMap;
+pub use crate::snapshot::Visibility;
 use alloc::vec::Vec;
 use glam::{DVec3, Mat3, Vec3};
 
@@ -77,7 +77,8 @@ impl SurfaceField {
     /// is sigma / 2.5, coarsened (up to sigma) when the points span so much space that the grid
     /// would exceed [`crate::density::MAX_CELLS`].
     pub fn build(points: &[DVec3], sigma: f64) -> crate::Result<Self> {
-        let b = crate::geometry::Aabb::from_points(points.iter()).expanded(crate::density::CUTOFF_SIGMAS * sigma + sigma);
+        let b = crate::geometry::Aabb::from_points(points.iter())
+            .expanded(crate::density::CUTOFF_SIGMAS * sigma + sigma);
         let s = b.size();
         let volume = (s.x * s.y * s.z).max(0.0);
         let max_cells = crate::density::MAX_CELLS as f64 * 0.8;
@@ -86,13 +87,23 @@ impl SurfaceField {
         let field = DensityField::build(points, sigma, spacing)?;
         // Median of phi_S at (a deterministic subset of) the scene points.
         let step = (points.len() / 2000).max(1);
-        let mut v: Vec<f32> = points.iter().step_by(step).map(|p| field.eval(p.as_vec3())).collect();
+        let mut v: Vec<f32> = points
+            .iter()
+            .step_by(step)
+            .map(|p| field.eval(p.as_vec3()))
+            .collect();
         v.sort_by(f32::total_cmp);
         let med = v.get(v.len() / 2).copied().unwrap_or(0.0);
         if med.is_nan() || med <= 0.0 {
-            return Err(crate::Error::new(crate::ErrorKind::Empty, "scene surface field is empty"));
+            return Err(crate::Error::new(
+                crate::ErrorKind::Empty,
+                "scene surface field is empty",
+            ));
         }
-        Ok(SurfaceField { field, inv_norm: 1.0 / med })
+        Ok(SurfaceField {
+            field,
+            inv_norm: 1.0 / med,
+        })
     }
 
     /// `psi(x)`.
@@ -151,10 +162,19 @@ pub struct ScoreTerms {
 }
 
 /// Score of `model` at pose `t` in `scene`, with its terms.
-pub fn score_terms(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> ScoreTerms {
+pub fn score_terms(
+    model: &Model,
+    t: &Pose,
+    surface: &SurfaceField,
+    scene: &dyn SceneView,
+    p: &ScoreParams,
+) -> ScoreTerms {
     let r = Mat3::from_quat(t.r.as_quat());
     let tt = t.t.as_vec3();
-    let mut terms = ScoreTerms { points: model.points.len(), ..Default::default() };
+    let mut terms = ScoreTerms {
+        points: model.points.len(),
+        ..Default::default()
+    };
     if let Some((dm, base_to_cam)) = scene.depth_map() {
         // Fast path: move the model straight into the camera frame in f32; the same nearest-
         // pixel test as `DepthMap::visibility`.
@@ -218,6 +238,12 @@ pub fn score_terms(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn 
 }
 
 /// Score of `model` at pose `t` in `scene` (see the module docs).
-pub fn score(model: &Model, t: &Pose, surface: &SurfaceField, scene: &dyn SceneView, p: &ScoreParams) -> f64 {
+pub fn score(
+    model: &Model,
+    t: &Pose,
+    surface: &SurfaceField,
+    scene: &dyn SceneView,
+    p: &ScoreParams,
+) -> f64 {
     score_terms(model, t, surface, scene, p).score
 }

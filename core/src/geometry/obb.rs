@@ -80,15 +80,24 @@ mod tests {
     #[test]
     fn contains_and_plane() {
         let b = Obb::new(
-            Pose::new(DQuat::from_rotation_z(core::f64::consts::FRAC_PI_4), DVec3::new(0.0, 0.0, 1.0)),
+            Pose::new(
+                DQuat::from_rotation_z(core::f64::consts::FRAC_PI_4),
+                DVec3::new(0.0, 0.0, 1.0),
+            ),
             DVec3::new(1.0, 0.1, 0.5),
         );
         // Along the rotated x axis, 0.9 in: inside; 0.2 off the y axis: outside.
         let ax = DVec3::new(1.0, 1.0, 0.0).normalize();
         assert!(b.contains(DVec3::new(0.0, 0.0, 1.0) + 0.9 * ax));
-        assert!(!b.contains(DVec3::new(0.0, 0.0, 1.0) + 0.2 * DVec3::new(-1.0, 1.0, 0.0).normalize()));
+        assert!(
+            !b.contains(DVec3::new(0.0, 0.0, 1.0) + 0.2 * DVec3::new(-1.0, 1.0, 0.0).normalize())
+        );
         // Lowest corner is at z = 0.5; closed form against the corners.
-        let lo = b.corners().iter().map(|c| c.z).fold(f64::INFINITY, f64::min);
+        let lo = b
+            .corners()
+            .iter()
+            .map(|c| c.z)
+            .fold(f64::INFINITY, f64::min);
         assert!((b.min_signed_distance_to_plane(DVec3::Z, 0.0) - lo).abs() < 1e-12);
         assert!((lo - 0.5).abs() < 1e-12);
     }

@@ -29,7 +29,10 @@ impl Pose {
 
     /// A pose from a rotation and a translation. The quaternion is normalised.
     pub fn new(r: DQuat, t: DVec3) -> Self {
-        Pose { r: r.normalize(), t }
+        Pose {
+            r: r.normalize(),
+            t,
+        }
     }
 
     /// A pure translation.
@@ -59,15 +62,25 @@ impl Pose {
         }
         // Keep a quaternion that is unit to rounding as given, so serialisation round trips
         // bit for bit.
-        let r = if (n - 1.0).abs() <= 4.0 * f64::EPSILON { q } else { q.normalize() };
-        Ok(Pose { r, t: DVec3::from_array(t) })
+        let r = if (n - 1.0).abs() <= 4.0 * f64::EPSILON {
+            q
+        } else {
+            q.normalize()
+        };
+        Ok(Pose {
+            r,
+            t: DVec3::from_array(t),
+        })
     }
 
     /// A pose from a rotation matrix and a translation, checking orthonormality (1e-6).
     pub fn try_from_matrix(m: DMat3, t: DVec3) -> Result<Self> {
         let e = (m.transpose() * m - DMat3::IDENTITY).to_cols_array();
         if e.iter().any(|v| !v.is_finite()) || !t.is_finite() {
-            return Err(Error::new(ErrorKind::NonFinite, "pose matrix is not finite"));
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                "pose matrix is not finite",
+            ));
         }
         if e.iter().any(|v| v.abs() > 1e-6) || m.determinant() < 0.0 {
             return Err(Error::new(
@@ -167,7 +180,9 @@ mod tests {
         let b = Pose::new(DQuat::from_rotation_x(-1.1), DVec3::new(0.0, 0.5, 0.0));
         let x = DVec3::new(0.3, 0.2, 0.1);
         assert!((a.inverse().transform_point(a.transform_point(x)) - x).length() < 1e-12);
-        assert!(((a * b).transform_point(x) - a.transform_point(b.transform_point(x))).length() < 1e-12);
+        assert!(
+            ((a * b).transform_point(x) - a.transform_point(b.transform_point(x))).length() < 1e-12
+        );
         assert!(a.angle_to(&a) < 1e-7);
         assert!((Pose::IDENTITY.angle_to(&b) - 1.1).abs() < 1e-9);
     }
@@ -175,11 +190,15 @@ mod tests {
     #[test]
     fn refuses_bad_rotations() {
         assert_eq!(
-            Pose::try_from_parts([0.0; 3], [2.0, 0.0, 0.0, 0.0]).unwrap_err().kind(),
+            Pose::try_from_parts([0.0; 3], [2.0, 0.0, 0.0, 0.0])
+                .unwrap_err()
+                .kind(),
             ErrorKind::NotARotation
         );
         assert_eq!(
-            Pose::try_from_parts([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).unwrap_err().kind(),
+            Pose::try_from_parts([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
+                .unwrap_err()
+                .kind(),
             ErrorKind::NonFinite
         );
         let m = DMat3::from_cols(DVec3::X, DVec3::Y, DVec3::NEG_Z);
