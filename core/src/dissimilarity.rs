@@ -382,10 +382,12 @@ mod tests {
 
     #[test]
     fn bad_params() {
-        let mut p = DissimilarityParams::default();
-        p.samples = 0;
+        let p = DissimilarityParams {
+            samples: 0,
+            ..Default::default()
+        };
         assert!(p.validate().is_err());
-        p = DissimilarityParams {
+        let p = DissimilarityParams {
             rot_deg: f64::NAN,
             ..Default::default()
         };

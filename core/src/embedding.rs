@@ -149,9 +149,9 @@ mod tests {
             .collect();
         let e = Embedding::from_dissimilarities(&Matrix::try_from_rows(&rows).unwrap()).unwrap();
         assert_eq!(e.dim(), 2);
-        for i in 0..5 {
-            for j in 0..5 {
-                assert!((libm::sqrt(e.dist2(i, j)) - rows[i][j]).abs() < 1e-9);
+        for (i, row) in rows.iter().enumerate() {
+            for (j, d) in row.iter().enumerate() {
+                assert!((libm::sqrt(e.dist2(i, j)) - d).abs() < 1e-9);
             }
         }
     }

@@ -156,7 +156,7 @@ fn fit_is_feasible_deterministic_across_threads_and_checks_its_input() {
         centre.z > 0.07 && centre.z < 0.25 && centre.x.abs() < 0.08 && centre.y.abs() < 0.08,
         "can centre in hand frame {centre}"
     );
-    assert!(scene.objects.len() >= 1);
+    assert!(!scene.objects.is_empty());
 
     // Bad input: empty and all-NaN clouds, a non-rotation camera pose, another dictionary version.
     let empty = PointCloud::default();

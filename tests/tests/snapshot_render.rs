@@ -216,6 +216,7 @@ fn rendered_points_lie_on_the_mesh_surface() {
     );
     // Table points are on z = 0, inside the rectangle, with normal +z.
     let mut table = 0;
+    #[allow(clippy::needless_range_loop)] // four parallel arrays indexed by pixel
     for i in 0..world.len() {
         match img.labels[i] {
             LABEL_TABLE => {
