@@ -5,8 +5,11 @@
 
 mod bench;
 mod demos;
+mod evaluate;
 mod plot;
 mod progress;
+mod serve;
+mod robot_cmd;
 mod snap;
 
 use clap::{Parser, Subcommand};
@@ -180,6 +183,76 @@ enum Cmd {
         base_frame: bool,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+    },
+    /// Talk to a robot (firmware-sim or a real controller) over the command layer.
+    Robot {
+        #[command(subcommand)]
+        cmd: robot_cmd::RobotCmd,
+    },
+    /// Plan a grasp on a snapshot and execute it: pre-grasp, approach, close, lift, report.
+    Grasp {
+        snapshot: PathBuf,
+        #[arg(long)]
+        dict: PathBuf,
+        /// Camera optical frame in the robot base frame: tx,ty,tz,qw,qx,qy,qz.
+        #[arg(long = "camera-pose", allow_hyphen_values = true)]
+        camera_pose: Option<String>,
+        /// tcp://HOST:PORT or serial:///dev/...
+        #[arg(long)]
+        robot: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Grip force, newtons.
+        #[arg(long, default_value_t = 20.0)]
+        force: f64,
+        /// Pre-grasp distance back along the approach axis, metres.
+        #[arg(long, default_value_t = 0.10)]
+        pregrasp: f64,
+        /// Lift height, metres.
+        #[arg(long, default_value_t = 0.10)]
+        lift: f64,
+        #[command(flatten)]
+        conn: robot_cmd::ConnArgs,
+        #[arg(long)]
+        json: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// The paper's experiment in simulation: learn, then plan and execute grasps on novel objects; Table I.
+    Evaluate {
+        /// Scene file (objects, poses, masses, friction, camera poses).
+        #[arg(long, default_value = "data/scenes/novel.json")]
+        scenes: PathBuf,
+        /// Demos to learn the dictionary from.
+        #[arg(long, default_value = "data/demos.json")]
+        demos: PathBuf,
+        /// Use this dictionary instead of learning one.
+        #[arg(long)]
+        dict: Option<PathBuf>,
+        /// Only the first N scenes.
+        #[arg(long)]
+        limit: Option<usize>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Grip force, newtons.
+        #[arg(long, default_value_t = 20.0)]
+        force: f64,
+        /// Write every judged grasp's contacts and variants for scripts/validate_physics.py.
+        #[arg(long)]
+        dump_physics: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Serve the browser viewer (www/) on 127.0.0.1.
+    Serve {
+        /// Port (0 picks a free one).
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+        /// Folder to serve.
+        #[arg(long, default_value = "www")]
+        root: PathBuf,
     },
     /// Benchmarks with figures and ratios against baselines run side by side.
     Bench {
@@ -369,11 +442,23 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             Ok(())
         }
         Cmd::CheckDemos { demos, json } => demos::check_file(&demos, json),
+        Cmd::Serve { port, root } => serve::run(port, &root),
         Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
         Cmd::Bench { quick, demos, only } => bench::run(quick, &demos, only.as_deref()),
         Cmd::Fit { snapshot, dict, camera_pose, seed, chains, steps, chain_points, json, quiet } => snap::fit(&snapshot, &dict, camera_pose.as_deref(), seed, (chains, steps, chain_points), json, quiet),
         Cmd::Align { model, snapshot, camera_pose, seed, json } => snap::align(&model, &snapshot, camera_pose.as_deref(), seed, json),
         Cmd::Render { mesh, object_pose, camera_pose, out, no_noise, base_frame, seed } => snap::render(&mesh, &object_pose, &camera_pose, &out, !no_noise, base_frame, seed),
+        Cmd::Robot { cmd } => robot_cmd::run(cmd, &mut std::io::stdout()),
+        Cmd::Grasp { snapshot, dict, camera_pose, robot, seed, force, pregrasp, lift, conn, json, quiet } => {
+            let exec = robot_cmd::ExecOptions { force, pregrasp, lift, seed, ..Default::default() };
+            let a = robot_cmd::GraspArgs { snapshot: &snapshot, dict: &dict, camera_pose: camera_pose.as_deref(), robot: &robot, seed, json, quiet, exec, conn: conn.connection() };
+            robot_cmd::grasp(&a, &mut std::io::stdout())
+        }
+        Cmd::Evaluate { scenes, demos, dict, limit, seed, force, dump_physics, json, quiet } => {
+            let exec = robot_cmd::ExecOptions { force, seed, ..Default::default() };
+            let o = evaluate::EvalOptions { scenes, demos, dict, limit, seed, exec, quiet };
+            evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())
+        }
     }
 }
 

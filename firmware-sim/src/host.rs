@@ -4,6 +4,7 @@
 use crate::controller::{Config, Controller};
 use crate::sim::SimRobot;
 use crate::Port;
+use judge::PhysicsJudge;
 use protograsp::wire::client::Link;
 use protograsp::wire::DOF;
 use std::io::{self, Read, Write};
@@ -20,7 +21,7 @@ pub const HOME: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
 /// Most TCP connections served at once; more are closed right after `accept`.
 pub const MAX_CONNECTIONS: usize = 64;
 
-/// The object to grasp, as given on the command line (stored for the grasp judge).
+/// The object to grasp, as given on the command line (simulated by the grasp judge).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectSpec {
     /// Mesh file (OBJ, PLY, STL).
@@ -168,8 +169,9 @@ impl Options {
     }
 }
 
-/// The simulated robot's controller, shared by every link.
-pub type SimController = Controller<SimRobot>;
+/// The simulated robot's controller, shared by every link; the robot judges grasps with
+/// [`PhysicsJudge`] when an object is on the table.
+pub type SimController = Controller<SimRobot<PhysicsJudge>>;
 
 /// The running simulator: the shared controller and its clock.
 #[derive(Debug, Clone)]
@@ -177,15 +179,33 @@ pub struct Sim {
     ctl: Arc<Mutex<SimController>>,
     start: Instant,
     stop: Arc<AtomicBool>,
-    /// The object given on the command line (not simulated until the grasp judge exists).
+    /// The object given on the command line.
     pub object: Option<ObjectSpec>,
 }
 
 impl Sim {
-    /// A simulator at [`HOME`] with `cfg`, and its 1 kHz control thread.
+    /// A simulator at [`HOME`] with `cfg`, and its 1 kHz control thread. The object, when
+    /// given and loadable, is judged by a [`PhysicsJudge`] (see [`Sim::start_with_judge`] to
+    /// report loading errors).
     pub fn start(cfg: Config, object: Option<ObjectSpec>) -> Sim {
+        let judge = object
+            .as_ref()
+            .and_then(|o| PhysicsJudge::from_spec(o).ok());
+        Self::start_with_judge(cfg, object, judge)
+    }
+
+    /// A simulator at [`HOME`] whose grasps `judge` decides (`None`: the fingers close on
+    /// nothing and no outcome is reported).
+    pub fn start_with_judge(
+        cfg: Config,
+        object: Option<ObjectSpec>,
+        judge: Option<PhysicsJudge>,
+    ) -> Sim {
         let sim = Sim {
-            ctl: Arc::new(Mutex::new(Controller::new(SimRobot::new(HOME), cfg))),
+            ctl: Arc::new(Mutex::new(Controller::new(
+                SimRobot::with_judge(HOME, judge),
+                cfg,
+            ))),
             start: Instant::now(),
             stop: Arc::new(AtomicBool::new(false)),
             object,
@@ -447,7 +467,12 @@ pub fn run(opts: &Options) -> Result<(), String> {
         watchdog_us: opts.watchdog_ms.saturating_mul(1000),
         ..Config::default()
     };
-    let sim = Sim::start(cfg, opts.object.clone());
+    let judge = opts
+        .object
+        .as_ref()
+        .map(PhysicsJudge::from_spec)
+        .transpose()?;
+    let sim = Sim::start_with_judge(cfg, opts.object.clone(), judge);
     let mut stdout = io::stdout();
     if let Some(addr) = opts.listen {
         let listener =
@@ -469,7 +494,7 @@ pub fn run(opts: &Options) -> Result<(), String> {
     stdout.flush().map_err(|e| e.to_string())?;
     if let Some(o) = &opts.object {
         eprintln!(
-            "object {} (mass {} kg, friction {}) stored; grasp physics not simulated yet",
+            "object {} (mass {} kg, friction {}) on the table: grasps are judged by physics",
             o.mesh, o.mass, o.friction
         );
     }
@@ -479,3 +504,7 @@ pub fn run(opts: &Options) -> Result<(), String> {
 }
 
 pub mod bench;
+#[path = "judge.rs"]
+pub mod judge;
+#[path = "physics/mod.rs"]
+pub mod physics;

@@ -11,8 +11,10 @@
 //!   the controller then moves there in joint space (close to a vertical line for lifts of a
 //!   few centimetres).
 //!
-//! The grasp outcome (firm / loose / failure) must come from physics on the object mesh; that
-//! is the [`GraspJudge`] seam, not implemented yet: with [`NoJudge`] the outcome is `None`.
+//! The grasp outcome (firm / loose / failure) comes from physics on the object mesh through the
+//! [`GraspJudge`] seam: the host build's `host::judge::PhysicsJudge` (contacts, friction cones,
+//! weight and lift inertia, collisions of the open hand on approach). Without a judge
+//! ([`NoJudge`], or `None`) the fingers close on nothing and the outcome is `None`.
 
 use crate::robot::Robot;
 use glam::{DMat3, DQuat, DVec3, EulerRot};
@@ -49,6 +51,14 @@ pub trait GraspJudge {
     fn contact_closure(&mut self, joints: &[f64; DOF], preshape: Preshape) -> Option<f64>;
     /// The outcome of a grasp followed by a lift.
     fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome;
+    /// Every control cycle while the hand is open (not closing, not closed): the arm's joints,
+    /// the preshape and the knuckle's current angle (radians), so the judge can sweep the open
+    /// hand along the actual motion and notice collisions on approach.
+    fn observe(&mut self, joints: &[f64; DOF], preshape: Preshape, knuckle: f64) {
+        let _ = (joints, preshape, knuckle);
+    }
+    /// The hand was told to open: the grasp, if any, is over (a new approach starts).
+    fn released(&mut self) {}
 }
 
 /// No physics yet: the fingers close on nothing and no outcome is reported.
@@ -123,6 +133,16 @@ impl<J: GraspJudge> SimRobot<J> {
         self.setpoint
     }
 
+    /// The physics judge, if any.
+    pub fn judge(&self) -> Option<&J> {
+        self.judge.as_ref()
+    }
+
+    /// The physics judge, mutably.
+    pub fn judge_mut(&mut self) -> Option<&mut J> {
+        self.judge.as_mut()
+    }
+
     fn knuckle_goal(&self) -> f64 {
         match self.preshape {
             Preshape::Parallel => 0.0,
@@ -165,6 +185,9 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
         self.closure_goal = 0.0;
         self.stalled = false;
         self.grasp = None;
+        if let Some(j) = self.judge.as_mut() {
+            j.released();
+        }
     }
     fn stop_hand(&mut self) {
         self.closure_goal = self.closure;
@@ -198,7 +221,14 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
         }
         self.knuckle = approach(self.knuckle, self.knuckle_goal(), KNUCKLE_SPEED * dt);
         self.closure = approach(self.closure, self.closure_goal, CLOSING_SPEED * dt);
-        if self.closure_goal > 0.0 && self.closure == self.closure_goal && !self.stalled {
+        if self.closure == 0.0 && self.closure_goal == 0.0 {
+            if let Some(j) = self.judge.as_mut() {
+                j.observe(&self.q, self.preshape, self.knuckle);
+            }
+        }
+        // Closing was commanded (a force is set) and the fingers stopped, possibly at once when
+        // they already touched something at the preshape.
+        if self.force > 0.0 && self.closure == self.closure_goal && !self.stalled {
             self.stalled = true;
             self.grasp = Some((
                 GraspTrial {

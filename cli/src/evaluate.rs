@@ -1,0 +1,876 @@
+//! `protograsp evaluate`: the paper's experiment (Table I) in simulation.
+//!
+//! Learn the dictionary on the shipped demos (or load one), then for every scene of a scene
+//! file (novel objects at varied poses on the table): render a Kinect-like snapshot, plan
+//! ([`fit_snapshot`]), and execute the plan on an in-process robot, the firmware-sim
+//! controller with a [`SimRobot`] whose grasps a [`PhysicsJudge`] decides, driven through the
+//! real wire protocol ([`Client`] over [`MemLink`], an in-memory link on a virtual clock, so
+//! every command goes through frames, sessions and the controller's validation). Print
+//! Table I: firm, loose, failure, success rate with a 95 % Wilson interval, and time per grasp.
+
+use crate::robot_cmd::{execute, outcome_name, ExecOptions};
+use firmware_sim::controller::{Config, Controller};
+use firmware_sim::host::judge::{GraspReport, JudgeParams, PhysicsJudge};
+use firmware_sim::host::physics::contact::{
+    box_name, hand_boxes, hand_joints, open_hand_collision, Collision, Stall, FINGER_NAMES,
+};
+use firmware_sim::host::HOME;
+use firmware_sim::sim::SimRobot;
+use firmware_sim::Port;
+use protograsp::dictionary::Dictionary;
+use protograsp::fit::{fit_snapshot, FitParams, GraspPlan};
+use protograsp::progress::{Progress, Silent};
+use protograsp::render::{render, Camera, Intrinsics, Placed, RenderOptions, Table};
+use protograsp::wire::client::{Client, ClientConfig, Link};
+use protograsp::wire::GraspOutcome;
+use protograsp::{Error, ErrorKind, Pose, TriMesh};
+use serde::Deserialize;
+use std::collections::{BTreeMap, VecDeque};
+use std::io::{self, Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The simulated robot's controller type.
+pub type SimCtl = Controller<SimRobot<PhysicsJudge>>;
+
+/// An in-memory link to an in-process controller on a virtual clock: every write (one request
+/// frame) advances the controller's time by `step` and runs the control cycles due, then
+/// hands the bytes to the controller's [`Port`]; replies are read back from a buffer.
+pub struct MemLink {
+    ctl: SimCtl,
+    port: Port,
+    now_us: u64,
+    step_us: u64,
+    rx: VecDeque<u8>,
+}
+
+impl MemLink {
+    /// A link to `ctl` advancing `step` of robot time per request.
+    pub fn new(ctl: SimCtl, step: Duration) -> MemLink {
+        MemLink {
+            ctl,
+            port: Port::new(),
+            now_us: 0,
+            step_us: u64::try_from(step.as_micros()).unwrap_or(5_000).max(1),
+            rx: VecDeque::new(),
+        }
+    }
+    /// The controller.
+    pub fn controller(&self) -> &SimCtl {
+        &self.ctl
+    }
+}
+
+impl Read for MemLink {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        if self.rx.is_empty() {
+            return Err(io::ErrorKind::WouldBlock.into());
+        }
+        let n = buf.len().min(self.rx.len());
+        for (b, v) in buf.iter_mut().zip(self.rx.drain(..n)) {
+            *b = v;
+        }
+        Ok(n)
+    }
+}
+
+impl Write for MemLink {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.now_us = self.now_us.saturating_add(self.step_us);
+        self.ctl.tick(self.now_us);
+        let rx = &mut self.rx;
+        self.port
+            .receive(&mut self.ctl, buf, |r| rx.extend(r.iter().copied()));
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Link for MemLink {
+    fn set_read_timeout(&mut self, _: Duration) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+fn default_one() -> f64 {
+    1.0
+}
+
+/// One scene of a scene file.
+#[derive(Debug, Clone, Deserialize)]
+pub struct SceneSpec {
+    /// Name.
+    pub name: String,
+    /// Object mesh, relative to the scene file.
+    pub object: String,
+    /// Collision mesh (convex parts) for the independent physics check, relative to the scene
+    /// file.
+    #[serde(default)]
+    pub collision: Option<String>,
+    /// Uniform scale applied to the mesh (KIT scans are stored rescaled).
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    /// Skip the scene when the mesh is missing (meshes that may not be vendored).
+    #[serde(default)]
+    pub optional: bool,
+    /// Object pose in the base frame: tx,ty,tz,qw,qx,qy,qz (of the scaled mesh).
+    pub pose: [f64; 7],
+    /// Mass, kg.
+    pub mass: f64,
+    /// Friction coefficient against the finger pads.
+    pub friction: f64,
+    /// Camera optical frame in the base frame: tx,ty,tz,qw,qx,qy,qz.
+    pub camera_pose: [f64; 7],
+    /// Free text.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A scene file.
+#[derive(Debug, Clone, Deserialize)]
+pub struct SceneFile {
+    /// Format version (1).
+    pub version: u32,
+    /// The scenes.
+    pub scenes: Vec<SceneSpec>,
+}
+
+fn pose7(p: &[f64; 7], what: &str) -> Result<Pose, Error> {
+    Pose::try_from_parts([p[0], p[1], p[2]], [p[3], p[4], p[5], p[6]]).map_err(|e| e.context(what))
+}
+
+/// Read a scene file.
+pub fn read_scenes(path: &Path) -> Result<SceneFile, Error> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))?;
+    let f: SceneFile = serde_json::from_str(&text)
+        .map_err(|e| Error::format(format!("{}: {e}", path.display())))?;
+    if f.version != 1 {
+        return Err(Error::new(
+            ErrorKind::Version,
+            format!(
+                "{}: scene file version {}, expected 1",
+                path.display(),
+                f.version
+            ),
+        ));
+    }
+    for s in &f.scenes {
+        if !(s.scale.is_finite() && s.scale > 0.0) {
+            return Err(Error::param(format!("scene {}: scale must be > 0", s.name)));
+        }
+        pose7(&s.pose, &format!("scene {} pose", s.name))?;
+        pose7(&s.camera_pose, &format!("scene {} camera_pose", s.name))?;
+    }
+    Ok(f)
+}
+
+/// The result of one scene.
+#[derive(Debug, Clone)]
+pub struct SceneResult {
+    /// Scene name.
+    pub name: String,
+    /// Outcome.
+    pub outcome: GraspOutcome,
+    /// Why (judge's reason, planner's or executor's error).
+    pub reason: String,
+    /// Cause category for the summary.
+    pub cause: String,
+    /// The plan.
+    pub plan: Option<GraspPlan>,
+    /// Pre-grasp distance and every move's joint target, when executed.
+    pub approach: Option<(f64, Vec<[f64; 7]>)>,
+    /// The executor's notes.
+    pub log: Vec<String>,
+    /// Seconds for planning and executing.
+    pub seconds: f64,
+    /// The judge's report.
+    pub report: Option<GraspReport>,
+    /// Whether the open hand at the planned grasp pose itself meets the true object or the
+    /// table (the snapshot showed only one side): diagnostics.
+    pub at_plan: Option<Collision>,
+    /// Mesh paths, scale, pose, mass, friction (for the physics dump).
+    pub spec: SceneSpec,
+    /// Resolved object and collision mesh paths.
+    pub paths: (PathBuf, Option<PathBuf>),
+}
+
+/// Table I counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Table1 {
+    /// Firm grasps.
+    pub firm: usize,
+    /// Loose grasps.
+    pub loose: usize,
+    /// Failures.
+    pub failure: usize,
+    /// Mean seconds per grasp (plan and execution).
+    pub seconds_per_grasp: f64,
+}
+
+impl Table1 {
+    /// Grasps.
+    pub fn n(&self) -> usize {
+        self.firm + self.loose + self.failure
+    }
+}
+
+/// The Wilson score interval of `k` successes in `n` trials at z = 1.96 (95 %).
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (k, n, z) = (k as f64, n as f64, 1.959_963_984_540_054);
+    let p = k / n;
+    let d = 1.0 + z * z / n;
+    let c = (p + z * z / (2.0 * n)) / d;
+    let h = z * ((p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt()) / d;
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
+    let r = reason;
+    let c = if r.starts_with("collision on approach") {
+        if r.contains("table") {
+            "collision with the table on approach"
+        } else if r.contains("palm") {
+            "palm hit the object on approach"
+        } else {
+            "a finger hit the object on approach"
+        }
+    } else if r.starts_with("fewer than two fingers") {
+        "fewer than two fingers on the object"
+    } else if r.starts_with("no opposing") {
+        "no opposing contacts"
+    } else if r.starts_with("friction cannot") {
+        "friction cannot carry the load"
+    } else if r.contains("turns in the hand") {
+        "object turns in the hand"
+    } else if r.contains("only") && outcome == GraspOutcome::Loose {
+        "below the firm margin"
+    } else if r.starts_with("no grasp") {
+        "no feasible grasp planned"
+    } else if outcome == GraspOutcome::Firm {
+        "firm"
+    } else {
+        "execution error"
+    };
+    c.to_string()
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Scene file.
+    pub scenes: PathBuf,
+    /// Demo file to learn from (when no dictionary is given).
+    pub demos: PathBuf,
+    /// A dictionary to use instead of learning.
+    pub dict: Option<PathBuf>,
+    /// Only the first N scenes.
+    pub limit: Option<usize>,
+    /// Seed of learning, rendering, fitting and IK.
+    pub seed: u64,
+    /// Execution settings.
+    pub exec: ExecOptions,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// The evaluation's results.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// Per scene.
+    pub results: Vec<SceneResult>,
+    /// Scenes skipped (missing optional meshes), with why.
+    pub skipped: Vec<(String, String)>,
+    /// The table.
+    pub table: Table1,
+    /// Seconds spent learning (0 with a given dictionary).
+    pub learn_seconds: f64,
+}
+
+/// Learn the dictionary from a demo file with the default settings (as `protograsp learn`).
+fn learn(demos: &Path, seed: u64, progress: &dyn Progress) -> Result<Dictionary, Error> {
+    let text = std::fs::read_to_string(demos)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", demos.display())))?;
+    let set =
+        protograsp::grasp::DemoSet::from_json(&text).map_err(|e| e.context(demos.display()))?;
+    let base = demos.parent().map(Path::to_path_buf).unwrap_or_default();
+    let meshes = crate::demos::load_meshes(&base, set.demos.iter().map(|d| d.object.as_str()))?;
+    let refs: Vec<&TriMesh> = set
+        .demos
+        .iter()
+        .filter_map(|d| meshes.get(&d.object))
+        .collect();
+    let sdh = protograsp::kinematics::Sdh::new()?;
+    let boxes = |p| {
+        let mut b = sdh.finger_boxes(p);
+        b.push(sdh.palm_box());
+        b
+    };
+    let params = protograsp::learn::LearnParams {
+        seed,
+        ..Default::default()
+    };
+    Ok(protograsp::learn::learn(&set.demos, &refs, &boxes, &params, progress)?.0)
+}
+
+fn resolve(base: &Path, p: &str) -> PathBuf {
+    base.join(p)
+}
+
+/// Where the simulated arm starts every scene: the hand pointing down with its palm 65 cm
+/// above the table at (0.4, 0), clear of every object (firmware-sim's `HOME` has the fingers
+/// 11 cm above the table at x = 0.6, inside tall objects placed there).
+pub fn ready_joints() -> Result<[f64; 7], Error> {
+    use protograsp::geometry::{DMat3, DQuat, DVec3};
+    let arm = protograsp::kinematics::Chain::iiwa7()?;
+    let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
+    let wrist = Pose::new(r, DVec3::new(0.4, 0.0, 0.65));
+    let flange = wrist.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM.inverse());
+    let q = arm
+        .inverse(
+            &flange,
+            Some(&HOME),
+            &protograsp::kinematics::IkOptions::default(),
+        )?
+        .q;
+    let mut out = [0.0; 7];
+    out.copy_from_slice(&q);
+    Ok(out)
+}
+
+/// One scene: render, plan, execute on a fresh simulated robot.
+fn run_scene(
+    dict: &Dictionary,
+    s: &SceneSpec,
+    mesh: &TriMesh,
+    paths: (PathBuf, Option<PathBuf>),
+    seed: u64,
+    exec: &ExecOptions,
+) -> Result<SceneResult, Error> {
+    let pose = pose7(&s.pose, "pose")?;
+    let camera = Camera::new(Intrinsics::KINECT, pose7(&s.camera_pose, "camera_pose")?);
+    let t0 = Instant::now();
+    let opts = RenderOptions {
+        seed,
+        ..Default::default()
+    };
+    let img = render(
+        &camera,
+        &[Placed::new(mesh, pose)],
+        &Table::rect(pose.t.x, pose.t.y, 1.2, 0.8),
+        &opts,
+    )?;
+    let cloud = img.cloud_camera();
+    let params = FitParams {
+        seed,
+        ..Default::default()
+    };
+    let (report, scene) = fit_snapshot(dict, &cloud, Some(camera.pose), &params, &Silent)?;
+    let check = crate::robot_cmd::SceneCheck::from_scene(&scene)?;
+    let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
+        name: s.name.clone(),
+        outcome,
+        cause: cause_of(outcome, &reason),
+        reason,
+        plan,
+        approach,
+        log,
+        seconds: t,
+        report,
+        at_plan,
+        spec: s.clone(),
+        paths: paths.clone(),
+    };
+    let Some(plan) = report.best else {
+        let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
+        return Ok(mk(
+            GraspOutcome::Failure,
+            format!("no grasp planned: {why}"),
+            None,
+            None,
+            None,
+            None,
+            Vec::new(),
+            t0.elapsed().as_secs_f64(),
+        ));
+    };
+    let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
+        .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
+    let ctl = Controller::new(
+        SimRobot::with_judge(ready_joints()?, Some(judge)),
+        Config::default(),
+    );
+    let link = MemLink::new(ctl, Duration::from_millis(5));
+    let mut client = Client::new(
+        link,
+        ClientConfig {
+            client_id: 1,
+            ..ClientConfig::default()
+        },
+    );
+    client
+        .hello()
+        .map_err(|e| crate::robot_cmd::client_error(e, "sim", "Hello"))?;
+    let robot = format!("sim:{}", s.name);
+    let exec = ExecOptions {
+        poll: Duration::ZERO,
+        seed,
+        ..*exec
+    };
+    let result = execute(&mut client, &robot, &plan, Some(&check), &exec);
+    let judge = client.link_mut().controller().robot().judge();
+    let judge_report = judge.and_then(|j| j.last_report()).cloned();
+    // Diagnostics: does the open hand at the planned pose itself meet the true object?
+    let at_plan = judge.and_then(|j| {
+        let p = plan.preshape;
+        let b = hand_boxes(j.sdh(), &hand_joints(p, p.knuckle(), [0.0; 3])).ok()?;
+        open_hand_collision(j.object(), &b, &plan.wrist_pose)
+    });
+    let t = t0.elapsed().as_secs_f64();
+    Ok(match result {
+        Ok(ex) => {
+            let outcome = ex.outcome.unwrap_or(GraspOutcome::Failure);
+            let reason = judge_report.as_ref().map_or_else(
+                || "robot reported no outcome".to_string(),
+                |r| r.reason.clone(),
+            );
+            mk(
+                outcome,
+                reason,
+                Some(plan),
+                Some((ex.pregrasp_distance, ex.approach.clone())),
+                judge_report,
+                at_plan,
+                ex.log.clone(),
+                t,
+            )
+        }
+        Err(e) => mk(
+            GraspOutcome::Failure,
+            format!("execution: {e}"),
+            Some(plan),
+            None,
+            judge_report,
+            at_plan,
+            Vec::new(),
+            t,
+        ),
+    })
+}
+
+/// Run the evaluation.
+pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error> {
+    let file = read_scenes(&o.scenes)?;
+    let base = o.scenes.parent().map(Path::to_path_buf).unwrap_or_default();
+    let t0 = Instant::now();
+    let dict = match &o.dict {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", p.display())))?;
+            Dictionary::from_json(&text).map_err(|e| e.context(p.display()))?
+        }
+        None => learn(&o.demos, o.seed, progress)?,
+    };
+    let learn_seconds = if o.dict.is_some() {
+        0.0
+    } else {
+        t0.elapsed().as_secs_f64()
+    };
+    let scenes: Vec<&SceneSpec> = file
+        .scenes
+        .iter()
+        .take(o.limit.unwrap_or(usize::MAX))
+        .collect();
+    let mut results = Vec::new();
+    let mut skipped = Vec::new();
+    progress.begin("grasping novel objects", scenes.len() as u64);
+    for (i, s) in scenes.iter().enumerate() {
+        if progress.cancelled() {
+            return Err(Error::cancelled());
+        }
+        let path = resolve(&base, &s.object);
+        let collision = s
+            .collision
+            .as_ref()
+            .map(|c| resolve(&base, c))
+            .filter(|p| p.exists());
+        if !path.exists() && s.optional {
+            skipped.push((s.name.clone(), format!("{} not present", path.display())));
+            progress.advance(1);
+            continue;
+        }
+        let mut mesh = protograsp::io::read_mesh_file(&path)
+            .map_err(|e| e.context(format!("scene {}", s.name)))?;
+        mesh.scale(s.scale);
+        let seed = protograsp::rng::Rng::stream(o.seed, &[i as u64]).next_u64();
+        results.push(
+            run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec)
+                .map_err(|e| e.context(format!("scene {}", s.name)))?,
+        );
+        progress.advance(1);
+    }
+    let mut table = Table1::default();
+    for r in &results {
+        match r.outcome {
+            GraspOutcome::Firm => table.firm += 1,
+            GraspOutcome::Loose => table.loose += 1,
+            GraspOutcome::Failure => table.failure += 1,
+        }
+    }
+    table.seconds_per_grasp = if results.is_empty() {
+        0.0
+    } else {
+        results.iter().map(|r| r.seconds).sum::<f64>() / results.len() as f64
+    };
+    Ok(Evaluation {
+        results,
+        skipped,
+        table,
+        learn_seconds,
+    })
+}
+
+fn pct(k: usize, n: usize) -> f64 {
+    if n == 0 {
+        0.0
+    } else {
+        100.0 * k as f64 / n as f64
+    }
+}
+
+/// The evaluation as JSON.
+pub fn to_json(e: &Evaluation) -> serde_json::Value {
+    let t = &e.table;
+    let n = t.n();
+    let (lo, hi) = wilson(t.firm + t.loose, n);
+    let (flo, fhi) = wilson(t.firm, n);
+    let mut causes: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &e.results {
+        if r.outcome != GraspOutcome::Firm {
+            *causes.entry(r.cause.clone()).or_default() += 1;
+        }
+    }
+    let scenes: Vec<_> = e
+        .results
+        .iter()
+        .map(|r| {
+            let st = r.report.as_ref().and_then(|x| x.statics);
+            let closing = r.report.as_ref().and_then(|x| x.closing.as_ref());
+            let collision = r.report.as_ref().and_then(|x| x.collision.as_ref());
+            serde_json::json!({
+                "name": r.name,
+                "outcome": outcome_name(r.outcome),
+                "reason": r.reason,
+                "cause": r.cause,
+                "prototype": r.plan.as_ref().map(|p| p.prototype),
+                "preshape": r.plan.as_ref().map(|p| p.preshape.name()),
+                "score": r.plan.as_ref().map(|p| p.score),
+                "wrist_pose": r.plan.as_ref().map(|p| p.wrist_pose),
+                "pregrasp_distance": r.approach.as_ref().map(|a| a.0),
+                "moves": r.approach.as_ref().map(|a| a.1.clone()),
+                "steps": r.log,
+                "collision": collision.map(|c| serde_json::json!({"link": c.link, "table": c.table, "wrist_pose": c.wrist})),
+                "planned_pose_collision": r.at_plan.as_ref().map(|c| serde_json::json!({"link": c.link, "table": c.table})),
+                "fingers": closing.map(|c| c.fingers.iter().enumerate().map(|(k, f)| serde_json::json!({
+                    "finger": FINGER_NAMES[k],
+                    "closure": f.closure,
+                    "stall": stall_name(f.stall),
+                    "contact_samples": f.patches.iter().map(|p| p.samples).sum::<usize>(),
+                })).collect::<Vec<_>>()),
+                "lambda_full": st.map(|s| s.lambda_full),
+                "lambda_force": st.map(|s| s.lambda_force),
+                "squeeze": st.map(|s| s.squeeze),
+                "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
+                "seconds": r.seconds,
+                "note": r.spec.note,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "table": {
+            "grasps": n,
+            "firm": t.firm,
+            "loose": t.loose,
+            "failure": t.failure,
+            "success": t.firm + t.loose,
+            "success_rate": if n == 0 { 0.0 } else { (t.firm + t.loose) as f64 / n as f64 },
+            "success_ci95": [lo, hi],
+            "firm_rate": if n == 0 { 0.0 } else { t.firm as f64 / n as f64 },
+            "firm_ci95": [flo, fhi],
+            "seconds_per_grasp": t.seconds_per_grasp,
+        },
+        "causes": causes,
+        "scenes": scenes,
+        "skipped": e.skipped.iter().map(|(n, w)| serde_json::json!({"name": n, "why": w})).collect::<Vec<_>>(),
+        "learn_seconds": e.learn_seconds,
+    })
+}
+
+/// The evaluation as the paper's Table I, with per-scene rows and failure causes.
+pub fn to_text(e: &Evaluation) -> String {
+    let t = &e.table;
+    let n = t.n();
+    let (lo, hi) = wilson(t.firm + t.loose, n);
+    let mut s = String::new();
+    s.push_str("scene                      outcome  prototype   reason\n");
+    for r in &e.results {
+        let p = r.plan.as_ref().map_or("-".to_string(), |p| {
+            format!("#{} {}", p.prototype, p.preshape.name())
+        });
+        s.push_str(&format!(
+            "{:26} {:8} {:11} {}\n",
+            r.name,
+            outcome_name(r.outcome),
+            p,
+            r.reason
+        ));
+    }
+    for (name, why) in &e.skipped {
+        s.push_str(&format!("{name:26} skipped  ({why})\n"));
+    }
+    s.push_str("\nTABLE I (simulation): grasp success on novel objects\n");
+    s.push_str(&format!(
+        "Success   Firm     {:3}  ({:.0}%)\n",
+        t.firm,
+        pct(t.firm, n)
+    ));
+    s.push_str(&format!(
+        "          Loose    {:3}  ({:.0}%)\n",
+        t.loose,
+        pct(t.loose, n)
+    ));
+    s.push_str(&format!(
+        "          Total    {:3}  ({:.0}%, 95% Wilson interval {:.0}-{:.0}%)\n",
+        t.firm + t.loose,
+        pct(t.firm + t.loose, n),
+        100.0 * lo,
+        100.0 * hi
+    ));
+    s.push_str(&format!(
+        "Failure            {:3}  ({:.0}%)\n",
+        t.failure,
+        pct(t.failure, n)
+    ));
+    s.push_str(&format!(
+        "Grasps {n}, {:.2} s per grasp (plan + execution)",
+        t.seconds_per_grasp
+    ));
+    let mut causes: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in &e.results {
+        if r.outcome != GraspOutcome::Firm {
+            *causes.entry(&r.cause).or_default() += 1;
+        }
+    }
+    if !causes.is_empty() {
+        s.push_str("\nNot firm, by cause:");
+        for (c, k) in causes {
+            s.push_str(&format!("\n  {k:3}  {c}"));
+        }
+    }
+    s
+}
+
+fn stall_name(s: Stall) -> &'static str {
+    match s {
+        Stall::Object => "object",
+        Stall::Table => "table",
+        Stall::Nothing => "nothing",
+    }
+}
+
+fn v3(v: protograsp::geometry::DVec3) -> serde_json::Value {
+    serde_json::json!([v.x, v.y, v.z])
+}
+
+fn obb_json(name: &str, b: &protograsp::geometry::Obb) -> serde_json::Value {
+    let q = b.pose.quaternion_wxyz();
+    serde_json::json!({"link": name, "center": v3(b.pose.t), "quaternion_wxyz": q, "half": v3(b.half)})
+}
+
+/// Mass and friction variants judged on every grasp for the physics dump, besides the scene's
+/// own (factors of the scene's mass; friction coefficients).
+pub const VARIANT_MASS: [f64; 5] = [0.5, 1.0, 2.0, 4.0, 8.0];
+/// See [`VARIANT_MASS`].
+pub const VARIANT_FRICTION: [f64; 4] = [0.2, 0.4, 0.6, 1.0];
+
+/// Every judged grasp that closed without a collision, with the contact configuration and the
+/// judge's outcomes for mass and friction variants: the input of
+/// `scripts/validate_physics.py`.
+pub fn physics_dump(e: &Evaluation, force: f64) -> Result<serde_json::Value, Error> {
+    let mut grasps = Vec::new();
+    for r in &e.results {
+        let Some(rep) = &r.report else { continue };
+        let Some(c) = &rep.closing else { continue };
+        if rep.collision.is_some() {
+            continue;
+        }
+        let pose = pose7(&r.spec.pose, "pose")?;
+        let mut mesh = protograsp::io::read_mesh_file(&r.paths.0)?;
+        mesh.scale(r.spec.scale);
+        let judge = PhysicsJudge::new(
+            &mesh,
+            &pose,
+            r.spec.mass,
+            r.spec.friction,
+            JudgeParams::default(),
+        )
+        .map_err(Error::param)?;
+        let obj = judge.object().clone();
+        let mut variants = Vec::new();
+        let own = [(1.0, r.spec.friction)];
+        let grid = VARIANT_MASS
+            .iter()
+            .flat_map(|&m| VARIANT_FRICTION.iter().map(move |&f| (m, f)));
+        for (k, (mf, mu)) in own.into_iter().chain(grid).enumerate() {
+            {
+                let mut o = obj.clone();
+                o.mass = r.spec.mass * mf;
+                o.friction = mu;
+                let j =
+                    PhysicsJudge::with_object(o, JudgeParams::default()).map_err(Error::param)?;
+                let (out, reason, st) = j.assess(c, force);
+                variants.push(serde_json::json!({
+                    "scene": k == 0, "mass": r.spec.mass * mf, "friction": mu, "outcome": outcome_name(out), "reason": reason,
+                    "lambda_full": st.map(|s| s.lambda_full), "lambda_force": st.map(|s| s.lambda_force), "squeeze": st.map(|s| s.squeeze),
+                    "squeeze_forces": st.map(|s| s.squeeze_forces),
+                    "lambda_fixed_normal": st.map(|s| j.fixed_normal_lambda(c, force, &s)),
+                }));
+            }
+        }
+        let fingers: Vec<_> = c
+            .fingers
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let push = f.patches.iter().fold(protograsp::geometry::DVec3::ZERO, |a, p| a + p.normal * p.samples as f64).normalize_or_zero();
+                serde_json::json!({
+                    "finger": FINGER_NAMES[k],
+                    "closure": f.closure,
+                    "stall": stall_name(f.stall),
+                    "push": v3(push),
+                    "patches": f.patches.iter().map(|p| serde_json::json!({"link": p.link, "samples": p.samples, "normal": v3(p.normal), "points": p.points.iter().map(|x| v3(*x)).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+                    "boxes": [obb_json(box_name(3 * k + 1), &c.boxes[3 * k + 1]), obb_json(box_name(3 * k + 2), &c.boxes[3 * k + 2]), obb_json(box_name(3 * k + 3), &c.boxes[3 * k + 3])],
+                })
+            })
+            .collect();
+        grasps.push(serde_json::json!({
+            "scene": r.name,
+            "object": std::fs::canonicalize(&r.paths.0).unwrap_or(r.paths.0.clone()),
+            "collision": r.paths.1.as_ref().map(|p| std::fs::canonicalize(p).unwrap_or(p.clone())),
+            "scale": r.spec.scale,
+            "pose": r.spec.pose,
+            "com": v3(obj.com),
+            "grip_force": force,
+            "lift": 0.1,
+            "lift_acceleration": JudgeParams::default().lift_acceleration,
+            "firm_margin": JudgeParams::default().firm_margin,
+            "palm": obb_json(box_name(0), &c.boxes[0]),
+            "fingers": fingers,
+            "variants": variants,
+        }));
+    }
+    Ok(serde_json::json!({"version": 1, "grasps": grasps}))
+}
+
+/// `protograsp evaluate`.
+pub fn command(
+    o: &EvalOptions,
+    json: bool,
+    dump: Option<&Path>,
+    out: &mut dyn Write,
+) -> Result<(), Error> {
+    let bar = crate::progress::Bar::new(o.quiet);
+    let e = run(o, &bar);
+    bar.finish();
+    let e = e?;
+    if let Some(p) = dump {
+        let d = physics_dump(&e, o.exec.force)?;
+        std::fs::write(p, d.to_string())
+            .map_err(|er| Error::new(ErrorKind::Io, format!("{}: {er}", p.display())))?;
+    }
+    let text = if json {
+        to_json(&e).to_string()
+    } else {
+        to_text(&e)
+    };
+    writeln!(out, "{text}").map_err(|er| Error::new(ErrorKind::Io, er.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval() {
+        // 46 of 55 (the paper): 84 %, interval about 72-91 %.
+        let (lo, hi) = wilson(46, 55);
+        assert!(
+            (lo - 0.717).abs() < 0.005 && (hi - 0.911).abs() < 0.005,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson(0, 0), (0.0, 1.0));
+        let (lo, hi) = wilson(10, 10);
+        assert!(hi > 0.9999 && lo > 0.69 && lo < 0.73, "{lo} {hi}");
+    }
+
+    #[test]
+    fn small_evaluation_gives_a_well_formed_table() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let o = EvalOptions {
+            scenes: root.join("data/scenes/novel.json"),
+            demos: root.join("data/demos.json"),
+            dict: None,
+            limit: Some(2),
+            seed: 0,
+            exec: ExecOptions::default(),
+            quiet: true,
+        };
+        let e = run(&o, &Silent).unwrap();
+        assert_eq!(e.results.len() + e.skipped.len(), 2);
+        assert_eq!(e.table.n(), e.results.len());
+        let v = to_json(&e);
+        let t = &v["table"];
+        let n = t["grasps"].as_u64().unwrap();
+        assert_eq!(
+            t["firm"].as_u64().unwrap()
+                + t["loose"].as_u64().unwrap()
+                + t["failure"].as_u64().unwrap(),
+            n
+        );
+        let ci = t["success_ci95"].as_array().unwrap();
+        let rate = t["success_rate"].as_f64().unwrap();
+        assert!(ci[0].as_f64().unwrap() <= rate && rate <= ci[1].as_f64().unwrap());
+        assert!(t["seconds_per_grasp"].as_f64().unwrap() > 0.0);
+        for s in v["scenes"].as_array().unwrap() {
+            assert!(
+                ["firm", "loose", "failure"].contains(&s["outcome"].as_str().unwrap()),
+                "{s}"
+            );
+        }
+        let text = to_text(&e);
+        assert!(
+            text.contains("TABLE I")
+                && text.contains("Firm")
+                && text.contains("Loose")
+                && text.contains("Failure")
+                && text.contains("Wilson"),
+            "{text}"
+        );
+        // Deterministic: the same seed gives the same outcomes.
+        let again = run(
+            &EvalOptions {
+                limit: Some(1),
+                ..o
+            },
+            &Silent,
+        )
+        .unwrap();
+        assert_eq!(again.results[0].outcome, e.results[0].outcome);
+        assert_eq!(again.results[0].reason, e.results[0].reason);
+    }
+}

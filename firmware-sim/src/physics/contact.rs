@@ -1,0 +1,510 @@
+//! Contacts between the SDH's links and the object: the object model (a dense sample of the
+//! mesh surface in a spatial grid, its centre of mass), the hand's link boxes at any knuckle
+//! angle and finger closure, collision tests against the object and the table, and the
+//! closing of each finger until it touches.
+//!
+//! # Geometry
+//!
+//! * The object's surface is sampled uniformly by area at [`SAMPLE_DENSITY`] points per
+//!   square metre (about one point per 1.6 mm), between [`MIN_SAMPLES`] and [`MAX_SAMPLES`]
+//!   points, with a fixed seed; normals are the face normals, flipped as a whole when the
+//!   mesh's signed volume is negative (inward winding). A hand link *touches* the object when
+//!   at least [`CONTACT_SAMPLES`] samples lie inside its box (robust to one stray sample; the
+//!   same rule as the teaching tool), which is a penetration of about a millimetre.
+//! * Hand links are the boxes of [`protograsp::kinematics::sdh`] (bounds of the link meshes):
+//!   the palm, and per finger the knuckle, proximal and distal links.
+//! * The table is the plane `z = 0` of the base frame; a box whose lowest corner is more than
+//!   [`TABLE_TOLERANCE`] below it is in the table.
+//! * Centre of mass: the centroid of the solid bounded by the mesh (signed tetrahedra from the
+//!   origin), uniform density; the area-weighted surface centroid when the mesh encloses no
+//!   volume.
+//!
+//! # Closing
+//!
+//! Each finger closes on its own along the SDH closing motion (joint-space line from the
+//! preshape, [`protograsp::kinematics::Sdh::closing_joints`]), the object held in place:
+//! quasi-static, the object does not move until every finger has stalled. The closure `s`
+//! steps by 1 / [`CLOSING_STEPS`] until the finger's proximal or distal box touches the object
+//! or enters the table, then the first touching closure is refined by [`BISECTIONS`]
+//! bisections. The finger's contact patch on each of its two links is the set of samples
+//! within [`PAD_COMPLIANCE`] of the link box (the rubber pads give that much under the grip
+//! force), summarised by up to five points (centroid and the extremes along the patch's two
+//! principal tangent directions) sharing the patch's mean normal, oriented toward the link.
+
+use super::statics::Contact;
+use glam::DVec3;
+use protograsp::geometry::{Obb, Pose};
+use protograsp::kinematics::sdh::{
+    self, Preshape, Sdh, CLOSED_PROXIMAL, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX,
+    PRESHAPE_DISTAL, PRESHAPE_PROXIMAL, PROXIMAL_MESH_BOX,
+};
+use protograsp::spatial::SpatialGrid;
+use protograsp::TriMesh;
+
+/// Surface samples per square metre of object surface.
+pub const SAMPLE_DENSITY: f64 = 400_000.0;
+/// Fewest surface samples.
+pub const MIN_SAMPLES: usize = 5_000;
+/// Most surface samples.
+pub const MAX_SAMPLES: usize = 400_000;
+/// Samples inside a box that make a contact or a collision.
+pub const CONTACT_SAMPLES: usize = 3;
+/// How far below the table plane a box may reach before it counts as in the table, metres
+/// (the compliance of the finger pads and of the table top, and the 1-2 mm by which the
+/// table plane estimated from a snapshot may differ from the true one).
+pub const TABLE_TOLERANCE: f64 = 0.002;
+/// Thickness of the contact patch around a touching link box, metres (pad compliance).
+pub const PAD_COMPLIANCE: f64 = 0.0015;
+/// Coarse closing steps over the whole closing motion.
+pub const CLOSING_STEPS: usize = 100;
+/// Bisections refining the first touching closure (1e-2 / 2^10 = 1e-5 of the motion).
+pub const BISECTIONS: usize = 10;
+/// Seed of the surface sampling.
+pub const SAMPLE_SEED: u64 = 0x006a_7564_6765;
+/// Grid cell of the sample index, metres.
+const GRID_CELL: f64 = 0.005;
+
+/// Names of the three fingers, in the SDH's order.
+pub const FINGER_NAMES: [&str; 3] = ["finger 1", "finger 2", "thumb"];
+
+/// The object as the physics sees it, in the robot base frame.
+#[derive(Debug, Clone)]
+pub struct ObjectModel {
+    /// Surface samples, base frame.
+    pub samples: Vec<DVec3>,
+    /// Outward unit normals of the samples.
+    pub normals: Vec<DVec3>,
+    grid: SpatialGrid,
+    /// Centre of mass, base frame.
+    pub com: DVec3,
+    /// Centre of the bounding sphere, base frame.
+    pub centre: DVec3,
+    /// Radius of the bounding sphere, metres.
+    pub radius: f64,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Coulomb friction coefficient between the finger pads and the object.
+    pub friction: f64,
+}
+
+/// Why an object model cannot be built.
+pub type ModelError = String;
+
+impl ObjectModel {
+    /// The object `mesh` (its own frame) placed at `pose` in the base frame.
+    pub fn new(mesh: &TriMesh, pose: &Pose, mass: f64, friction: f64) -> Result<Self, ModelError> {
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(format!("object mass must be finite and > 0 kg, got {mass}"));
+        }
+        if !(friction.is_finite() && friction >= 0.0) {
+            return Err(format!(
+                "friction coefficient must be finite and >= 0, got {friction}"
+            ));
+        }
+        if !pose.is_finite() {
+            return Err("object pose is not finite".into());
+        }
+        mesh.validate().map_err(|e| e.to_string())?;
+        let m = mesh.transformed(pose);
+        let area = m.area();
+        if !(area.is_finite() && area > 0.0) {
+            return Err(format!("object mesh has no area ({} faces)", m.faces.len()));
+        }
+        let n = ((area * SAMPLE_DENSITY) as usize).clamp(MIN_SAMPLES, MAX_SAMPLES);
+        let cloud = m
+            .sample_surface(n, SAMPLE_SEED)
+            .map_err(|e| e.to_string())?;
+        // Signed volume and solid centroid.
+        let (mut vol, mut acc) = (0.0, DVec3::ZERO);
+        let (mut sarea, mut sacc) = (0.0, DVec3::ZERO);
+        for i in 0..m.faces.len() {
+            let [a, b, c] = m.triangle(i);
+            let v = a.dot(b.cross(c)) / 6.0;
+            vol += v;
+            acc += v * (a + b + c) / 4.0;
+            let ar = 0.5 * (b - a).cross(c - a).length();
+            sarea += ar;
+            sacc += ar * (a + b + c) / 3.0;
+        }
+        let bounds = m.bounds();
+        let diag = bounds.size().length();
+        let com = if vol.abs() > 1e-3 * diag * diag * diag {
+            acc / vol
+        } else {
+            sacc / sarea
+        };
+        let flip = if vol < 0.0 { -1.0 } else { 1.0 };
+        let normals: Vec<DVec3> = cloud
+            .normals
+            .unwrap_or_default()
+            .into_iter()
+            .map(|v| v * flip)
+            .collect();
+        let grid = SpatialGrid::build(&cloud.points, GRID_CELL).map_err(|e| e.to_string())?;
+        let centre = bounds.center();
+        let radius = cloud
+            .points
+            .iter()
+            .map(|p| (*p - centre).length())
+            .fold(0.0, f64::max);
+        Ok(ObjectModel {
+            samples: cloud.points,
+            normals,
+            grid,
+            com,
+            centre,
+            radius,
+            mass,
+            friction,
+        })
+    }
+
+    /// Samples inside box `b` (at least `min` of them), stopping early.
+    pub fn touches(&self, b: &Obb, min: usize) -> bool {
+        if (b.pose.t - self.centre).length() > self.radius + b.half.length() {
+            return false;
+        }
+        if min <= 1 {
+            return self.grid.any_in_obb(b);
+        }
+        let mut n = 0;
+        self.grid.for_each_in_obb(b, |_| n += 1);
+        n >= min
+    }
+
+    /// Indices of the samples inside `b`.
+    pub fn inside(&self, b: &Obb) -> Vec<usize> {
+        if (b.pose.t - self.centre).length() > self.radius + b.half.length() {
+            return Vec::new();
+        }
+        self.grid.in_obb(b)
+    }
+}
+
+/// Whether box `b` reaches more than [`TABLE_TOLERANCE`] below the table plane `z = 0`.
+pub fn in_table(b: &Obb) -> bool {
+    b.min_signed_distance_to_plane(DVec3::Z, 0.0) < -TABLE_TOLERANCE
+}
+
+/// Closure parameters of the three fingers to joint values: the knuckle and, per finger, the
+/// proximal and distal flexion on the closing line of `preshape` (knuckle overridden by
+/// `knuckle`).
+pub fn hand_joints(preshape: Preshape, knuckle: f64, s: [f64; 3]) -> Vec<(&'static str, f64)> {
+    let prox =
+        |s: f64| PRESHAPE_PROXIMAL + s.clamp(0.0, 1.0) * (CLOSED_PROXIMAL - PRESHAPE_PROXIMAL);
+    let dist =
+        |s: f64| PRESHAPE_DISTAL + s.clamp(0.0, 1.0) * (preshape.closed_distal() - PRESHAPE_DISTAL);
+    vec![
+        (sdh::JOINTS[0], knuckle),
+        ("sdh_finger_12_joint", prox(s[0])),
+        ("sdh_finger_13_joint", dist(s[0])),
+        ("sdh_finger_22_joint", prox(s[1])),
+        ("sdh_finger_23_joint", dist(s[1])),
+        ("sdh_thumb_2_joint", prox(s[2])),
+        ("sdh_thumb_3_joint", dist(s[2])),
+    ]
+}
+
+/// The hand's boxes: palm, then the nine finger links in [`FINGER_LINKS`] order, in the palm
+/// frame, at `joints`.
+pub fn hand_boxes(sdh: &Sdh, joints: &[(&str, f64)]) -> Result<[Obb; 10], String> {
+    let poses = sdh.link_poses(joints).map_err(|e| e.to_string())?;
+    let mut out = [sdh.palm_box(); 10];
+    for (i, name) in FINGER_LINKS.iter().enumerate() {
+        let pose = poses
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, p)| *p)
+            .ok_or_else(|| format!("SDH model has no link {name}"))?;
+        let mesh = match i % 3 {
+            0 => KNUCKLE_MESH_BOX,
+            1 => PROXIMAL_MESH_BOX,
+            _ => DISTAL_MESH_BOX,
+        };
+        out[i + 1] = Obb::from_aabb(&mesh).transformed(&pose);
+    }
+    Ok(out)
+}
+
+/// Name of box `i` of [`hand_boxes`].
+pub fn box_name(i: usize) -> &'static str {
+    if i == 0 {
+        sdh::PALM_LINK
+    } else {
+        FINGER_LINKS.get(i - 1).copied().unwrap_or("?")
+    }
+}
+
+/// What a finger stopped on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stall {
+    /// It touched the object.
+    Object,
+    /// It pressed into the table first.
+    Table,
+    /// It closed fully on nothing.
+    Nothing,
+}
+
+/// One link's contact patch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    /// Link name.
+    pub link: &'static str,
+    /// Samples in the patch.
+    pub samples: usize,
+    /// Mean unit normal into the object (direction of the force on it).
+    pub normal: DVec3,
+    /// Representative points (centroid first), base frame.
+    pub points: Vec<DVec3>,
+}
+
+/// How one finger closed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FingerClosing {
+    /// Closure where it stopped, 0..1.
+    pub closure: f64,
+    /// What stopped it.
+    pub stall: Stall,
+    /// Contact patches on the object (empty unless `stall` is `Object`).
+    pub patches: Vec<Patch>,
+}
+
+/// The closing of the whole hand at one wrist pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Closing {
+    /// Wrist (`sdh_palm_link`) pose, base frame.
+    pub wrist: Pose,
+    /// Preshape.
+    pub preshape: Preshape,
+    /// Finger 1, finger 2, thumb.
+    pub fingers: [FingerClosing; 3],
+    /// The hand's boxes at the stall closures (palm first, base frame).
+    pub boxes: [Obb; 10],
+}
+
+impl Closing {
+    /// The contacts for the statics.
+    pub fn contacts(&self) -> Vec<Contact> {
+        let mut out = Vec::new();
+        for (k, f) in self.fingers.iter().enumerate() {
+            for p in &f.patches {
+                for pt in &p.points {
+                    out.push(Contact {
+                        finger: k,
+                        point: *pt,
+                        normal: p.normal,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// Fingers that touch the object.
+    pub fn fingers_in_contact(&self) -> usize {
+        self.fingers
+            .iter()
+            .filter(|f| !f.patches.is_empty())
+            .count()
+    }
+
+    /// The closure the hand reports: the largest finger closure.
+    pub fn hand_closure(&self) -> f64 {
+        self.fingers.iter().map(|f| f.closure).fold(0.0, f64::max)
+    }
+}
+
+fn finger_blocked(
+    obj: &ObjectModel,
+    sdh: &Sdh,
+    wrist: &Pose,
+    preshape: Preshape,
+    k: usize,
+    s: f64,
+) -> Result<Option<Stall>, String> {
+    let mut ss = [0.0; 3];
+    ss[k] = s;
+    let boxes = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), ss))?;
+    let mut table = false;
+    for i in [3 * k + 2, 3 * k + 3] {
+        let b = boxes[i].transformed(wrist);
+        if obj.touches(&b, CONTACT_SAMPLES) {
+            return Ok(Some(Stall::Object));
+        }
+        table |= in_table(&b);
+    }
+    Ok(if table { Some(Stall::Table) } else { None })
+}
+
+fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
+    let mut grown = *b;
+    grown.half += DVec3::splat(PAD_COMPLIANCE);
+    let idx = obj.inside(&grown);
+    if idx.len() < CONTACT_SAMPLES {
+        return None;
+    }
+    let c = b.pose.t;
+    let mut nsum = DVec3::ZERO;
+    let mut centroid = DVec3::ZERO;
+    for &i in &idx {
+        let p = obj.samples[i];
+        let n = obj.normals.get(i).copied().unwrap_or(DVec3::ZERO);
+        // Outward toward the link.
+        nsum += if n.dot(c - p) >= 0.0 { n } else { -n };
+        centroid += p;
+    }
+    centroid /= idx.len() as f64;
+    let outward = if nsum.length() > 1e-12 {
+        nsum.normalize()
+    } else {
+        (c - centroid).normalize_or_zero()
+    };
+    if outward == DVec3::ZERO {
+        return None;
+    }
+    // Principal tangent directions of the patch.
+    let a = if outward.x.abs() < 0.9 {
+        DVec3::X
+    } else {
+        DVec3::Y
+    };
+    let u0 = outward.cross(a).normalize();
+    let v0 = outward.cross(u0);
+    let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
+    for &i in &idx {
+        let d = obj.samples[i] - centroid;
+        let (x, y) = (d.dot(u0), d.dot(v0));
+        suu += x * x;
+        suv += x * y;
+        svv += y * y;
+    }
+    let ang = 0.5 * libm::atan2(2.0 * suv, suu - svv);
+    let u = u0 * libm::cos(ang) + v0 * libm::sin(ang);
+    let v = outward.cross(u);
+    let mut points = vec![centroid];
+    for dir in [u, -u, v, -v] {
+        let best = idx.iter().map(|&i| obj.samples[i]).max_by(|p, q| {
+            (*p - centroid)
+                .dot(dir)
+                .total_cmp(&(*q - centroid).dot(dir))
+        });
+        if let Some(p) = best {
+            // Project onto the patch plane through the centroid.
+            let d = p - centroid;
+            let q = centroid + d - outward * d.dot(outward);
+            if (q - centroid).length() > 5e-4 {
+                points.push(q);
+            }
+        }
+    }
+    Some(Patch {
+        link,
+        samples: idx.len(),
+        normal: -outward,
+        points,
+    })
+}
+
+/// Close every finger of `preshape` at wrist pose `wrist` on `obj` (module docs).
+#[allow(clippy::needless_range_loop)]
+pub fn close_hand(
+    obj: &ObjectModel,
+    sdh: &Sdh,
+    wrist: &Pose,
+    preshape: Preshape,
+) -> Result<Closing, String> {
+    let mut fingers: Vec<FingerClosing> = Vec::with_capacity(3);
+    let mut stall_s = [1.0; 3];
+    for k in 0..3 {
+        let mut found = None;
+        let mut prev = 0.0;
+        for step in 0..=CLOSING_STEPS {
+            let s = step as f64 / CLOSING_STEPS as f64;
+            if let Some(st) = finger_blocked(obj, sdh, wrist, preshape, k, s)? {
+                let (mut lo, mut hi) = (prev, s);
+                let mut what = st;
+                if step > 0 {
+                    for _ in 0..BISECTIONS {
+                        let mid = 0.5 * (lo + hi);
+                        match finger_blocked(obj, sdh, wrist, preshape, k, mid)? {
+                            Some(w) => {
+                                hi = mid;
+                                what = w;
+                            }
+                            None => lo = mid,
+                        }
+                    }
+                }
+                found = Some((hi, what));
+                break;
+            }
+            prev = s;
+        }
+        let (s, stall) = found.unwrap_or((1.0, Stall::Nothing));
+        stall_s[k] = s;
+        fingers.push(FingerClosing {
+            closure: s,
+            stall,
+            patches: Vec::new(),
+        });
+    }
+    let local = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), stall_s))?;
+    let mut boxes = local;
+    for b in boxes.iter_mut() {
+        *b = b.transformed(wrist);
+    }
+    for (k, f) in fingers.iter_mut().enumerate() {
+        if f.stall != Stall::Object {
+            continue;
+        }
+        for i in [3 * k + 2, 3 * k + 3] {
+            if let Some(p) = patch(obj, &boxes[i], box_name(i)) {
+                f.patches.push(p);
+            }
+        }
+    }
+    let fingers: [FingerClosing; 3] = match fingers.try_into() {
+        Ok(f) => f,
+        Err(_) => return Err("internal: three fingers expected".into()),
+    };
+    Ok(Closing {
+        wrist: *wrist,
+        preshape,
+        fingers,
+        boxes,
+    })
+}
+
+/// A collision of the open hand with the object or the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collision {
+    /// The hand link.
+    pub link: &'static str,
+    /// True for the table, false for the object.
+    pub table: bool,
+    /// Wrist pose when it happened, base frame.
+    pub wrist: Pose,
+}
+
+/// Check the open hand (knuckle angle `knuckle`, fingers at the preshape) at wrist pose
+/// `wrist` against the object and the table. `boxes` are the palm-frame boxes at that
+/// knuckle ([`hand_boxes`]).
+pub fn open_hand_collision(
+    obj: &ObjectModel,
+    boxes: &[Obb; 10],
+    wrist: &Pose,
+) -> Option<Collision> {
+    for (i, b) in boxes.iter().enumerate() {
+        let w = b.transformed(wrist);
+        let table = in_table(&w);
+        if table || obj.touches(&w, CONTACT_SAMPLES) {
+            return Some(Collision {
+                link: box_name(i),
+                table,
+                wrist: *wrist,
+            });
+        }
+    }
+    None
+}
