@@ -8,8 +8,8 @@ mod demos;
 mod evaluate;
 mod plot;
 mod progress;
-mod serve;
 mod robot_cmd;
+mod serve;
 mod snap;
 
 use clap::{Parser, Subcommand};
@@ -24,7 +24,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "protograsp", version, about = "Learn a dictionary of prototypical grasp-predicting parts and use it to grasp novel objects")]
+#[command(
+    name = "protograsp",
+    version,
+    about = "Learn a dictionary of prototypical grasp-predicting parts and use it to grasp novel objects"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -298,7 +302,9 @@ fn parse_search(s: &str) -> Result<Search, Error> {
     match s {
         "refine" => Ok(Search::Refine),
         "random" => Ok(Search::Random),
-        _ => Err(Error::param(format!("--search must be refine or random, got {s:?}"))),
+        _ => Err(Error::param(format!(
+            "--search must be refine or random, got {s:?}"
+        ))),
     }
 }
 
@@ -314,30 +320,50 @@ fn parse_clusters(s: &str) -> Result<(ClusterCount, ClusterCount), Error> {
         let k = if v == "auto" {
             ClusterCount::Auto { max: 8 }
         } else {
-            ClusterCount::Fixed(v.parse().map_err(|_| Error::param(format!("--clusters {name}={v}: not a count")))?)
+            ClusterCount::Fixed(
+                v.parse()
+                    .map_err(|_| Error::param(format!("--clusters {name}={v}: not a count")))?,
+            )
         };
         match name {
             "parallel" => p = k,
             "cylindric" => c = k,
-            _ => return Err(Error::param(format!("--clusters: unknown preshape {name:?}"))),
+            _ => {
+                return Err(Error::param(format!(
+                    "--clusters: unknown preshape {name:?}"
+                )))
+            }
         }
     }
     Ok((p, c))
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    std::fs::write(path, bytes).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
+    std::fs::write(path, bytes)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
 }
 
 fn run(cmd: Cmd) -> Result<(), Error> {
     match cmd {
-        Cmd::Similarity { a, b, sigma, exact, samples, seed, mesh_samples, json } => {
+        Cmd::Similarity {
+            a,
+            b,
+            sigma,
+            exact,
+            samples,
+            seed,
+            mesh_samples,
+            json,
+        } => {
             let pa = load_points(&a, mesh_samples, seed)?;
             let pb = load_points(&b, mesh_samples, seed ^ 1)?;
             let est = if exact {
                 Estimator::Exact
             } else {
-                Estimator::MonteCarlo { samples: samples.unwrap_or(1000), seed }
+                Estimator::MonteCarlo {
+                    samples: samples.unwrap_or(1000),
+                    seed,
+                }
             };
             let s = similarity(&pa, &pb, sigma, est)?;
             if json {
@@ -350,7 +376,20 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             }
             Ok(())
         }
-        Cmd::Dissimilarity { a, b, sigma, perturbations, sigma_t, rot_deg, p, samples, search, seed, mesh_samples, json } => {
+        Cmd::Dissimilarity {
+            a,
+            b,
+            sigma,
+            perturbations,
+            sigma_t,
+            rot_deg,
+            p,
+            samples,
+            search,
+            seed,
+            mesh_samples,
+            json,
+        } => {
             let params = DissimilarityParams {
                 sigma,
                 perturbations,
@@ -377,9 +416,26 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             }
             Ok(())
         }
-        Cmd::Learn { demos, out, clusters, seed, plot, postcard, perturbations, samples, search, json, quiet } => {
+        Cmd::Learn {
+            demos,
+            out,
+            clusters,
+            seed,
+            plot,
+            postcard,
+            perturbations,
+            samples,
+            search,
+            json,
+            quiet,
+        } => {
             let (cp, cc) = parse_clusters(&clusters)?;
-            let mut params = protograsp::learn::LearnParams { seed, clusters_parallel: cp, clusters_cylindric: cc, ..Default::default() };
+            let mut params = protograsp::learn::LearnParams {
+                seed,
+                clusters_parallel: cp,
+                clusters_cylindric: cc,
+                ..Default::default()
+            };
             params.dissimilarity.perturbations = perturbations;
             params.dissimilarity.samples = samples;
             params.dissimilarity.search = parse_search(&search)?;
@@ -402,11 +458,22 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                     .map(|p| serde_json::json!({"id": p.id, "preshape": p.preshape, "demo": p.provenance.demo, "roi": p.provenance.roi, "cluster": p.provenance.cluster, "members": p.provenance.members.len(), "points": p.points.len()}))
                     .collect();
                 let per: Vec<_> = dict.embeddings.iter().map(|e| serde_json::json!({"preshape": e.preshape, "candidates": e.candidates.len(), "clusters": e.k})).collect();
-                println!("{}", serde_json::json!({"dictionary": out, "seconds": dt, "candidates": cands.len(), "preshapes": per, "prototypes": protos}));
+                println!(
+                    "{}",
+                    serde_json::json!({"dictionary": out, "seconds": dt, "candidates": cands.len(), "preshapes": per, "prototypes": protos})
+                );
             } else {
                 println!("candidates: {}", cands.len());
                 for e in &dict.embeddings {
-                    println!("  {}: {} candidates, {} clusters (cluster sizes {:?})", e.preshape.name(), e.candidates.len(), e.k, (0..e.k).map(|c| e.labels.iter().filter(|&&l| l == c).count()).collect::<Vec<_>>());
+                    println!(
+                        "  {}: {} candidates, {} clusters (cluster sizes {:?})",
+                        e.preshape.name(),
+                        e.candidates.len(),
+                        e.k,
+                        (0..e.k)
+                            .map(|c| e.labels.iter().filter(|&&l| l == c).count())
+                            .collect::<Vec<_>>()
+                    );
                 }
                 println!("prototypes: {}", dict.prototypes.len());
                 for p in &dict.prototypes {
@@ -427,13 +494,16 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             Ok(())
         }
         Cmd::Cluster { matrix, k, seed } => {
-            let text = std::fs::read_to_string(&matrix).map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", matrix.display())))?;
+            let text = std::fs::read_to_string(&matrix)
+                .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", matrix.display())))?;
             let rows = parse_csv(&text).map_err(|e| e.context(matrix.display()))?;
             let m = Matrix::try_from_rows(&rows).map_err(|e| e.context(matrix.display()))?;
             let emb = Embedding::from_dissimilarities(&m)?;
             let n = m.n;
             let d2: Vec<f64> = (0..n * n).map(|t| emb.dist2(t / n, t % n)).collect();
-            let count = k.map(ClusterCount::Fixed).unwrap_or(ClusterCount::Auto { max: 8.min(n) });
+            let count = k
+                .map(ClusterCount::Fixed)
+                .unwrap_or(ClusterCount::Auto { max: 8.min(n) });
             let c = normalized_cuts(&d2, n, count, seed)?;
             for l in c.labels {
                 println!("{l}");
@@ -445,18 +515,108 @@ fn run(cmd: Cmd) -> Result<(), Error> {
         Cmd::Serve { port, root } => serve::run(port, &root),
         Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
         Cmd::Bench { quick, demos, only } => bench::run(quick, &demos, only.as_deref()),
-        Cmd::Fit { snapshot, dict, camera_pose, seed, chains, steps, chain_points, json, quiet } => snap::fit(&snapshot, &dict, camera_pose.as_deref(), seed, (chains, steps, chain_points), json, quiet),
-        Cmd::Align { model, snapshot, camera_pose, seed, json } => snap::align(&model, &snapshot, camera_pose.as_deref(), seed, json),
-        Cmd::Render { mesh, object_pose, camera_pose, out, no_noise, base_frame, seed } => snap::render(&mesh, &object_pose, &camera_pose, &out, !no_noise, base_frame, seed),
+        Cmd::Fit {
+            snapshot,
+            dict,
+            camera_pose,
+            seed,
+            chains,
+            steps,
+            chain_points,
+            json,
+            quiet,
+        } => snap::fit(
+            &snapshot,
+            &dict,
+            camera_pose.as_deref(),
+            seed,
+            (chains, steps, chain_points),
+            json,
+            quiet,
+        ),
+        Cmd::Align {
+            model,
+            snapshot,
+            camera_pose,
+            seed,
+            json,
+        } => snap::align(&model, &snapshot, camera_pose.as_deref(), seed, json),
+        Cmd::Render {
+            mesh,
+            object_pose,
+            camera_pose,
+            out,
+            no_noise,
+            base_frame,
+            seed,
+        } => snap::render(
+            &mesh,
+            &object_pose,
+            &camera_pose,
+            &out,
+            !no_noise,
+            base_frame,
+            seed,
+        ),
         Cmd::Robot { cmd } => robot_cmd::run(cmd, &mut std::io::stdout()),
-        Cmd::Grasp { snapshot, dict, camera_pose, robot, seed, force, pregrasp, lift, conn, json, quiet } => {
-            let exec = robot_cmd::ExecOptions { force, pregrasp, lift, seed, ..Default::default() };
-            let a = robot_cmd::GraspArgs { snapshot: &snapshot, dict: &dict, camera_pose: camera_pose.as_deref(), robot: &robot, seed, json, quiet, exec, conn: conn.connection() };
+        Cmd::Grasp {
+            snapshot,
+            dict,
+            camera_pose,
+            robot,
+            seed,
+            force,
+            pregrasp,
+            lift,
+            conn,
+            json,
+            quiet,
+        } => {
+            let exec = robot_cmd::ExecOptions {
+                force,
+                pregrasp,
+                lift,
+                seed,
+                ..Default::default()
+            };
+            let a = robot_cmd::GraspArgs {
+                snapshot: &snapshot,
+                dict: &dict,
+                camera_pose: camera_pose.as_deref(),
+                robot: &robot,
+                seed,
+                json,
+                quiet,
+                exec,
+                conn: conn.connection(),
+            };
             robot_cmd::grasp(&a, &mut std::io::stdout())
         }
-        Cmd::Evaluate { scenes, demos, dict, limit, seed, force, dump_physics, json, quiet } => {
-            let exec = robot_cmd::ExecOptions { force, seed, ..Default::default() };
-            let o = evaluate::EvalOptions { scenes, demos, dict, limit, seed, exec, quiet };
+        Cmd::Evaluate {
+            scenes,
+            demos,
+            dict,
+            limit,
+            seed,
+            force,
+            dump_physics,
+            json,
+            quiet,
+        } => {
+            let exec = robot_cmd::ExecOptions {
+                force,
+                seed,
+                ..Default::default()
+            };
+            let o = evaluate::EvalOptions {
+                scenes,
+                demos,
+                dict,
+                limit,
+                seed,
+                exec,
+                quiet,
+            };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())
         }
     }
@@ -471,12 +631,20 @@ fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, Error> {
         if line.is_empty() {
             continue;
         }
-        let cells: Vec<&str> = line.split(|c: char| c == ',' || c == ';' || c.is_whitespace()).filter(|s| !s.is_empty()).collect();
+        let cells: Vec<&str> = line
+            .split(|c: char| c == ',' || c == ';' || c.is_whitespace())
+            .filter(|s| !s.is_empty())
+            .collect();
         let parsed: Result<Vec<f64>, _> = cells.iter().map(|c| c.parse::<f64>()).collect();
         match parsed {
             Ok(r) => rows.push(r),
             Err(_) if rows.is_empty() && ln == 0 => continue,
-            Err(_) => return Err(Error::format(format!("line {}: not a number in {line:?}", ln + 1))),
+            Err(_) => {
+                return Err(Error::format(format!(
+                    "line {}: not a number in {line:?}",
+                    ln + 1
+                )))
+            }
         }
     }
     Ok(rows)

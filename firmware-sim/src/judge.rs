@@ -639,22 +639,3 @@ mod tests {
         assert!(PhysicsJudge::new(&m, &p, 1.0, 0.5, bad).is_err());
     }
 }
-#[cfg(test)]
-mod timing_tmp {
-    use super::*;
-    #[test]
-    fn time_close() {
-        let m = protograsp::io::read_mesh_file(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/meshes/ycb-novel/mug.obj"))).unwrap();
-        let pose = Pose::try_from_parts([0.6, 0.18, 0.040652], [-0.17364818, 0.0, 0.0, 0.98480775]).unwrap();
-        let t = std::time::Instant::now();
-        let j = PhysicsJudge::new(&m, &pose, 0.118, 0.5, JudgeParams::default()).unwrap();
-        eprintln!("build {:?} samples {}", t.elapsed(), j.object().samples.len());
-        let w = Pose::new(glam::DQuat::from_rotation_x(std::f64::consts::PI), DVec3::new(0.6, 0.18, 0.26));
-        let t = std::time::Instant::now();
-        let c = j.close_at(&w, protograsp::grasp::Preshape::Cylindric).unwrap();
-        eprintln!("close {:?} {:?}", t.elapsed(), c.fingers.iter().map(|f| f.closure).collect::<Vec<_>>());
-        let t = std::time::Instant::now();
-        let r = j.assess(&c, 20.0);
-        eprintln!("assess {:?} {:?}", t.elapsed(), r.0);
-    }
-}
