@@ -18,7 +18,7 @@ use crate::error::{Error, ErrorKind, Result};
 use crate::rng::Rng;
 use alloc::vec;
 use alloc::vec::Vec;
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 /// How many clusters to make.
@@ -99,19 +99,7 @@ pub fn normalized_cuts(
     });
     let deg: Vec<f64> = (0..n).map(|i| w.row(i).sum()).collect();
     let m = DMatrix::from_fn(n, n, |i, j| w[(i, j)] / libm::sqrt(deg[i] * deg[j]));
-    let eig = SymmetricEigen::try_new(m, 1e-12, 10_000).ok_or_else(|| {
-        Error::new(
-            ErrorKind::NoConvergence,
-            "eigen-decomposition of the affinity did not converge",
-        )
-    })?;
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| {
-        eig.eigenvalues[b]
-            .total_cmp(&eig.eigenvalues[a])
-            .then(a.cmp(&b))
-    });
-    let eigenvalues: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let (eigenvalues, vectors) = crate::embedding::sorted_eigen(m, "the affinity")?;
     let k = match count {
         ClusterCount::Fixed(k) => k,
         ClusterCount::Auto { max } => {
@@ -129,25 +117,7 @@ pub fn normalized_cuts(
     // Spectral rows, normalised to the unit sphere.
     let rows: Vec<Vec<f64>> = (0..n)
         .map(|i| {
-            let mut r: Vec<f64> = order[..k]
-                .iter()
-                .map(|&c| {
-                    let v = eig.eigenvectors.column(c);
-                    // Sign convention for determinism (largest entry positive).
-                    let big = (0..n).fold(0, |b, t| {
-                        if v[t].abs() > v[b].abs() + 1e-12 {
-                            t
-                        } else {
-                            b
-                        }
-                    });
-                    if v[big] < 0.0 {
-                        -v[i]
-                    } else {
-                        v[i]
-                    }
-                })
-                .collect();
+            let mut r: Vec<f64> = vectors[..k].iter().map(|v| v[i]).collect();
             let l = libm::sqrt(r.iter().map(|x| x * x).sum::<f64>());
             if l > 0.0 {
                 r.iter_mut().for_each(|x| *x /= l);

@@ -192,7 +192,7 @@ impl DensityField {
         let kernel: Vec<f32> = (0..=r)
             .map(|d| (amp * libm::exp(-((d as f64 * h) * (d as f64 * h)) / (2.0 * s2))) as f32)
             .collect();
-        convolve_axis(&mut grid, dims, 0, &kernel);
+        convolve_x(&mut grid, dims[0], &kernel);
         convolve_rows(&mut grid, dims, 1, &kernel);
         convolve_rows(&mut grid, dims, 2, &kernel);
         Ok(DensityField {
@@ -321,27 +321,13 @@ fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
     }
 }
 
-/// In-place convolution of a 3D grid along one axis with a symmetric kernel `k[0..=r]`.
-fn convolve_axis(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
-    let stride = [1, dims[0], dims[0] * dims[1]][axis];
-    let n = dims[axis];
+/// In-place convolution along x (axis 0) with a symmetric kernel `k[0..=r]`, scattering only
+/// the non-zero cells: right after splatting almost every cell is zero.
+fn convolve_x(grid: &mut [f32], nx: usize, k: &[f32]) {
     let r = k.len() - 1;
-    let mut line = vec![0f32; n];
-    let mut out = vec![0f32; n];
-    let lines = grid.len() / n;
-    for l in 0..lines {
-        // Start index of line l: enumerate the other two axes.
-        let start = match axis {
-            0 => l * n,
-            1 => (l / dims[0]) * dims[0] * dims[1] + l % dims[0],
-            _ => l,
-        };
-        let mut any = false;
-        for (t, v) in line.iter_mut().enumerate() {
-            *v = grid[start + t * stride];
-            any |= *v != 0.0;
-        }
-        if !any {
+    let mut out = vec![0f32; nx];
+    for line in grid.chunks_exact_mut(nx) {
+        if line.iter().all(|v| *v == 0.0) {
             continue;
         }
         out.iter_mut().for_each(|o| *o = 0.0);
@@ -350,15 +336,12 @@ fn convolve_axis(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
                 continue;
             }
             let lo = t.saturating_sub(r);
-            let hi = (t + r).min(n - 1);
+            let hi = (t + r).min(nx - 1);
             for (u, o) in out[lo..=hi].iter_mut().enumerate() {
-                let d = (lo + u).abs_diff(t);
-                *o += v * k[d];
+                *o += v * k[(lo + u).abs_diff(t)];
             }
         }
-        for (t, &v) in out.iter().enumerate() {
-            grid[start + t * stride] = v;
-        }
+        line.copy_from_slice(&out);
     }
 }
 

@@ -132,7 +132,7 @@ pub fn dissimilarity(
             }
             (best.0, best.1, (m * perts.poses.len()) as u64)
         }
-        Search::Refine => refine(p, q, perts, params, &sim),
+        Search::Refine => refine(p, q, perts, &sim),
     };
     let best_s = best_s.clamp(0.0, 1.0);
     Dissimilarity {
@@ -147,7 +147,6 @@ fn refine(
     p: &Part,
     q: &Part,
     perts: &Perturbations,
-    params: &DissimilarityParams,
     sim: &dyn Fn(&Pose) -> f64,
 ) -> (f64, Pose, u64) {
     let m = q.draws().len();
@@ -184,7 +183,6 @@ fn refine(
         }
     }
     evals += step_evals;
-    let _ = params;
     (best.0, best.1, evals)
 }
 

@@ -45,45 +45,21 @@ impl Embedding {
         let k = DMatrix::from_fn(n, n, |i, j| {
             -0.5 * (d2[(i, j)] - row_mean[i] - row_mean[j] + all_mean)
         });
-        let eig = SymmetricEigen::try_new(k, 1e-12, 10_000).ok_or_else(|| {
-            Error::new(
-                ErrorKind::NoConvergence,
-                "eigen-decomposition of K did not converge",
-            )
-        })?;
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| {
-            eig.eigenvalues[b]
-                .total_cmp(&eig.eigenvalues[a])
-                .then(a.cmp(&b))
-        });
-        let eigenvalues: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+        let (eigenvalues, vectors) = sorted_eigen(k, "K")?;
         let scale = eigenvalues
             .first()
             .copied()
             .unwrap_or(0.0)
             .abs()
             .max(1e-300);
-        let cols: Vec<usize> = order
-            .iter()
-            .copied()
-            .filter(|&i| eig.eigenvalues[i] > 1e-12 * scale)
-            .collect();
-        let mut coords = alloc::vec![Vec::with_capacity(cols.len()); n];
-        for &c in &cols {
-            let l = libm::sqrt(eig.eigenvalues[c]);
-            // Fix the sign of each eigenvector (largest-magnitude entry positive) so the
-            // output does not depend on the solver's arbitrary choice.
-            let v = eig.eigenvectors.column(c);
-            let mut big = 0;
-            for i in 0..n {
-                if v[i].abs() > v[big].abs() + 1e-12 {
-                    big = i;
-                }
+        let mut coords = alloc::vec![Vec::new(); n];
+        for (l, v) in eigenvalues.iter().zip(&vectors) {
+            if *l <= 1e-12 * scale {
+                break; // eigenvalues are sorted: the rest are clipped to zero as well
             }
-            let s = if v[big] < 0.0 { -1.0 } else { 1.0 };
-            for (i, row) in coords.iter_mut().enumerate() {
-                row.push(s * v[i] * l);
+            let l = libm::sqrt(*l);
+            for (row, x) in coords.iter_mut().zip(v) {
+                row.push(x * l);
             }
         }
         Ok(Embedding {
@@ -128,6 +104,42 @@ impl Embedding {
             })
             .collect()
     }
+}
+
+/// Eigen-decomposition of a symmetric matrix with eigenvalues sorted in decreasing order and
+/// each eigenvector's sign fixed (largest-magnitude entry positive), so results do not depend
+/// on the solver's arbitrary choices. `what` names the matrix in the error.
+pub(crate) fn sorted_eigen(m: DMatrix<f64>, what: &str) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
+    let n = m.nrows();
+    let eig = SymmetricEigen::try_new(m, 1e-12, 10_000).ok_or_else(|| {
+        Error::new(
+            ErrorKind::NoConvergence,
+            alloc::format!("eigen-decomposition of {what} did not converge"),
+        )
+    })?;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        eig.eigenvalues[b]
+            .total_cmp(&eig.eigenvalues[a])
+            .then(a.cmp(&b))
+    });
+    let values = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let vectors = order
+        .iter()
+        .map(|&c| {
+            let v = eig.eigenvectors.column(c);
+            let big = (0..n).fold(0, |b, t| {
+                if v[t].abs() > v[b].abs() + 1e-12 {
+                    t
+                } else {
+                    b
+                }
+            });
+            let s = if v[big] < 0.0 { -1.0 } else { 1.0 };
+            (0..n).map(|i| s * v[i]).collect()
+        })
+        .collect();
+    Ok((values, vectors))
 }
 
 #[cfg(test)]

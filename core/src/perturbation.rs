@@ -99,16 +99,6 @@ impl Perturbations {
         }
         Ok(Perturbations { poses })
     }
-
-    /// A transform near `around`: rotation from vMF of 90 % angle `rot_deg`, translation
-    /// `N(0, sigma_t^2)`, applied after `around` (for local refinement).
-    pub fn jitter(around: &Pose, kappa: f64, sigma_t: f64, rng: &mut Rng) -> Pose {
-        let d = Pose {
-            r: sample_vmf(kappa, rng),
-            t: rng.normal_vec3(sigma_t),
-        };
-        d.mul_pose(around)
-    }
 }
 
 /// Angle of a rotation, radians.
