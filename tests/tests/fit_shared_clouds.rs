@@ -6,14 +6,13 @@ use protograsp::fit::{fit_snapshot, FitParams};
 use protograsp::io::read_cloud_file;
 use protograsp::progress::Silent;
 use protograsp::ErrorKind;
-use std::path::PathBuf;
 
 fn dictionary() -> Dictionary {
     use protograsp::grasp::DemoSet;
     use protograsp::io::read_mesh_file;
     use protograsp::kinematics::Sdh;
     use protograsp::learn::{learn, LearnParams};
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data");
+    let data = protograsp_tests::data_dir();
     let set =
         DemoSet::from_json(&std::fs::read_to_string(data.join("demos.json")).unwrap()).unwrap();
     let meshes: Vec<_> = set
@@ -32,40 +31,33 @@ fn dictionary() -> Dictionary {
 
 #[test]
 fn every_real_cloud_gets_a_plan_or_a_clear_answer() {
-    let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/clouds");
-    if !shared.exists() {
+    let Some(shared) = protograsp_tests::shared_data("clouds") else {
         eprintln!(
-            "skipping: {} is absent (this test reads ../shared/data)",
-            shared.display()
+            "skipping: <repo>/../shared/data/clouds is absent (this test reads ../shared/data)"
         );
         return;
-    }
+    };
     let dict = dictionary();
     let mut params = FitParams::default();
     params.anneal.steps = 300;
     let mut planned = 0;
-    for dir in std::fs::read_dir(&shared).unwrap() {
-        for f in std::fs::read_dir(dir.unwrap().path()).unwrap() {
-            let p = f.unwrap().path();
-            if p.extension().and_then(|e| e.to_str()) != Some("pcd") {
-                continue;
-            }
-            let cloud = read_cloud_file(&p).unwrap();
-            match fit_snapshot(&dict, &cloud, None, &params, &Silent) {
-                Ok((r, _)) => match &r.best {
-                    Some(b) => {
-                        assert_eq!(b.joints.len(), 7);
-                        planned += 1;
-                    }
-                    None => assert!(
-                        r.reason.is_some(),
-                        "{}: null plan without a reason",
-                        p.display()
-                    ),
-                },
-                // Object-only clouds (milk.pcd) have no table to plan against.
-                Err(e) => assert_eq!(e.kind(), ErrorKind::NoConvergence, "{}: {e}", p.display()),
-            }
+    for p in protograsp_tests::files_below(&shared, &|p| p.extension().is_some_and(|e| e == "pcd"))
+    {
+        let cloud = read_cloud_file(&p).unwrap();
+        match fit_snapshot(&dict, &cloud, None, &params, &Silent) {
+            Ok((r, _)) => match &r.best {
+                Some(b) => {
+                    assert_eq!(b.joints.len(), 7);
+                    planned += 1;
+                }
+                None => assert!(
+                    r.reason.is_some(),
+                    "{}: null plan without a reason",
+                    p.display()
+                ),
+            },
+            // Object-only clouds (milk.pcd) have no table to plan against.
+            Err(e) => assert_eq!(e.kind(), ErrorKind::NoConvergence, "{}: {e}", p.display()),
         }
     }
     // The ten mOSD table-top scans and the two PCL table scenes have objects within reach.

@@ -4,27 +4,11 @@
 //! Run with `--nocapture` (ideally `--release`) to see per-file load times.
 
 use protograsp::io::{self, Format, Geometry};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 fn data_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
-    d.is_dir().then(|| d.canonicalize().unwrap_or(d))
-}
-
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            walk(&p, out);
-        } else if Format::from_path(&p.to_string_lossy()).is_some() {
-            out.push(p);
-        }
-    }
+    protograsp_tests::shared_data("")
 }
 
 /// `WIDTH` and `HEIGHT` read straight from a PCD header's text.
@@ -46,8 +30,9 @@ fn every_shared_file_loads() {
         eprintln!("skipping: no shared data folder at <repo>/../shared/data");
         return;
     };
-    let mut files = Vec::new();
-    walk(&root, &mut files);
+    let files = protograsp_tests::files_below(&root, &|p| {
+        Format::from_path(&p.to_string_lossy()).is_some()
+    });
     assert!(
         files.len() > 200,
         "only {} files found under {}",

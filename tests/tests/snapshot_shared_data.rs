@@ -9,27 +9,11 @@ use protograsp::geometry::DVec3;
 use protograsp::io;
 use protograsp::render::LABEL_TABLE;
 use protograsp::snapshot::{prepare, PrepareParams, Visibility};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 fn clouds_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/clouds");
-    d.is_dir().then(|| d.canonicalize().unwrap_or(d))
-}
-
-fn pcd_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
-    let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            pcd_files(&p, out);
-        } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pcd")) {
-            out.push(p);
-        }
-    }
+    protograsp_tests::shared_data("clouds")
 }
 
 #[test]
@@ -38,8 +22,9 @@ fn prepare_every_shared_cloud() {
         eprintln!("skipping: no shared data folder at <repo>/../shared/data/clouds");
         return;
     };
-    let mut files = Vec::new();
-    pcd_files(&root, &mut files);
+    let files = protograsp_tests::files_below(&root, &|p| {
+        p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pcd"))
+    });
     assert!(!files.is_empty(), "no PCD under {}", root.display());
     let params = PrepareParams::default();
     // Baseline in the same run, to compare timings across machines: sorting 1M integers.
