@@ -83,6 +83,7 @@ fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
     let n = if quick { 4 } else { objects.len() };
     println!("\n## align (rendered 640x480 Kinect-noise snapshots, camera 0.9 m up, table included; {} threads)", rayon::current_num_threads());
     let mut errs = Vec::new();
+    let mut base = Vec::new();
     let mut times = Vec::new();
     for (k, name) in objects.iter().take(n).enumerate() {
         let m = read_mesh_file(Path::new(&format!("data/meshes/ycb/{name}.obj")))?;
@@ -117,18 +118,43 @@ fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
         )?;
         let t = t0.elapsed().as_secs_f64();
         let e = add_s(&model.points, &a.pose, &truth);
+        // Baseline: the same without the final ICP (the field-only alignment).
+        let t1 = Instant::now();
+        let mut no_icp = FitParams {
+            seed: 1,
+            ..Default::default()
+        };
+        no_icp.icp.iterations = 0;
+        let b = align(
+            &model.points,
+            model.normals.as_ref().unwrap(),
+            &SnapshotView::new(&scene),
+            &no_icp,
+        )?;
+        let tb = t1.elapsed().as_secs_f64() + t_prep;
+        let eb = add_s(&model.points, &b.pose, &truth);
         println!(
-            "{name:18} ADD-S {:5.2} mm   {:.3} s (prepare {:.3} s)",
+            "{name:18} ADD-S {:5.2} mm   {:.3} s (prepare {:.3} s) | without ICP {:5.2} mm {:.3} s",
             e * 1e3,
             t,
-            t_prep
+            t_prep,
+            eb * 1e3,
+            tb
         );
+        base.push(eb);
         errs.push(e);
         times.push(t);
     }
     errs.sort_by(f64::total_cmp);
+    base.sort_by(f64::total_cmp);
     times.sort_by(f64::total_cmp);
     println!("median ADD-S {:.2} mm, worst {:.2} mm; median time {:.3} s, worst {:.3} s (Nuklei pe: 7.6 s, ~1 mm on a clean 6920-point scene)", errs[errs.len() / 2] * 1e3, errs[errs.len() - 1] * 1e3, times[times.len() / 2], times[times.len() - 1]);
+    println!(
+        "baseline without ICP: median ADD-S {:.2} mm, worst {:.2} mm (ratio of medians {:.2})",
+        base[base.len() / 2] * 1e3,
+        base[base.len() - 1] * 1e3,
+        errs[errs.len() / 2] / base[base.len() / 2]
+    );
 
     if demos.exists() {
         let bar = Bar::new(true);

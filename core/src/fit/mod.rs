@@ -7,9 +7,14 @@
 //! and normal; the best chain state is polished with more model points. The best-scoring
 //! feasible prototype gives the grasp. Chains and prototypes run in parallel on the host; every
 //! chain is seeded by (seed, prototype, chain), so the result is the same on any thread count.
+//!
+//! [`align`] runs the same chains on the whole cropped scene with the model in place of a
+//! prototype, polishes at `sigma` and `sigma / 2`, and ends with point-to-plane ICP against the
+//! full-resolution depth pixels ([`icp`]) from the polished pose and every chain's best.
 
 pub mod anneal;
 pub mod feasibility;
+pub mod icp;
 pub mod score;
 
 use crate::cloud::PointCloud;
@@ -57,6 +62,9 @@ pub struct FitParams {
     pub table_clearance: f64,
     /// Seed (overrides the annealing seed).
     pub seed: u64,
+    /// The final point-to-plane ICP of [`align`].
+    #[serde(default)]
+    pub icp: icp::IcpParams,
 }
 
 impl Default for FitParams {
@@ -71,6 +79,7 @@ impl Default for FitParams {
             polish_top: 3,
             table_clearance: 0.0,
             seed: 0,
+            icp: icp::IcpParams::default(),
         }
     }
 }
@@ -510,6 +519,43 @@ pub fn align(
     let sharp = SurfaceField::build(&near, params.sigma * 0.5)?;
     let fs = |t: &Pose| score(&fine, t, &sharp, scene, &params.score);
     let (pose, _) = polish(&fs, &any, pose, pivot, &ap, params.polish_steps);
+    // Point-to-plane ICP on the full-resolution measurements, below the field's bandwidth,
+    // from the polished pose and from every chain's best: near-symmetric models leave modes
+    // the field cannot tell apart and the measurements can.
+    let starts: Vec<Pose> = core::iter::once(pose)
+        .chain(chains.iter().map(|c| c.pose))
+        .collect();
+    let pose = match scene.camera_position() {
+        _ if params.icp.iterations == 0 => pose,
+        None => pose,
+        Some(c) => {
+            let grid;
+            let target = match scene.depth_map() {
+                Some((d, b2c)) => icp::Target::Depth(d, b2c),
+                None => {
+                    grid = SpatialGrid::build(&near, params.icp.max_distance_start)?;
+                    icp::Target::Points(&grid, &near)
+                }
+            };
+            let one =
+                |s: &Pose| icp::refine(model_points, model_normals, *s, &target, c, &params.icp);
+            #[cfg(feature = "std")]
+            let refined: Vec<icp::IcpResult> = {
+                use rayon::prelude::*;
+                starts.par_iter().map(one).collect()
+            };
+            #[cfg(not(feature = "std"))]
+            let refined: Vec<icp::IcpResult> = starts.iter().map(one).collect();
+            // In start order, first best wins: the same on every thread count.
+            refined
+                .into_iter()
+                .fold(None::<icp::IcpResult>, |best, r| match best {
+                    Some(b) if b.fitness >= r.fitness => Some(b),
+                    _ => Some(r),
+                })
+                .map_or(pose, |r| r.pose)
+        }
+    };
     Ok(Alignment {
         pose,
         score: ff(&pose),
