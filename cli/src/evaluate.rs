@@ -9,6 +9,7 @@
 //! Table I: firm, loose, failure, success rate with a 95 % Wilson interval, and time per grasp.
 
 use crate::robot_cmd::{execute, outcome_name, ExecOptions};
+use crate::select::Priors;
 use firmware_sim::controller::{Config, Controller};
 use firmware_sim::host::judge::{GraspReport, JudgeParams, PhysicsJudge};
 use firmware_sim::host::physics::contact::{
@@ -275,8 +276,19 @@ pub struct EvalOptions {
     pub seed: u64,
     /// Execution settings.
     pub exec: ExecOptions,
+    /// Which planned grasp is executed.
+    pub select: Selection,
     /// No progress bar.
     pub quiet: bool,
+}
+
+/// Which planned grasp is executed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Selection {
+    /// The first candidate that previews firm on the perceived object ([`crate::select`]).
+    Preview,
+    /// The fit's best score (the paper's rule).
+    BestScore,
 }
 
 /// The evaluation's results.
@@ -351,6 +363,7 @@ fn run_scene(
     paths: (PathBuf, Option<PathBuf>),
     seed: u64,
     exec: &ExecOptions,
+    select: Selection,
 ) -> Result<SceneResult, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let camera = Camera::new(Intrinsics::KINECT, pose7(&s.camera_pose, "camera_pose")?);
@@ -386,7 +399,8 @@ fn run_scene(
         spec: s.clone(),
         paths: paths.clone(),
     };
-    let Some(plan) = report.best else {
+    let plans = report.plans();
+    if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Ok(mk(
             GraspOutcome::Failure,
@@ -398,6 +412,32 @@ fn run_scene(
             Vec::new(),
             t0.elapsed().as_secs_f64(),
         ));
+    }
+    let exec = ExecOptions {
+        poll: Duration::ZERO,
+        seed,
+        ..*exec
+    };
+    let mut preview_log = Vec::new();
+    let plan = match select {
+        Selection::BestScore => plans[0].clone(),
+        Selection::Preview => {
+            let (previews, pick) =
+                crate::select::choose(&scene, &plans, &ready_joints()?, &exec, &Priors::default())?;
+            for (i, p) in previews.iter().enumerate() {
+                preview_log.push(format!(
+                    "preview {}{}: #{} {} score {:.3}: {} ({})",
+                    i,
+                    if Some(i) == pick { " (chosen)" } else { "" },
+                    p.plan.prototype,
+                    p.plan.preshape.name(),
+                    p.plan.score,
+                    crate::robot_cmd::outcome_name(p.outcome),
+                    p.reason
+                ));
+            }
+            pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone())
+        }
     };
     let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
@@ -417,11 +457,6 @@ fn run_scene(
         .hello()
         .map_err(|e| crate::robot_cmd::client_error(e, "sim", "Hello"))?;
     let robot = format!("sim:{}", s.name);
-    let exec = ExecOptions {
-        poll: Duration::ZERO,
-        seed,
-        ..*exec
-    };
     let result = execute(&mut client, &robot, &plan, Some(&check), &exec);
     let judge = client.link_mut().controller().robot().judge();
     let judge_report = judge.and_then(|j| j.last_report()).cloned();
@@ -446,7 +481,7 @@ fn run_scene(
                 Some((ex.pregrasp_distance, ex.approach.clone())),
                 judge_report,
                 at_plan,
-                ex.log.clone(),
+                preview_log.iter().chain(&ex.log).cloned().collect(),
                 t,
             )
         }
@@ -457,7 +492,7 @@ fn run_scene(
             None,
             judge_report,
             at_plan,
-            Vec::new(),
+            preview_log,
             t,
         ),
     })
@@ -509,7 +544,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
         mesh.scale(s.scale);
         let seed = protograsp::rng::Rng::stream(o.seed, &[i as u64]).next_u64();
         results.push(
-            run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec)
+            run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec, o.select)
                 .map_err(|e| e.context(format!("scene {}", s.name)))?,
         );
         progress.advance(1);

@@ -9,6 +9,7 @@ mod evaluate;
 mod plot;
 mod progress;
 mod robot_cmd;
+mod select;
 mod serve;
 mod snap;
 
@@ -244,6 +245,10 @@ enum Cmd {
         /// Write every judged grasp's contacts and variants for scripts/validate_physics.py.
         #[arg(long)]
         dump_physics: Option<PathBuf>,
+        /// Which planned grasp to execute: the first previewed firm on the perceived object,
+        /// or the fit's best score (the paper's rule, for comparison).
+        #[arg(long, value_enum, default_value = "preview")]
+        select: evaluate::Selection,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -600,6 +605,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             seed,
             force,
             dump_physics,
+            select,
             json,
             quiet,
         } => {
@@ -615,6 +621,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 limit,
                 seed,
                 exec,
+                select,
                 quiet,
             };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())

@@ -126,6 +126,23 @@ pub struct PrototypeFit {
     pub evaluations: u64,
     /// Terms of the score at the best pose (fine model).
     pub terms: Option<score::ScoreTerms>,
+    /// Every distinct feasible pose found (one per polished chain), best first; the first is
+    /// the one above.
+    #[serde(default)]
+    pub candidates: Vec<Candidate>,
+}
+
+/// One feasible pose of a prototype.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Pose of the part frame, base frame.
+    pub part: Pose,
+    /// Wrist (`sdh_palm_link`) pose, base frame.
+    pub wrist: Pose,
+    /// Fit score.
+    pub score: f64,
+    /// Arm joints.
+    pub joints: Vec<f64>,
 }
 
 /// Summary of the scene a fit ran on.
@@ -154,6 +171,40 @@ pub struct FitReport {
     pub prototypes: Vec<PrototypeFit>,
     /// The scene.
     pub scene: SceneSummary,
+}
+
+impl FitReport {
+    /// Every candidate of every prototype as a plan, best score first (ties: lower
+    /// prototype id first); the first is `best`.
+    pub fn plans(&self) -> Vec<GraspPlan> {
+        let sdh = Sdh::new().ok();
+        let mut out: Vec<GraspPlan> = self
+            .prototypes
+            .iter()
+            .flat_map(|p| {
+                let hj = sdh
+                    .as_ref()
+                    .map(|s| hand_joints(s, p.preshape))
+                    .unwrap_or_default();
+                p.candidates.iter().map(move |c| GraspPlan {
+                    prototype: p.prototype,
+                    preshape: p.preshape,
+                    score: c.score,
+                    wrist_pose: c.wrist,
+                    joints: c.joints.clone(),
+                    flange_to_palm: FLANGE_TO_PALM,
+                    hand_joints: hj.clone(),
+                    part_pose: c.part,
+                })
+            })
+            .collect();
+        out.sort_by(|a, b| {
+            b.score
+                .total_cmp(&a.score)
+                .then(a.prototype.cmp(&b.prototype))
+        });
+        out
+    }
 }
 
 /// Global proposal: a random model point and normal onto a random scene point and normal, with
@@ -308,27 +359,49 @@ pub fn fit(
             refusals: Refusals::default(),
             evaluations: 0,
             terms: None,
+            candidates: Vec::new(),
         };
-        let polished = ranked
+        let polished: Vec<(Pose, f64)> = ranked
             .iter()
             .take(params.polish_top.max(1))
             .map(|c| polish(&f_fine, &check, c.pose, pivot, &p, params.polish_steps))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((pose, val)) = polished {
-            if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, &pose) {
-                out.score = Some(val);
-                out.part_pose = Some(pose);
-                out.wrist_pose = Some(pose.mul_pose(&proto.grasp.wrist_in_part));
-                out.joints = Some(q);
-                out.terms = Some(score::score_terms(
-                    &fine,
-                    &pose,
-                    &surface,
-                    scene,
-                    &params.score,
-                ));
+            .collect();
+        // Every feasible polished pose is a candidate (best first, near-duplicates dropped);
+        // the best is the prototype's result.
+        let mut cands: Vec<Candidate> = Vec::new();
+        let mut order: Vec<&(Pose, f64)> = polished.iter().collect();
+        order.sort_by(|a, b| b.1.total_cmp(&a.1));
+        for (pose, val) in order {
+            let wrist = pose.mul_pose(&proto.grasp.wrist_in_part);
+            if cands
+                .iter()
+                .any(|c| (c.wrist.t - wrist.t).length() < 0.01 && c.wrist.angle_to(&wrist) < 0.17)
+            {
+                continue;
+            }
+            if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, pose) {
+                cands.push(Candidate {
+                    part: *pose,
+                    wrist,
+                    score: *val,
+                    joints: q,
+                });
             }
         }
+        if let Some(c) = cands.first() {
+            out.score = Some(c.score);
+            out.part_pose = Some(c.part);
+            out.wrist_pose = Some(c.wrist);
+            out.joints = Some(c.joints.clone());
+            out.terms = Some(score::score_terms(
+                &fine,
+                &c.part,
+                &surface,
+                scene,
+                &params.score,
+            ));
+        }
+        out.candidates = cands;
         out.refusals = Refusals {
             table: refused[Refusal::Table as usize].load(Ordering::Relaxed) as u64,
             collision: refused[Refusal::Collision as usize].load(Ordering::Relaxed) as u64,

@@ -159,6 +159,52 @@ impl ObjectModel {
         })
     }
 
+    /// An object given by surface samples and outward normals (base frame) and a centre of
+    /// mass: a perceived object (a planner's estimate from a snapshot) rather than a mesh.
+    pub fn from_samples(
+        samples: Vec<DVec3>,
+        normals: Vec<DVec3>,
+        com: DVec3,
+        mass: f64,
+        friction: f64,
+    ) -> Result<Self, ModelError> {
+        if samples.len() < CONTACT_SAMPLES || normals.len() != samples.len() {
+            return Err(format!(
+                "object needs at least {CONTACT_SAMPLES} samples with one normal each, got {} and {}",
+                samples.len(),
+                normals.len()
+            ));
+        }
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(format!("object mass must be finite and > 0 kg, got {mass}"));
+        }
+        if !(friction.is_finite() && friction >= 0.0) {
+            return Err(format!(
+                "friction coefficient must be finite and >= 0, got {friction}"
+            ));
+        }
+        if !com.is_finite() || samples.iter().chain(&normals).any(|p| !p.is_finite()) {
+            return Err("object samples, normals and centre of mass must be finite".into());
+        }
+        let grid = SpatialGrid::build(&samples, GRID_CELL).map_err(|e| e.to_string())?;
+        let bounds = protograsp::geometry::Aabb::from_points(samples.iter());
+        let centre = bounds.center();
+        let radius = samples
+            .iter()
+            .map(|p| (*p - centre).length())
+            .fold(0.0, f64::max);
+        Ok(ObjectModel {
+            samples,
+            normals,
+            grid,
+            com,
+            centre,
+            radius,
+            mass,
+            friction,
+        })
+    }
+
     /// Samples inside box `b` (at least `min` of them), stopping early.
     pub fn touches(&self, b: &Obb, min: usize) -> bool {
         if (b.pose.t - self.centre).length() > self.radius + b.half.length() {

@@ -1,0 +1,355 @@
+//! Which planned grasp to execute: a preview of every candidate on the *perceived* object.
+//!
+//! The fit ranks poses by how well a prototype matches the visible surface, and its `R`
+//! checks the grasp pose against the points the camera saw. Neither knows the back of the
+//! object, the path the arm takes to get there, or whether the fingers will find opposing
+//! surfaces when they close. Before moving the robot the host therefore previews each
+//! candidate (every distinct feasible pose of every prototype, best fit score first, see
+//! [`protograsp::fit::FitReport::plans`]) on an estimate of the object built from the snapshot
+//! alone:
+//!
+//! 1. **Perceived object** ([`Perceived::from_scene`]): the full-resolution depth pixels of the
+//!    segmented object (normals from the prepared scene's nearest point), completed by
+//!    mirror symmetry (Bohg et al., "Mind the gap", ICRA 2011): the points are reflected
+//!    through the vertical plane perpendicular to the camera's horizontal viewing direction
+//!    placed at half the object's visible width behind its front (or half-way through its
+//!    visible depth when that is larger: the top face seen from above). Centre of mass: the
+//!    centroid of the completed points. Mass and friction are the planner's priors
+//!    ([`Priors`]), not the object's.
+//! 2. **Motion**: [`plan_motion`] against the completed points, from the robot's joints. A
+//!    candidate whose motion cannot be planned, whose path is not clear, or whose lift is not
+//!    reachable is refused.
+//! 3. **Approach**: the open hand along the planned moves (joint-space interpolation, the way
+//!    the controller moves) must not touch the perceived object or the table.
+//! 4. **Closing and statics**: the fingers close on the perceived object and the same
+//!    friction-cone statics the simulator uses ([`firmware_sim::host::judge`]) classify the
+//!    grasp as firm, loose or failure under the priors.
+//!
+//! The first candidate previewed firm is executed; else the first previewed loose; else the
+//! best-scoring one whose motion plans; else the best-scoring one. The preview sees only the
+//! snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
+
+use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
+use firmware_sim::host::judge::{JudgeParams, PhysicsJudge};
+use firmware_sim::host::physics::contact::ObjectModel;
+use firmware_sim::host::physics::contact::{hand_boxes, hand_joints, open_hand_collision};
+use protograsp::fit::GraspPlan;
+use protograsp::geometry::{DQuat, DVec3, Pose};
+use protograsp::kinematics::{Chain, Sdh, FLANGE_TO_PALM};
+use protograsp::snapshot::Scene;
+use protograsp::spatial::SpatialGrid;
+use protograsp::wire::{GraspOutcome, DOF};
+use protograsp::{Error, ErrorKind};
+
+/// What the planner assumes of an object it has only seen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Priors {
+    /// Mass, kg (0.5: a full bottle; lighter objects only gain margin).
+    pub mass: f64,
+    /// Friction coefficient between the pads and the object (0.4: cardboard, plastic).
+    pub friction: f64,
+}
+
+impl Default for Priors {
+    fn default() -> Self {
+        Priors {
+            mass: 0.5,
+            friction: 0.4,
+        }
+    }
+}
+
+/// Height above the table below which depth pixels are left to the table, metres.
+const ABOVE_TABLE: f64 = 0.004;
+/// Candidates previewed at most.
+pub const MAX_PREVIEWS: usize = 16;
+
+/// The perceived object (module docs, step 1).
+pub struct Perceived {
+    /// Completed surface samples, base frame.
+    pub points: Vec<DVec3>,
+    /// Base frame to the table frame (table plane `z = 0`, normal `+z`), where the physics
+    /// works.
+    pub to_table: Pose,
+    /// The object model in the table frame.
+    pub model: ObjectModel,
+}
+
+impl Perceived {
+    /// The perceived object of the scene's segmented object `k` (module docs, step 1).
+    pub fn from_scene(scene: &Scene, k: usize, priors: &Priors) -> Result<Perceived, Error> {
+        let obj = scene.objects.get(k).ok_or_else(|| {
+            Error::new(
+                ErrorKind::InvalidParameter,
+                format!("scene has {} objects, asked for #{k}", scene.objects.len()),
+            )
+        })?;
+        let (n_up, d_up) = (scene.table.n, scene.table.d);
+        let seen: Vec<DVec3> = obj.indices.iter().map(|&i| scene.points[i]).collect();
+        let seen_n: Vec<DVec3> = obj.indices.iter().map(|&i| scene.normals[i]).collect();
+        let grid = SpatialGrid::build(&seen, 0.01)?;
+        // Full-resolution pixels in the object's box (grown by 1 cm), above the table.
+        let mut grown = obj.obb;
+        grown.half += DVec3::splat(0.01);
+        let mut pts = Vec::new();
+        let mut nrm = Vec::new();
+        match &scene.depth {
+            Some(d) => {
+                let k = &d.intrinsics;
+                for v in 0..k.height {
+                    for u in 0..k.width {
+                        let z = d.depth_at(u, v);
+                        if z.is_nan() || z <= 0.0 {
+                            continue;
+                        }
+                        let p = scene
+                            .camera_pose
+                            .transform_point(k.ray(u as f64, v as f64) * z);
+                        if !grown.contains(p) || n_up.dot(p) - d_up < ABOVE_TABLE {
+                            continue;
+                        }
+                        if let Some((i, _)) = grid.nearest(p, 0.01) {
+                            pts.push(p);
+                            nrm.push(seen_n[i]);
+                        }
+                    }
+                }
+            }
+            None => {
+                pts = seen.clone();
+                nrm = seen_n.clone();
+            }
+        }
+        if pts.len() < 10 {
+            pts = seen;
+            nrm = seen_n;
+        }
+        // Mirror completion.
+        let cam = scene.camera_position();
+        let centroid = pts.iter().sum::<DVec3>() / pts.len() as f64;
+        let view = centroid - cam;
+        let dir = view - n_up * n_up.dot(view);
+        if dir.length() > 1e-6 {
+            let dir = dir.normalize();
+            let side = n_up.cross(dir);
+            let along: Vec<f64> = pts.iter().map(|p| p.dot(dir)).collect();
+            let front = along.iter().copied().fold(f64::INFINITY, f64::min);
+            let back = along.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = pts
+                .iter()
+                .map(|p| p.dot(side))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+                    (a.min(s), b.max(s))
+                });
+            let plane = (front + 0.5 * (hi - lo)).max(0.5 * (front + back));
+            let m = pts.len();
+            for i in 0..m {
+                if along[i] < plane {
+                    let p = pts[i] + dir * (2.0 * (plane - along[i]));
+                    let n = nrm[i] - dir * (2.0 * nrm[i].dot(dir));
+                    pts.push(p);
+                    nrm.push(n);
+                }
+            }
+        }
+        let com = pts.iter().sum::<DVec3>() / pts.len() as f64;
+        let to_table = Pose::new(DQuat::from_rotation_arc(n_up, DVec3::Z), -DVec3::Z * d_up);
+        let model = ObjectModel::from_samples(
+            pts.iter().map(|p| to_table.transform_point(*p)).collect(),
+            nrm.iter().map(|n| to_table.transform_vector(*n)).collect(),
+            to_table.transform_point(com),
+            priors.mass,
+            priors.friction,
+        )
+        .map_err(|e| {
+            Error::new(
+                ErrorKind::InvalidParameter,
+                format!("perceived object: {e}"),
+            )
+        })?;
+        Ok(Perceived {
+            points: pts,
+            to_table,
+            model,
+        })
+    }
+}
+
+/// What the preview expects of one candidate.
+#[derive(Debug, Clone)]
+pub struct Preview {
+    /// The candidate.
+    pub plan: GraspPlan,
+    /// Expected outcome.
+    pub outcome: GraspOutcome,
+    /// Why, in words.
+    pub reason: String,
+    /// The motion, when it could be planned.
+    pub motion: Option<MotionPlan>,
+}
+
+/// The hand's preview machinery for one scene.
+pub struct Previewer<'a> {
+    scene: &'a Scene,
+    objects: Vec<Option<(Perceived, SceneCheck)>>,
+    judge_params: JudgeParams,
+    arm: Chain,
+    sdh: Sdh,
+}
+
+impl<'a> Previewer<'a> {
+    /// A previewer of `scene` with `priors`.
+    pub fn new(scene: &'a Scene, priors: &Priors) -> Result<Previewer<'a>, Error> {
+        let mut objects = Vec::new();
+        for k in 0..scene.objects.len() {
+            objects.push(match Perceived::from_scene(scene, k, priors) {
+                Ok(p) => {
+                    // The path check sees every object of the snapshot and this one completed.
+                    let mut all: Vec<DVec3> = scene
+                        .points
+                        .iter()
+                        .zip(&scene.labels)
+                        .filter(|(_, &l)| l >= protograsp::render::LABEL_OBJECT0)
+                        .map(|(p, _)| *p)
+                        .collect();
+                    all.extend(p.points.iter().copied());
+                    let check = SceneCheck::new(&all, (scene.table.n, scene.table.d))?;
+                    Some((p, check))
+                }
+                Err(_) => None,
+            });
+        }
+        Ok(Previewer {
+            scene,
+            objects,
+            judge_params: JudgeParams::default(),
+            arm: Chain::iiwa7()?,
+            sdh: Sdh::new()?,
+        })
+    }
+
+    /// The object the plan grasps: the one with the scene point nearest the part frame.
+    fn object_of(&self, plan: &GraspPlan) -> Option<usize> {
+        let x = plan.part_pose.t;
+        let mut best: Option<(f64, usize)> = None;
+        for (k, o) in self.scene.objects.iter().enumerate() {
+            for &i in &o.indices {
+                let d = (self.scene.points[i] - x).length_squared();
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, k));
+                }
+            }
+        }
+        best.map(|(_, k)| k)
+    }
+
+    /// Preview `plan` from joints `start` (module docs, steps 2-4).
+    pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
+        let fail = |reason: String, motion: Option<MotionPlan>| Preview {
+            plan: plan.clone(),
+            outcome: GraspOutcome::Failure,
+            reason,
+            motion,
+        };
+        let Some((per, check)) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
+            return fail("no perceived object under the grasp".into(), None);
+        };
+        let motion = match plan_motion(plan, Some(check), start, exec) {
+            Ok(m) => m,
+            Err(e) => return fail(format!("motion: {e}"), None),
+        };
+        if let Some(n) = motion.notes.iter().find(|n| {
+            n.starts_with("no pre-grasp path clear")
+                || n.starts_with("transfer is not clear")
+                || n.starts_with("no configuration reaches the lift")
+                || n.starts_with("closing fingers may touch the table")
+        }) {
+            return fail(format!("motion: {n}"), Some(motion));
+        }
+        // The open hand along the moves.
+        let open = match hand_boxes(
+            &self.sdh,
+            &hand_joints(plan.preshape, plan.preshape.knuckle(), [0.0; 3]),
+        ) {
+            Ok(b) => b,
+            Err(e) => return fail(format!("hand model: {e}"), Some(motion)),
+        };
+        let mut prev = *start;
+        for m in &motion.moves {
+            let dq = prev
+                .iter()
+                .zip(&m.q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let n = ((dq / 0.02).ceil() as usize).clamp(1, 200);
+            for s in 1..=n {
+                let f = s as f64 / n as f64;
+                let q: Vec<f64> = prev
+                    .iter()
+                    .zip(&m.q)
+                    .map(|(a, b)| a + f * (b - a))
+                    .collect();
+                let Ok(fl) = self.arm.forward(&q) else {
+                    return fail("forward kinematics failed on the path".into(), Some(motion));
+                };
+                let w = per.to_table.mul_pose(&fl.mul_pose(&FLANGE_TO_PALM));
+                if let Some(c) = open_hand_collision(&per.model, &open, &w) {
+                    let what = if c.table { "the table" } else { "the object" };
+                    return fail(
+                        format!("approach: {} would hit {what}", c.link),
+                        Some(motion),
+                    );
+                }
+            }
+            prev = m.q;
+        }
+        // Close and judge on the perceived object.
+        let wrist = match self.arm.forward(&motion.grasp) {
+            Ok(f) => per.to_table.mul_pose(&f.mul_pose(&FLANGE_TO_PALM)),
+            Err(e) => return fail(format!("forward kinematics: {e}"), Some(motion)),
+        };
+        let judge = match PhysicsJudge::with_object(per.model.clone(), self.judge_params) {
+            Ok(j) => j,
+            Err(e) => return fail(e, Some(motion)),
+        };
+        let closing = match judge.close_at(&wrist, plan.preshape) {
+            Ok(c) => c,
+            Err(e) => return fail(format!("closing: {e}"), Some(motion)),
+        };
+        let (outcome, reason, _) = judge.assess(&closing, exec.force);
+        Preview {
+            plan: plan.clone(),
+            outcome,
+            reason,
+            motion: Some(motion),
+        }
+    }
+}
+
+/// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
+/// execute (module docs), or None when `plans` is empty.
+pub fn choose(
+    scene: &Scene,
+    plans: &[GraspPlan],
+    start: &[f64; DOF],
+    exec: &ExecOptions,
+    priors: &Priors,
+) -> Result<(Vec<Preview>, Option<usize>), Error> {
+    let pv = Previewer::new(scene, priors)?;
+    let mut out = Vec::new();
+    for p in plans.iter().take(MAX_PREVIEWS) {
+        let r = pv.preview(p, start, exec);
+        let firm = r.outcome == GraspOutcome::Firm;
+        out.push(r);
+        if firm {
+            break;
+        }
+    }
+    let pick = out
+        .iter()
+        .position(|p| p.outcome == GraspOutcome::Firm)
+        .or_else(|| out.iter().position(|p| p.outcome == GraspOutcome::Loose))
+        .or_else(|| out.iter().position(|p| p.motion.is_some()))
+        .or(if out.is_empty() { None } else { Some(0) });
+    Ok((out, pick))
+}
