@@ -25,8 +25,9 @@
 //!    friction-cone statics the simulator uses ([`firmware_sim::host::judge`]) classify the
 //!    grasp as firm, loose or failure under the priors.
 //!
-//! The first candidate previewed firm is executed; else the first previewed loose; else the
-//! best-scoring one whose motion plans; else the best-scoring one. The preview sees only the
+//! Of the candidates previewed firm or loose, the one with the largest load factor is executed
+//! (the priors are guesses, so the most margin is the best bet); else the best-scoring one
+//! whose motion plans; else the best-scoring one. The preview sees only the
 //! snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 
 use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
@@ -62,7 +63,7 @@ impl Default for Priors {
 /// Height above the table below which depth pixels are left to the table, metres.
 const ABOVE_TABLE: f64 = 0.004;
 /// Candidates previewed at most.
-pub const MAX_PREVIEWS: usize = 16;
+pub const MAX_PREVIEWS: usize = 48;
 
 /// The perceived object (module docs, step 1).
 pub struct Perceived {
@@ -186,6 +187,9 @@ pub struct Preview {
     pub reason: String,
     /// The motion, when it could be planned.
     pub motion: Option<MotionPlan>,
+    /// Load factor the closed hand resists under the priors (full force and torque balance),
+    /// when the closing was analysed.
+    pub lambda: Option<f64>,
 }
 
 /// The hand's preview machinery for one scene.
@@ -250,10 +254,21 @@ impl<'a> Previewer<'a> {
             outcome: GraspOutcome::Failure,
             reason,
             motion,
+            lambda: None,
         };
         let Some((per, check)) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
             return fail("no perceived object under the grasp".into(), None);
         };
+        if std::env::var("PG_DEBUG").is_ok() {
+            let mut b = self.sdh.finger_boxes(plan.preshape);
+            b.push(self.sdh.palm_box());
+            let seen = SceneCheck::from_scene(self.scene).unwrap();
+            eprintln!(
+                "DEBUG grasp clear of completed: {} of seen: {}",
+                check.clear(&b, &plan.wrist_pose, 0.0),
+                seen.clear(&b, &plan.wrist_pose, 0.0)
+            );
+        }
         let motion = match plan_motion(plan, Some(check), start, exec) {
             Ok(m) => m,
             Err(e) => return fail(format!("motion: {e}"), None),
@@ -316,12 +331,13 @@ impl<'a> Previewer<'a> {
             Ok(c) => c,
             Err(e) => return fail(format!("closing: {e}"), Some(motion)),
         };
-        let (outcome, reason, _) = judge.assess(&closing, exec.force);
+        let (outcome, reason, statics) = judge.assess(&closing, exec.force);
         Preview {
             plan: plan.clone(),
             outcome,
             reason,
             motion: Some(motion),
+            lambda: statics.map(|s| s.lambda_full),
         }
     }
 }
@@ -336,19 +352,26 @@ pub fn choose(
     priors: &Priors,
 ) -> Result<(Vec<Preview>, Option<usize>), Error> {
     let pv = Previewer::new(scene, priors)?;
-    let mut out = Vec::new();
-    for p in plans.iter().take(MAX_PREVIEWS) {
-        let r = pv.preview(p, start, exec);
-        let firm = r.outcome == GraspOutcome::Firm;
-        out.push(r);
-        if firm {
-            break;
-        }
-    }
-    let pick = out
+    let out: Vec<Preview> = plans
         .iter()
-        .position(|p| p.outcome == GraspOutcome::Firm)
-        .or_else(|| out.iter().position(|p| p.outcome == GraspOutcome::Loose))
+        .take(MAX_PREVIEWS)
+        .map(|p| pv.preview(p, start, exec))
+        .collect();
+    // The largest load factor among the grasps that preview as holding (the priors are
+    // guesses: the most margin is the best bet); ties keep the better fit score (earlier).
+    let holding = out
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
+        .fold(None::<(usize, f64)>, |b, (i, p)| {
+            let l = p.lambda.unwrap_or(0.0);
+            match b {
+                Some((_, bl)) if bl >= l => b,
+                _ => Some((i, l)),
+            }
+        })
+        .map(|(i, _)| i);
+    let pick = holding
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
         .or(if out.is_empty() { None } else { Some(0) });
     Ok((out, pick))
