@@ -424,26 +424,6 @@ fn run_scene(
         ..*exec
     };
     let mut preview_log = Vec::new();
-    if std::env::var("PG_DEBUG").is_ok() {
-        let truth =
-            firmware_sim::host::physics::contact::ObjectModel::new(mesh, &pose, 1.0, 0.5).unwrap();
-        let g = protograsp::spatial::SpatialGrid::build(&truth.samples, 0.01).unwrap();
-        let per = crate::select::Perceived::from_scene(&scene, 0, &Priors::default()).unwrap();
-        let mut d: Vec<f64> = per
-            .points
-            .iter()
-            .map(|p| g.nearest(*p, 0.2).map_or(0.2, |x| x.1))
-            .collect();
-        let n = d.len();
-        d.sort_by(f64::total_cmp);
-        eprintln!(
-            "DEBUG perceived {} pts: dist to truth median {:.1} mm p90 {:.1} mm max {:.1}",
-            n,
-            d[n / 2] * 1e3,
-            d[n * 9 / 10] * 1e3,
-            d[n - 1] * 1e3
-        );
-    }
     let plan = match select {
         Selection::BestScore => plans[0].clone(),
         Selection::Preview => {

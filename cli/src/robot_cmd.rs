@@ -634,7 +634,7 @@ impl SceneCheck {
 
     /// Whether the open hand (boxes in the palm frame) at wrist pose `w` is clear of the object
     /// points by `margin` and no lower than [`TABLE_TOLERANCE`] below the table.
-    pub(crate) fn clear(&self, boxes: &[protograsp::geometry::Obb], w: &Pose, margin: f64) -> bool {
+    fn clear(&self, boxes: &[protograsp::geometry::Obb], w: &Pose, margin: f64) -> bool {
         boxes.iter().all(|b| {
             let mut g = b.transformed(w);
             let above =

@@ -62,6 +62,9 @@ impl Default for Priors {
 
 /// Height above the table below which depth pixels are left to the table, metres.
 const ABOVE_TABLE: f64 = 0.004;
+/// How far off the planned wrist pose the grasp must still hold in the preview, metres
+/// (about the fit's pose error on novel objects).
+pub const ROBUST_OFFSET: f64 = 0.005;
 /// Candidates previewed at most.
 pub const MAX_PREVIEWS: usize = 48;
 
@@ -125,34 +128,14 @@ impl Perceived {
             pts = seen;
             nrm = seen_n;
         }
-        // Mirror completion.
-        let cam = scene.camera_position();
-        let centroid = pts.iter().sum::<DVec3>() / pts.len() as f64;
-        let view = centroid - cam;
-        let dir = view - n_up * n_up.dot(view);
-        if dir.length() > 1e-6 {
-            let dir = dir.normalize();
-            let side = n_up.cross(dir);
-            let along: Vec<f64> = pts.iter().map(|p| p.dot(dir)).collect();
-            let front = along.iter().copied().fold(f64::INFINITY, f64::min);
-            let back = along.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let (lo, hi) = pts
-                .iter()
-                .map(|p| p.dot(side))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
-                    (a.min(s), b.max(s))
-                });
-            let plane = (front + 0.5 * (hi - lo)).max(0.5 * (front + back));
-            let m = pts.len();
-            for i in 0..m {
-                if along[i] < plane {
-                    let p = pts[i] + dir * (2.0 * (plane - along[i]));
-                    let n = nrm[i] - dir * (2.0 * nrm[i].dot(dir));
-                    pts.push(p);
-                    nrm.push(n);
-                }
-            }
-        }
+        let (m, mn) = protograsp::snapshot::complete::mirror_completion(
+            &pts,
+            &nrm,
+            scene.camera_position(),
+            n_up,
+        );
+        pts.extend(m);
+        nrm.extend(mn);
         let com = pts.iter().sum::<DVec3>() / pts.len() as f64;
         let to_table = Pose::new(DQuat::from_rotation_arc(n_up, DVec3::Z), -DVec3::Z * d_up);
         let model = ObjectModel::from_samples(
@@ -259,16 +242,6 @@ impl<'a> Previewer<'a> {
         let Some((per, check)) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
             return fail("no perceived object under the grasp".into(), None);
         };
-        if std::env::var("PG_DEBUG").is_ok() {
-            let mut b = self.sdh.finger_boxes(plan.preshape);
-            b.push(self.sdh.palm_box());
-            let seen = SceneCheck::from_scene(self.scene).unwrap();
-            eprintln!(
-                "DEBUG grasp clear of completed: {} of seen: {}",
-                check.clear(&b, &plan.wrist_pose, 0.0),
-                seen.clear(&b, &plan.wrist_pose, 0.0)
-            );
-        }
         let motion = match plan_motion(plan, Some(check), start, exec) {
             Ok(m) => m,
             Err(e) => return fail(format!("motion: {e}"), None),
@@ -327,17 +300,60 @@ impl<'a> Previewer<'a> {
             Ok(j) => j,
             Err(e) => return fail(e, Some(motion)),
         };
-        let closing = match judge.close_at(&wrist, plan.preshape) {
-            Ok(c) => c,
-            Err(e) => return fail(format!("closing: {e}"), Some(motion)),
-        };
-        let (outcome, reason, statics) = judge.assess(&closing, exec.force);
+        // The grasp must hold at the planned wrist pose and at the pose off by the snapshot's
+        // uncertainty (ROBUST_OFFSET along the palm's x and y): the worst of the five counts.
+        let mut worst: Option<(GraspOutcome, String, Option<f64>)> = None;
+        for off in [
+            DVec3::ZERO,
+            DVec3::X * ROBUST_OFFSET,
+            -DVec3::X * ROBUST_OFFSET,
+            DVec3::Y * ROBUST_OFFSET,
+            -DVec3::Y * ROBUST_OFFSET,
+        ] {
+            let w = Pose::new(wrist.r, wrist.t + wrist.transform_vector(off));
+            let closing = match judge.close_at(&w, plan.preshape) {
+                Ok(c) => c,
+                Err(e) => return fail(format!("closing: {e}"), Some(motion)),
+            };
+            let (outcome, reason, statics) = judge.assess(&closing, exec.force);
+            let lambda = statics.map(|s| s.lambda_full);
+            let rank = |o: GraspOutcome, l: Option<f64>| {
+                (
+                    match o {
+                        GraspOutcome::Firm => 2,
+                        GraspOutcome::Loose => 1,
+                        _ => 0,
+                    },
+                    l.unwrap_or(0.0),
+                )
+            };
+            let worse = worst.as_ref().is_none_or(|(wo, _, wl)| {
+                let (a, b) = (rank(outcome, lambda), rank(*wo, *wl));
+                a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+            });
+            if worse {
+                let reason = if off == DVec3::ZERO {
+                    reason
+                } else {
+                    format!(
+                        "{reason} (with the wrist {:.0} mm off)",
+                        ROBUST_OFFSET * 1e3
+                    )
+                };
+                worst = Some((outcome, reason, lambda));
+            }
+            if outcome == GraspOutcome::Failure {
+                break;
+            }
+        }
+        let (outcome, reason, lambda) =
+            worst.unwrap_or((GraspOutcome::Failure, "no closing".into(), None));
         Preview {
             plan: plan.clone(),
             outcome,
             reason,
             motion: Some(motion),
-            lambda: statics.map(|s| s.lambda_full),
+            lambda,
         }
     }
 }

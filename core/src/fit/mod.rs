@@ -297,7 +297,7 @@ pub fn fit(
     let surface = SurfaceField::build(&obj, params.sigma)?;
     // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
     let broad = SurfaceField::build(&obj, params.sigma * 2.0)?;
-    let obstacles = SpatialGrid::build(scene.object_points(), 0.02)?;
+    let obstacles = SpatialGrid::build(scene.obstacle_points(), 0.02)?;
     let world = World {
         obstacles: &obstacles,
         table: scene.table(),
@@ -460,11 +460,14 @@ pub fn fit(
 }
 
 /// A [`Scene`] as the fit sees it: the points of the segmented objects for the surface
-/// field, collisions and global proposals; the whole scene for [`align`].
+/// field, collisions and global proposals; the whole scene for [`align`]. The obstacles of
+/// `R` are the object points and each object's back completed by mirror symmetry
+/// ([`crate::snapshot::complete`]): the fingers must not be planned through the unseen half.
 pub struct SnapshotView<'a> {
     scene: &'a Scene,
     objects: Vec<DVec3>,
     normals: Vec<DVec3>,
+    obstacles: Vec<DVec3>,
     camera_inverse: Pose,
 }
 
@@ -474,10 +477,24 @@ impl<'a> SnapshotView<'a> {
         let idx: Vec<usize> = (0..scene.points.len())
             .filter(|&i| scene.labels.get(i).is_some_and(|&l| l >= LABEL_OBJECT0))
             .collect();
+        let objects: Vec<DVec3> = idx.iter().map(|&i| scene.points[i]).collect();
+        let mut obstacles = objects.clone();
+        for o in &scene.objects {
+            let p: Vec<DVec3> = o.indices.iter().map(|&i| scene.points[i]).collect();
+            let n: Vec<DVec3> = o.indices.iter().map(|&i| scene.normals[i]).collect();
+            let (m, _) = crate::snapshot::complete::mirror_completion(
+                &p,
+                &n,
+                scene.camera_position(),
+                scene.table.n,
+            );
+            obstacles.extend(m);
+        }
         SnapshotView {
             scene,
-            objects: idx.iter().map(|&i| scene.points[i]).collect(),
+            objects,
             normals: idx.iter().map(|&i| scene.normals[i]).collect(),
+            obstacles,
             camera_inverse: scene.camera_pose.inverse(),
         }
     }
@@ -492,6 +509,9 @@ impl SceneView for SnapshotView<'_> {
     }
     fn all_points(&self) -> &[DVec3] {
         &self.scene.points
+    }
+    fn obstacle_points(&self) -> &[DVec3] {
+        &self.obstacles
     }
     fn table(&self) -> (DVec3, f64) {
         (self.scene.table.n, self.scene.table.d)

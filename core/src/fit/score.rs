@@ -34,6 +34,11 @@ pub trait SceneView: Sync {
     fn object_normals(&self) -> &[DVec3];
     /// Every scene point, table included.
     fn all_points(&self) -> &[DVec3];
+    /// What the hand must not enter (`R`): the object points, and whatever the view adds
+    /// for the unseen backs of objects (see [`super::SnapshotView`]).
+    fn obstacle_points(&self) -> &[DVec3] {
+        self.object_points()
+    }
     /// Table plane `n . x = d`, `n` unit and up.
     fn table(&self) -> (DVec3, f64);
     /// Camera centre, when known.

@@ -58,6 +58,7 @@
 // `!(x > 0.0)` is meant: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod complete;
 mod filter;
 mod normals;
 mod plane;
