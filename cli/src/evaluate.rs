@@ -868,6 +868,7 @@ mod tests {
             limit: Some(2),
             seed: 0,
             exec: ExecOptions::default(),
+            select: Selection::Preview,
             quiet: true,
         };
         let e = run(&o, &Silent).unwrap();

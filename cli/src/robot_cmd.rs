@@ -1183,6 +1183,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .transpose()?;
     let params = protograsp::fit::FitParams {
         seed: a.seed,
+        polish_top: crate::evaluate::CANDIDATE_CHAINS,
         ..Default::default()
     };
     let bar = crate::progress::Bar::new(a.quiet || a.json);
@@ -1191,19 +1192,40 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     let check = SceneCheck::from_scene(&scene)?;
     bar.finish();
     let plan_s = t0.elapsed().as_secs_f64();
-    let Some(plan) = report.best else {
+    let plans = report.plans();
+    if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Err(Error::new(
             ErrorKind::Empty,
             format!("no grasp planned ({why}); the robot was not moved"),
         ));
-    };
+    }
     let mut c = connect(&addr, &a.conn)?;
     let t1 = Instant::now();
     let exec = ExecOptions {
         seed: a.seed,
         ..a.exec
     };
+    // Preview every candidate on the perceived object from the robot's joints (crate::select).
+    let start = c
+        .state()
+        .map_err(|e| client_error(e, a.robot, "GetState"))?;
+    let (previews, pick) = crate::select::choose(
+        &scene,
+        &plans,
+        &start.joints,
+        &exec,
+        &crate::select::Priors::default(),
+    )?;
+    let plan = pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone());
+    let preview = pick.map(|i| {
+        serde_json::json!({
+            "candidates": previews.len(),
+            "chosen": i,
+            "expected": outcome_name(previews[i].outcome),
+            "reason": previews[i].reason,
+        })
+    });
     let ex = execute(&mut c, a.robot, &plan, Some(&check), &exec)?;
     let exec_s = t1.elapsed().as_secs_f64();
     let outcome = ex.outcome.map(outcome_name);
@@ -1211,6 +1233,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         serde_json::json!({
             "outcome": outcome,
             "plan": plan,
+            "preview": preview,
             "pregrasp_joints": ex.pregrasp,
             "pregrasp_distance": ex.pregrasp_distance,
             "pregrasp_direction": ex.pregrasp_direction,

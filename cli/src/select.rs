@@ -392,3 +392,87 @@ pub fn choose(
         .or(if out.is_empty() { None } else { Some(0) });
     Ok((out, pick))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protograsp::render::{render, Camera, Placed, RenderOptions, Table};
+    use protograsp::snapshot::{prepare, PrepareParams};
+    use protograsp::TriMesh;
+
+    /// A 6 x 6 x 12 cm box standing on the table, turned 30 degrees, seen by a Kinect from
+    /// 0.9 m up: the completed points lie on the box, and they cover its unseen back.
+    #[test]
+    fn the_perceived_box_is_on_the_true_box_and_has_a_back() {
+        let half = DVec3::new(0.03, 0.03, 0.06);
+        let m = TriMesh::cuboid(half);
+        let truth = Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(0.6, 0.0, half.z));
+        let cam = Camera::look_at(
+            DVec3::new(0.0, 0.0, 0.9),
+            DVec3::new(0.6, 0.0, 0.05),
+            DVec3::Z,
+        )
+        .unwrap();
+        let img = render(
+            &cam,
+            &[Placed::new(&m, truth)],
+            &Table::rect(0.6, 0.0, 1.2, 0.8),
+            &RenderOptions::default(),
+        )
+        .unwrap();
+        let scene = prepare(
+            &img.cloud_camera(),
+            Some(cam.pose),
+            &PrepareParams::default(),
+        )
+        .unwrap();
+        let per = Perceived::from_scene(&scene, 0, &Priors::default()).unwrap();
+        let inv = truth.inverse();
+        // Distance of a point to the box surface, in the box frame.
+        let off = |p: DVec3| {
+            let q = inv.transform_point(p).abs() - half;
+            let outside = q.max(DVec3::ZERO).length();
+            outside + q.max_element().min(0.0).abs()
+        };
+        let mut d: Vec<f64> = per.points.iter().map(|p| off(*p)).collect();
+        d.sort_by(f64::total_cmp);
+        let n = d.len();
+        assert!(n > 500, "{n} points");
+        assert!(
+            d[n / 2] < 0.003 && d[n * 9 / 10] < 0.008,
+            "median {} p90 {}",
+            d[n / 2],
+            d[n * 9 / 10]
+        );
+        // Points on the side faces turned away from the camera, which it cannot see.
+        let eye = cam.position();
+        let back = per
+            .points
+            .iter()
+            .filter(|p| {
+                let q = inv.transform_point(**p);
+                let r = q / half;
+                let (ax, ay) = (r.x.abs(), r.y.abs());
+                if r.z.abs() > 0.9 || ax.max(ay) < 0.9 {
+                    return false;
+                }
+                let local = if ax > ay {
+                    DVec3::X * r.x.signum()
+                } else {
+                    DVec3::Y * r.y.signum()
+                };
+                truth.transform_vector(local).dot(eye - **p) < 0.0
+            })
+            .count();
+        assert!(back > 100, "{back} points on the unseen faces");
+        // The model is in the table frame: the table at z = 0 (within the plane fit's error).
+        let low = per
+            .model
+            .samples
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::INFINITY, f64::min);
+        assert!(low > -0.003 && low < 0.01, "{low}");
+        assert!(Perceived::from_scene(&scene, 5, &Priors::default()).is_err());
+    }
+}
