@@ -894,18 +894,31 @@ pub fn plan_motion(
             2.0 * o.pregrasp,
             0.5 * o.pregrasp,
             0.25 * o.pregrasp,
+            3.0 * o.pregrasp,
         ] {
             let pre = Pose::new(grasp.r, grasp.t + dir * d);
             let Ok(back) = line_ik(&arm, &grasp, &pre, &grasp_q, o.seed) else {
                 continue;
             };
             let pre_q = back.last().copied().unwrap_or(grasp_q);
-            let hover = hover_of(&pre, &pre_q, HOVER_CLEARANCE);
+            let mut hover = hover_of(&pre, &pre_q, HOVER_CLEARANCE);
             let clear = scene.is_none_or(|sc| {
-                sc.line_clear(&boxes, &pre, &grasp, 0.0)
-                    && hover
-                        .as_ref()
-                        .is_none_or(|(h, _)| sc.line_clear(&boxes, h, &pre, PATH_MARGIN))
+                if !sc.line_clear(&boxes, &pre, &grasp, 0.0) {
+                    return false;
+                }
+                if hover
+                    .as_ref()
+                    .is_none_or(|(h, _)| sc.line_clear(&boxes, h, &pre, PATH_MARGIN))
+                {
+                    return true;
+                }
+                // Beside a tall object the fingers would pass through it on the way down:
+                // go to the pre-grasp pose in one joint move instead, when that is clear.
+                if joint_line_clear(&arm, sc, &boxes, start, &pre_q) {
+                    hover = None;
+                    return true;
+                }
+                false
             });
             let c = Cand {
                 pre,
