@@ -389,7 +389,7 @@ fn run_scene(
         ..Default::default()
     };
     let (report, scene) = fit_snapshot(dict, &cloud, Some(camera.pose), &params, &Silent)?;
-    let check = crate::robot_cmd::SceneCheck::from_scene(&scene)?;
+    let check = crate::select::path_check(&scene)?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
         name: s.name.clone(),
         outcome,

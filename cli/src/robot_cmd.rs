@@ -621,6 +621,7 @@ impl SceneCheck {
     }
 
     /// The scene of a prepared snapshot.
+    #[allow(dead_code)]
     pub fn from_scene(scene: &protograsp::snapshot::Scene) -> Result<SceneCheck, Error> {
         let pts: Vec<DVec3> = scene
             .points
@@ -1202,7 +1203,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     let bar = crate::progress::Bar::new(a.quiet || a.json);
     let (report, scene) = protograsp::fit::fit_snapshot(&dict, &cloud, camera, &params, &bar)
         .map_err(|e| e.context(a.snapshot.display()))?;
-    let check = SceneCheck::from_scene(&scene)?;
+    let check = crate::select::path_check(&scene)?;
     bar.finish();
     let plan_s = t0.elapsed().as_secs_f64();
     let plans = report.plans();

@@ -159,6 +159,17 @@ impl Perceived {
     }
 }
 
+/// What the motion planner checks the open hand's path against, in the preview and in the
+/// execution alike (so the executed motion is the previewed one): the fit's obstacles, that
+/// is the object points and their mirrored backs ([`protograsp::fit::SnapshotView`]). The
+/// preview's sweep of the open hand then tests the planned moves against the dense perceived
+/// object.
+pub fn path_check(scene: &Scene) -> Result<SceneCheck, Error> {
+    use protograsp::fit::score::SceneView;
+    let view = protograsp::fit::SnapshotView::new(scene);
+    SceneCheck::new(view.obstacle_points(), (scene.table.n, scene.table.d))
+}
+
 /// What the preview expects of one candidate.
 #[derive(Debug, Clone)]
 pub struct Preview {
@@ -178,7 +189,8 @@ pub struct Preview {
 /// The hand's preview machinery for one scene.
 pub struct Previewer<'a> {
     scene: &'a Scene,
-    objects: Vec<Option<(Perceived, SceneCheck)>>,
+    objects: Vec<Option<Perceived>>,
+    check: SceneCheck,
     judge_params: JudgeParams,
     arm: Chain,
     sdh: Sdh,
@@ -187,28 +199,15 @@ pub struct Previewer<'a> {
 impl<'a> Previewer<'a> {
     /// A previewer of `scene` with `priors`.
     pub fn new(scene: &'a Scene, priors: &Priors) -> Result<Previewer<'a>, Error> {
+        let check = path_check(scene)?;
         let mut objects = Vec::new();
         for k in 0..scene.objects.len() {
-            objects.push(match Perceived::from_scene(scene, k, priors) {
-                Ok(p) => {
-                    // The path check sees every object of the snapshot and this one completed.
-                    let mut all: Vec<DVec3> = scene
-                        .points
-                        .iter()
-                        .zip(&scene.labels)
-                        .filter(|(_, &l)| l >= protograsp::render::LABEL_OBJECT0)
-                        .map(|(p, _)| *p)
-                        .collect();
-                    all.extend(p.points.iter().copied());
-                    let check = SceneCheck::new(&all, (scene.table.n, scene.table.d))?;
-                    Some((p, check))
-                }
-                Err(_) => None,
-            });
+            objects.push(Perceived::from_scene(scene, k, priors).ok());
         }
         Ok(Previewer {
             scene,
             objects,
+            check,
             judge_params: JudgeParams::default(),
             arm: Chain::iiwa7()?,
             sdh: Sdh::new()?,
@@ -239,7 +238,8 @@ impl<'a> Previewer<'a> {
             motion,
             lambda: None,
         };
-        let Some((per, check)) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
+        let check = &self.check;
+        let Some(per) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
             return fail("no perceived object under the grasp".into(), None);
         };
         let motion = match plan_motion(plan, Some(check), start, exec) {
@@ -371,7 +371,22 @@ pub fn choose(
     let out: Vec<Preview> = plans
         .iter()
         .take(MAX_PREVIEWS)
-        .map(|p| pv.preview(p, start, exec))
+        .map(|p| {
+            let r = pv.preview(p, start, exec);
+            if std::env::var("PG_DEBUG").is_ok() {
+                let w = p.wrist_pose;
+                let c = scene.objects.first().map_or(DVec3::ZERO, |o| o.centroid);
+                eprintln!(
+                    "DEBUG #{} {:?} approach {:.2?} at {:.3?} from centroid: {}",
+                    p.prototype,
+                    p.preshape,
+                    w.transform_vector(DVec3::Z).to_array(),
+                    (w.t - c).to_array(),
+                    r.reason
+                );
+            }
+            r
+        })
         .collect();
     // The largest load factor among the grasps that preview as holding (the priors are
     // guesses: the most margin is the best bet); ties keep the better fit score (earlier).
