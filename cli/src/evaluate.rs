@@ -263,7 +263,7 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
 
 /// Chains per prototype whose best pose is polished into a candidate for the preview (all
 /// eight of the default annealing).
-pub const CANDIDATE_CHAINS: usize = 8;
+pub const CANDIDATE_CHAINS: usize = 16;
 
 /// Options of [`run`].
 #[derive(Debug, Clone)]
@@ -383,11 +383,12 @@ fn run_scene(
         &opts,
     )?;
     let cloud = img.cloud_camera();
-    let params = FitParams {
+    let mut params = FitParams {
         seed,
         polish_top: CANDIDATE_CHAINS,
         ..Default::default()
     };
+    params.anneal.chains = CANDIDATE_CHAINS;
     let (report, scene) = fit_snapshot(dict, &cloud, Some(camera.pose), &params, &Silent)?;
     let check = crate::select::path_check(&scene)?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {

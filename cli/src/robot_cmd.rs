@@ -1195,11 +1195,12 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .camera_pose
         .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
         .transpose()?;
-    let params = protograsp::fit::FitParams {
+    let mut params = protograsp::fit::FitParams {
         seed: a.seed,
         polish_top: crate::evaluate::CANDIDATE_CHAINS,
         ..Default::default()
     };
+    params.anneal.chains = crate::evaluate::CANDIDATE_CHAINS;
     let bar = crate::progress::Bar::new(a.quiet || a.json);
     let (report, scene) = protograsp::fit::fit_snapshot(&dict, &cloud, camera, &params, &bar)
         .map_err(|e| e.context(a.snapshot.display()))?;

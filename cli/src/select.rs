@@ -65,6 +65,10 @@ const ABOVE_TABLE: f64 = 0.004;
 /// How far off the planned wrist pose the grasp must still hold in the preview, metres
 /// (about the fit's pose error on novel objects).
 pub const ROBUST_OFFSET: f64 = 0.005;
+/// How far behind the measured surface a point must be to count as unseen, metres.
+pub const UNSEEN_TOLERANCE: f64 = 0.01;
+/// Steps of [`Preview::unseen`] that rank candidates before their load factor.
+pub const UNSEEN_STEP: f64 = 0.05;
 /// Candidates previewed at most.
 pub const MAX_PREVIEWS: usize = 48;
 
@@ -184,6 +188,10 @@ pub struct Preview {
     /// Load factor the closed hand resists under the priors (full force and torque balance),
     /// when the closing was analysed.
     pub lambda: Option<f64>,
+    /// Fraction of the open hand's volume at the grasp that lies in space the camera could not
+    /// see (behind a measured surface, above the table): where the perceived object is a
+    /// guess.
+    pub unseen: f64,
 }
 
 /// The hand's preview machinery for one scene.
@@ -229,6 +237,39 @@ impl<'a> Previewer<'a> {
         best.map(|(_, k)| k)
     }
 
+    /// [`Preview::unseen`] of the palm-frame `boxes` at base-frame wrist pose `w`.
+    fn unseen(&self, boxes: &[protograsp::geometry::Obb], w: &Pose) -> f64 {
+        const K: usize = 3;
+        let (mut hidden, mut all) = (0usize, 0usize);
+        for b in boxes {
+            let g = b.transformed(w);
+            for i in 0..K {
+                for j in 0..K {
+                    for k in 0..K {
+                        let f = |n: usize| (n as f64 + 0.5) / K as f64 * 2.0 - 1.0;
+                        let x = g
+                            .pose
+                            .transform_point(DVec3::new(f(i), f(j), f(k)) * g.half);
+                        if self.scene.table.n.dot(x) - self.scene.table.d < 0.0 {
+                            continue;
+                        }
+                        all += 1;
+                        if let protograsp::snapshot::Visibility::Occluded(_) =
+                            self.scene.visibility_with_tolerance(x, UNSEEN_TOLERANCE)
+                        {
+                            hidden += 1;
+                        }
+                    }
+                }
+            }
+        }
+        if all == 0 {
+            0.0
+        } else {
+            hidden as f64 / all as f64
+        }
+    }
+
     /// Preview `plan` from joints `start` (module docs, steps 2-4).
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
         let fail = |reason: String, motion: Option<MotionPlan>| Preview {
@@ -237,6 +278,7 @@ impl<'a> Previewer<'a> {
             reason,
             motion,
             lambda: None,
+            unseen: 1.0,
         };
         let check = &self.check;
         let Some(per) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
@@ -348,12 +390,14 @@ impl<'a> Previewer<'a> {
         }
         let (outcome, reason, lambda) =
             worst.unwrap_or((GraspOutcome::Failure, "no closing".into(), None));
+        let unseen = self.unseen(&open, &per.to_table.inverse().mul_pose(&wrist));
         Preview {
             plan: plan.clone(),
             outcome,
             reason,
             motion: Some(motion),
             lambda,
+            unseen,
         }
     }
 }
@@ -388,17 +432,19 @@ pub fn choose(
             r
         })
         .collect();
-    // The largest load factor among the grasps that preview as holding (the priors are
-    // guesses: the most margin is the best bet); ties keep the better fit score (earlier).
+    // Among the grasps that preview as holding: the least hand volume in unseen space (in
+    // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
+    // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
+    let key = |p: &Preview| (-(p.unseen / UNSEEN_STEP).floor(), p.lambda.unwrap_or(0.0));
     let holding = out
         .iter()
         .enumerate()
         .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
-        .fold(None::<(usize, f64)>, |b, (i, p)| {
-            let l = p.lambda.unwrap_or(0.0);
+        .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
+            let k = key(p);
             match b {
-                Some((_, bl)) if bl >= l => b,
-                _ => Some((i, l)),
+                Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
+                _ => Some((i, k)),
             }
         })
         .map(|(i, _)| i);
