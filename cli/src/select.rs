@@ -25,10 +25,15 @@
 //!    friction-cone statics the simulator uses ([`firmware_sim::host::judge`]) classify the
 //!    grasp as firm, loose or failure under the priors.
 //!
-//! Of the candidates previewed firm or loose, the one with the largest load factor is executed
-//! (the priors are guesses, so the most margin is the best bet); else the best-scoring one
-//! whose motion plans; else the best-scoring one. The preview sees only the
-//! snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
+//! Of the candidates previewed firm or loose, the one with the least open-hand volume in space
+//! the camera could not see ([`Preview::unseen`], in steps of [`UNSEEN_STEP`]: the perceived
+//! back is a guess), then the largest load factor (the priors are guesses too, so the most
+//! margin is the best bet), is executed; else the best-scoring one whose motion plans; else the
+//! best-scoring one. The preview sees only the snapshot: the true mesh, mass and friction stay
+//! with the simulated robot's judge.
+//!
+//! `grasp` and `evaluate` anneal [`crate::evaluate::CANDIDATE_CHAINS`] chains per prototype
+//! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
 
 use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
 use firmware_sim::host::judge::{JudgeParams, PhysicsJudge};
@@ -74,8 +79,6 @@ pub const MAX_PREVIEWS: usize = 48;
 
 /// The perceived object (module docs, step 1).
 pub struct Perceived {
-    /// Completed surface samples, base frame.
-    pub points: Vec<DVec3>,
     /// Base frame to the table frame (table plane `z = 0`, normal `+z`), where the physics
     /// works.
     pub to_table: Pose,
@@ -155,11 +158,7 @@ impl Perceived {
                 format!("perceived object: {e}"),
             )
         })?;
-        Ok(Perceived {
-            points: pts,
-            to_table,
-            model,
-        })
+        Ok(Perceived { to_table, model })
     }
 }
 
@@ -488,6 +487,13 @@ mod tests {
         )
         .unwrap();
         let per = Perceived::from_scene(&scene, 0, &Priors::default()).unwrap();
+        let from_table = per.to_table.inverse();
+        let points: Vec<DVec3> = per
+            .model
+            .samples
+            .iter()
+            .map(|p| from_table.transform_point(*p))
+            .collect();
         let inv = truth.inverse();
         // Distance of a point to the box surface, in the box frame.
         let off = |p: DVec3| {
@@ -495,7 +501,7 @@ mod tests {
             let outside = q.max(DVec3::ZERO).length();
             outside + q.max_element().min(0.0).abs()
         };
-        let mut d: Vec<f64> = per.points.iter().map(|p| off(*p)).collect();
+        let mut d: Vec<f64> = points.iter().map(|p| off(*p)).collect();
         d.sort_by(f64::total_cmp);
         let n = d.len();
         assert!(n > 500, "{n} points");
@@ -507,8 +513,7 @@ mod tests {
         );
         // Points on the side faces turned away from the camera, which it cannot see.
         let eye = cam.position();
-        let back = per
-            .points
+        let back = points
             .iter()
             .filter(|p| {
                 let q = inv.transform_point(**p);
