@@ -414,22 +414,7 @@ pub fn choose(
     let out: Vec<Preview> = plans
         .iter()
         .take(MAX_PREVIEWS)
-        .map(|p| {
-            let r = pv.preview(p, start, exec);
-            if std::env::var("PG_DEBUG").is_ok() {
-                let w = p.wrist_pose;
-                let c = scene.objects.first().map_or(DVec3::ZERO, |o| o.centroid);
-                eprintln!(
-                    "DEBUG #{} {:?} approach {:.2?} at {:.3?} from centroid: {}",
-                    p.prototype,
-                    p.preshape,
-                    w.transform_vector(DVec3::Z).to_array(),
-                    (w.t - c).to_array(),
-                    r.reason
-                );
-            }
-            r
-        })
+        .map(|p| pv.preview(p, start, exec))
         .collect();
     // Among the grasps that preview as holding: the least hand volume in unseen space (in
     // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
@@ -540,5 +525,75 @@ mod tests {
             .fold(f64::INFINITY, f64::min);
         assert!(low > -0.003 && low < 0.01, "{low}");
         assert!(Perceived::from_scene(&scene, 5, &Priors::default()).is_err());
+    }
+
+    /// A tomato soup can (a training object) standing on the table: the shipped dictionary
+    /// fitted to its rendered snapshot gives candidates; the one `choose` picks previews firm,
+    /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
+    #[test]
+    fn the_chosen_grasp_holds_on_the_true_object() {
+        use protograsp::dictionary::Dictionary;
+        use protograsp::fit::{fit, FitParams, SnapshotView};
+        use protograsp::progress::Silent;
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let dict = Dictionary::from_json(
+            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
+        )
+        .unwrap();
+        let m = protograsp::io::read_mesh_file(&root.join("data/meshes/ycb/tomato_soup_can.obj"))
+            .unwrap();
+        let lo = m.vertices.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+        let truth = Pose::new(DQuat::IDENTITY, DVec3::new(0.6, 0.05, -lo));
+        let cam = Camera::look_at(
+            DVec3::new(0.0, 0.0, 0.9),
+            DVec3::new(0.6, 0.0, 0.05),
+            DVec3::Z,
+        )
+        .unwrap();
+        let img = render(
+            &cam,
+            &[Placed::new(&m, truth)],
+            &Table::rect(0.6, 0.0, 1.2, 0.8),
+            &RenderOptions::default(),
+        )
+        .unwrap();
+        let scene = prepare(
+            &img.cloud_camera(),
+            Some(cam.pose),
+            &PrepareParams::default(),
+        )
+        .unwrap();
+        let mut params = FitParams {
+            seed: 3,
+            polish_top: 8,
+            ..Default::default()
+        };
+        params.anneal.chains = 8;
+        let arm = Chain::iiwa7().unwrap();
+        let report = fit(&dict, &SnapshotView::new(&scene), &arm, &params, &Silent).unwrap();
+        let plans = report.plans();
+        assert!(!plans.is_empty());
+        assert_eq!(Some(&plans[0]), report.best.as_ref());
+        assert!(plans.windows(2).all(|w| w[0].score >= w[1].score));
+        let start = crate::evaluate::ready_joints().unwrap();
+        let exec = ExecOptions::default();
+        let (previews, pick) = choose(&scene, &plans, &start, &exec, &Priors::default()).unwrap();
+        let i = pick.unwrap();
+        let chosen = &previews[i];
+        assert_eq!(chosen.outcome, GraspOutcome::Firm, "{}", chosen.reason);
+        let motion = chosen.motion.as_ref().unwrap();
+        // The judge on the true can (349 g, friction 0.5).
+        let judge = PhysicsJudge::new(&m, &truth, 0.349, 0.5, JudgeParams::default()).unwrap();
+        let wrist = arm
+            .forward(&motion.grasp)
+            .unwrap()
+            .mul_pose(&FLANGE_TO_PALM);
+        assert!(
+            (wrist.t - chosen.plan.wrist_pose.t).length() < 0.031,
+            "the motion grasps where the plan said"
+        );
+        let closing = judge.close_at(&wrist, chosen.plan.preshape).unwrap();
+        let (outcome, reason, _) = judge.assess(&closing, exec.force);
+        assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
     }
 }
