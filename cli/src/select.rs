@@ -445,13 +445,8 @@ mod tests {
     use protograsp::snapshot::{prepare, PrepareParams};
     use protograsp::TriMesh;
 
-    /// A 6 x 6 x 12 cm box standing on the table, turned 30 degrees, seen by a Kinect from
-    /// 0.9 m up: the completed points lie on the box, and they cover its unseen back.
-    #[test]
-    fn the_perceived_box_is_on_the_true_box_and_has_a_back() {
-        let half = DVec3::new(0.03, 0.03, 0.06);
-        let m = TriMesh::cuboid(half);
-        let truth = Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(0.6, 0.0, half.z));
+    /// The prepared snapshot of `m` at `truth` on the table, by a Kinect 0.9 m above the base.
+    fn snapshot(m: &TriMesh, truth: Pose) -> (Camera, Scene) {
         let cam = Camera::look_at(
             DVec3::new(0.0, 0.0, 0.9),
             DVec3::new(0.6, 0.0, 0.05),
@@ -460,7 +455,7 @@ mod tests {
         .unwrap();
         let img = render(
             &cam,
-            &[Placed::new(&m, truth)],
+            &[Placed::new(m, truth)],
             &Table::rect(0.6, 0.0, 1.2, 0.8),
             &RenderOptions::default(),
         )
@@ -471,6 +466,17 @@ mod tests {
             &PrepareParams::default(),
         )
         .unwrap();
+        (cam, scene)
+    }
+
+    /// A 6 x 6 x 12 cm box standing on the table, turned 30 degrees, seen by a Kinect from
+    /// 0.9 m up: the completed points lie on the box, and they cover its unseen back.
+    #[test]
+    fn the_perceived_box_is_on_the_true_box_and_has_a_back() {
+        let half = DVec3::new(0.03, 0.03, 0.06);
+        let m = TriMesh::cuboid(half);
+        let truth = Pose::new(DQuat::from_rotation_z(0.5), DVec3::new(0.6, 0.0, half.z));
+        let (cam, scene) = snapshot(&m, truth);
         let per = Perceived::from_scene(&scene, 0, &Priors::default()).unwrap();
         let from_table = per.to_table.inverse();
         let points: Vec<DVec3> = per
@@ -544,25 +550,7 @@ mod tests {
             .unwrap();
         let lo = m.vertices.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
         let truth = Pose::new(DQuat::IDENTITY, DVec3::new(0.6, 0.05, -lo));
-        let cam = Camera::look_at(
-            DVec3::new(0.0, 0.0, 0.9),
-            DVec3::new(0.6, 0.0, 0.05),
-            DVec3::Z,
-        )
-        .unwrap();
-        let img = render(
-            &cam,
-            &[Placed::new(&m, truth)],
-            &Table::rect(0.6, 0.0, 1.2, 0.8),
-            &RenderOptions::default(),
-        )
-        .unwrap();
-        let scene = prepare(
-            &img.cloud_camera(),
-            Some(cam.pose),
-            &PrepareParams::default(),
-        )
-        .unwrap();
+        let (_, scene) = snapshot(&m, truth);
         let mut params = FitParams {
             seed: 3,
             polish_top: 8,
