@@ -620,19 +620,6 @@ impl SceneCheck {
         Ok(SceneCheck { grid, top, table })
     }
 
-    /// The scene of a prepared snapshot.
-    #[allow(dead_code)]
-    pub fn from_scene(scene: &protograsp::snapshot::Scene) -> Result<SceneCheck, Error> {
-        let pts: Vec<DVec3> = scene
-            .points
-            .iter()
-            .zip(&scene.labels)
-            .filter(|(_, &l)| l >= protograsp::render::LABEL_OBJECT0)
-            .map(|(p, _)| *p)
-            .collect();
-        Self::new(&pts, (scene.table.n, scene.table.d))
-    }
-
     /// Whether the open hand (boxes in the palm frame) at wrist pose `w` is clear of the object
     /// points by `margin` and no lower than [`TABLE_TOLERANCE`] below the table.
     fn clear(&self, boxes: &[protograsp::geometry::Obb], w: &Pose, margin: f64) -> bool {
