@@ -107,23 +107,21 @@ fn fitting(quick: bool, demos: &Path) -> Result<(), Error> {
         let t0 = Instant::now();
         let scene = prepare(&cloud, Some(cam.pose), &PrepareParams::default())?;
         let t_prep = t0.elapsed().as_secs_f64();
+        let params = FitParams {
+            seed: 1,
+            ..Default::default()
+        };
         let a = align(
             &model.points,
             model.normals.as_ref().unwrap(),
             &SnapshotView::new(&scene),
-            &FitParams {
-                seed: 1,
-                ..Default::default()
-            },
+            &params,
         )?;
         let t = t0.elapsed().as_secs_f64();
         let e = add_s(&model.points, &a.pose, &truth);
         // Baseline: the same without the final ICP (the field-only alignment).
         let t1 = Instant::now();
-        let mut no_icp = FitParams {
-            seed: 1,
-            ..Default::default()
-        };
+        let mut no_icp = params;
         no_icp.icp.iterations = 0;
         let b = align(
             &model.points,

@@ -19,7 +19,7 @@ use firmware_sim::host::HOME;
 use firmware_sim::sim::SimRobot;
 use firmware_sim::Port;
 use protograsp::dictionary::Dictionary;
-use protograsp::fit::{fit_snapshot, FitParams, GraspPlan};
+use protograsp::fit::{fit_snapshot, GraspPlan};
 use protograsp::progress::{Progress, Silent};
 use protograsp::render::{render, Camera, Intrinsics, Placed, RenderOptions, Table};
 use protograsp::wire::client::{Client, ClientConfig, Link};
@@ -261,10 +261,6 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
     c.to_string()
 }
 
-/// Chains per prototype whose best pose is polished into a candidate for the preview (all
-/// eight of the default annealing).
-pub const CANDIDATE_CHAINS: usize = 16;
-
 /// Options of [`run`].
 #[derive(Debug, Clone)]
 pub struct EvalOptions {
@@ -383,12 +379,7 @@ fn run_scene(
         &opts,
     )?;
     let cloud = img.cloud_camera();
-    let mut params = FitParams {
-        seed,
-        polish_top: CANDIDATE_CHAINS,
-        ..Default::default()
-    };
-    params.anneal.chains = CANDIDATE_CHAINS;
+    let params = crate::select::candidate_params(seed);
     let (report, scene) = fit_snapshot(dict, &cloud, Some(camera.pose), &params, &Silent)?;
     let check = crate::select::path_check(&scene)?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
@@ -405,7 +396,7 @@ fn run_scene(
         spec: s.clone(),
         paths: paths.clone(),
     };
-    let plans = report.plans();
+    let plans = report.plans()?;
     if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Ok(mk(
@@ -428,8 +419,14 @@ fn run_scene(
     let plan = match select {
         Selection::BestScore => plans[0].clone(),
         Selection::Preview => {
-            let (previews, pick) =
-                crate::select::choose(&scene, &plans, &ready_joints()?, &exec, &Priors::default())?;
+            let (previews, pick) = crate::select::choose(
+                &scene,
+                &check,
+                &plans,
+                &ready_joints()?,
+                &exec,
+                &Priors::default(),
+            )?;
             for (i, p) in previews.iter().enumerate() {
                 preview_log.push(format!(
                     "preview {}{}: #{} {} score {:.3}: {} ({})",

@@ -1182,19 +1182,14 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .camera_pose
         .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
         .transpose()?;
-    let mut params = protograsp::fit::FitParams {
-        seed: a.seed,
-        polish_top: crate::evaluate::CANDIDATE_CHAINS,
-        ..Default::default()
-    };
-    params.anneal.chains = crate::evaluate::CANDIDATE_CHAINS;
+    let params = crate::select::candidate_params(a.seed);
     let bar = crate::progress::Bar::new(a.quiet || a.json);
     let (report, scene) = protograsp::fit::fit_snapshot(&dict, &cloud, camera, &params, &bar)
         .map_err(|e| e.context(a.snapshot.display()))?;
     let check = crate::select::path_check(&scene)?;
     bar.finish();
     let plan_s = t0.elapsed().as_secs_f64();
-    let plans = report.plans();
+    let plans = report.plans()?;
     if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Err(Error::new(
@@ -1214,6 +1209,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .map_err(|e| client_error(e, a.robot, "GetState"))?;
     let (previews, pick) = crate::select::choose(
         &scene,
+        &check,
         &plans,
         &start.joints,
         &exec,

@@ -32,7 +32,7 @@
 //! best-scoring one. The preview sees only the snapshot: the true mesh, mass and friction stay
 //! with the simulated robot's judge.
 //!
-//! `grasp` and `evaluate` anneal [`crate::evaluate::CANDIDATE_CHAINS`] chains per prototype
+//! `grasp` and `evaluate` anneal [`CANDIDATE_CHAINS`] chains per prototype ([`candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
 
 use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
@@ -162,6 +162,22 @@ impl Perceived {
     }
 }
 
+/// Chains per prototype whose polished best poses are the candidates of `grasp` and
+/// `evaluate` (twice the annealing default: more candidates to preview).
+pub const CANDIDATE_CHAINS: usize = 16;
+
+/// The fit settings of `grasp` and `evaluate`: [`CANDIDATE_CHAINS`] chains per prototype,
+/// every chain's best polished into a candidate.
+pub fn candidate_params(seed: u64) -> protograsp::fit::FitParams {
+    let mut p = protograsp::fit::FitParams {
+        seed,
+        polish_top: CANDIDATE_CHAINS,
+        ..Default::default()
+    };
+    p.anneal.chains = CANDIDATE_CHAINS;
+    p
+}
+
 /// What the motion planner checks the open hand's path against, in the preview and in the
 /// execution alike (so the executed motion is the previewed one): the fit's obstacles, that
 /// is the object points and their mirrored backs ([`protograsp::fit::SnapshotView`]). The
@@ -196,26 +212,33 @@ pub struct Preview {
 /// The hand's preview machinery for one scene.
 pub struct Previewer<'a> {
     scene: &'a Scene,
-    objects: Vec<Option<Perceived>>,
-    check: SceneCheck,
-    judge_params: JudgeParams,
+    /// Per segmented object: its table frame and a judge of the perceived object (built once),
+    /// or why there is none.
+    objects: Vec<Result<(Pose, PhysicsJudge), String>>,
+    check: &'a SceneCheck,
     arm: Chain,
     sdh: Sdh,
 }
 
 impl<'a> Previewer<'a> {
-    /// A previewer of `scene` with `priors`.
-    pub fn new(scene: &'a Scene, priors: &Priors) -> Result<Previewer<'a>, Error> {
-        let check = path_check(scene)?;
-        let mut objects = Vec::new();
-        for k in 0..scene.objects.len() {
-            objects.push(Perceived::from_scene(scene, k, priors).ok());
-        }
+    /// A previewer of `scene` with `priors`, planning paths against `check`
+    /// ([`path_check`]).
+    pub fn new(
+        scene: &'a Scene,
+        check: &'a SceneCheck,
+        priors: &Priors,
+    ) -> Result<Previewer<'a>, Error> {
+        let objects = (0..scene.objects.len())
+            .map(|k| {
+                let per = Perceived::from_scene(scene, k, priors).map_err(|e| e.to_string())?;
+                let judge = PhysicsJudge::with_object(per.model, JudgeParams::default())?;
+                Ok((per.to_table, judge))
+            })
+            .collect();
         Ok(Previewer {
             scene,
             objects,
             check,
-            judge_params: JudgeParams::default(),
             arm: Chain::iiwa7()?,
             sdh: Sdh::new()?,
         })
@@ -279,11 +302,12 @@ impl<'a> Previewer<'a> {
             lambda: None,
             unseen: 1.0,
         };
-        let check = &self.check;
-        let Some(per) = self.object_of(plan).and_then(|k| self.objects[k].as_ref()) else {
-            return fail("no perceived object under the grasp".into(), None);
+        let (to_table, judge) = match self.object_of(plan).map(|k| &self.objects[k]) {
+            Some(Ok((t, j))) => (t, j),
+            Some(Err(e)) => return fail(format!("no perceived object: {e}"), None),
+            None => return fail("no object in the scene".into(), None),
         };
-        let motion = match plan_motion(plan, Some(check), start, exec) {
+        let motion = match plan_motion(plan, Some(self.check), start, exec) {
             Ok(m) => m,
             Err(e) => return fail(format!("motion: {e}"), None),
         };
@@ -321,8 +345,8 @@ impl<'a> Previewer<'a> {
                 let Ok(fl) = self.arm.forward(&q) else {
                     return fail("forward kinematics failed on the path".into(), Some(motion));
                 };
-                let w = per.to_table.mul_pose(&fl.mul_pose(&FLANGE_TO_PALM));
-                if let Some(c) = open_hand_collision(&per.model, &open, &w) {
+                let w = to_table.mul_pose(&fl.mul_pose(&FLANGE_TO_PALM));
+                if let Some(c) = open_hand_collision(judge.object(), &open, &w) {
                     let what = if c.table { "the table" } else { "the object" };
                     return fail(
                         format!("approach: {} would hit {what}", c.link),
@@ -334,12 +358,8 @@ impl<'a> Previewer<'a> {
         }
         // Close and judge on the perceived object.
         let wrist = match self.arm.forward(&motion.grasp) {
-            Ok(f) => per.to_table.mul_pose(&f.mul_pose(&FLANGE_TO_PALM)),
+            Ok(f) => to_table.mul_pose(&f.mul_pose(&FLANGE_TO_PALM)),
             Err(e) => return fail(format!("forward kinematics: {e}"), Some(motion)),
-        };
-        let judge = match PhysicsJudge::with_object(per.model.clone(), self.judge_params) {
-            Ok(j) => j,
-            Err(e) => return fail(e, Some(motion)),
         };
         // The grasp must hold at the planned wrist pose and at the pose off by the snapshot's
         // uncertainty (ROBUST_OFFSET along the palm's x and y): the worst of the five counts.
@@ -389,7 +409,7 @@ impl<'a> Previewer<'a> {
         }
         let (outcome, reason, lambda) =
             worst.unwrap_or((GraspOutcome::Failure, "no closing".into(), None));
-        let unseen = self.unseen(&open, &per.to_table.inverse().mul_pose(&wrist));
+        let unseen = self.unseen(&open, &to_table.inverse().mul_pose(&wrist));
         Preview {
             plan: plan.clone(),
             outcome,
@@ -402,15 +422,17 @@ impl<'a> Previewer<'a> {
 }
 
 /// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
-/// execute (module docs), or None when `plans` is empty.
+/// execute (module docs), or None when `plans` is empty. `check` is [`path_check`] of
+/// `scene`, the one the execution uses too.
 pub fn choose(
     scene: &Scene,
+    check: &SceneCheck,
     plans: &[GraspPlan],
     start: &[f64; DOF],
     exec: &ExecOptions,
     priors: &Priors,
 ) -> Result<(Vec<Preview>, Option<usize>), Error> {
-    let pv = Previewer::new(scene, priors)?;
+    let pv = Previewer::new(scene, check, priors)?;
     let out: Vec<Preview> = plans
         .iter()
         .take(MAX_PREVIEWS)
@@ -559,13 +581,15 @@ mod tests {
         params.anneal.chains = 8;
         let arm = Chain::iiwa7().unwrap();
         let report = fit(&dict, &SnapshotView::new(&scene), &arm, &params, &Silent).unwrap();
-        let plans = report.plans();
+        let plans = report.plans().unwrap();
         assert!(!plans.is_empty());
         assert_eq!(Some(&plans[0]), report.best.as_ref());
         assert!(plans.windows(2).all(|w| w[0].score >= w[1].score));
         let start = crate::evaluate::ready_joints().unwrap();
         let exec = ExecOptions::default();
-        let (previews, pick) = choose(&scene, &plans, &start, &exec, &Priors::default()).unwrap();
+        let check = path_check(&scene).unwrap();
+        let (previews, pick) =
+            choose(&scene, &check, &plans, &start, &exec, &Priors::default()).unwrap();
         let i = pick.unwrap();
         let chosen = &previews[i];
         assert_eq!(chosen.outcome, GraspOutcome::Firm, "{}", chosen.reason);

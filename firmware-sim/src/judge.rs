@@ -262,6 +262,23 @@ impl PhysicsJudge {
         close_hand(&self.object, &self.sdh, wrist, preshape)
     }
 
+    /// The statics problem of a lift on `contacts` with grip force `force` per finger.
+    fn problem<'c>(
+        &self,
+        contacts: &'c [super::physics::statics::Contact],
+        force: f64,
+    ) -> Problem<'c> {
+        let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
+        Problem {
+            contacts,
+            com: self.object.com,
+            friction: self.object.friction,
+            finger_force: [force; 3],
+            load: DVec3::new(0.0, 0.0, load),
+            torque_scale: self.object.radius.max(0.01),
+        }
+    }
+
     /// The statics of a closing with grip force `force` per finger, and the outcome they give.
     pub fn assess(&self, closing: &Closing, force: f64) -> (GraspOutcome, String, Option<Statics>) {
         let n = closing.fingers_in_contact();
@@ -270,15 +287,7 @@ impl PhysicsJudge {
             return (o, r, None);
         }
         let contacts = closing.contacts();
-        let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
-        let p = Problem {
-            contacts: &contacts,
-            com: self.object.com,
-            friction: self.object.friction,
-            finger_force: [force; 3],
-            load: DVec3::new(0.0, 0.0, load),
-            torque_scale: self.object.radius.max(0.01),
-        };
+        let p = self.problem(&contacts, force);
         match analyse(&p) {
             Ok(s) => {
                 let (o, r) = classify(n, Some(&s), &self.params);
@@ -293,15 +302,7 @@ impl PhysicsJudge {
     /// [`super::physics::statics::fixed_normal_load_factor`]).
     pub fn fixed_normal_lambda(&self, closing: &Closing, force: f64, s: &Statics) -> f64 {
         let contacts = closing.contacts();
-        let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
-        let p = Problem {
-            contacts: &contacts,
-            com: self.object.com,
-            friction: self.object.friction,
-            finger_force: [force; 3],
-            load: DVec3::new(0.0, 0.0, load),
-            torque_scale: self.object.radius.max(0.01),
-        };
+        let p = self.problem(&contacts, force);
         super::physics::statics::fixed_normal_load_factor(&p, s, true)
     }
 

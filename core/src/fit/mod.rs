@@ -176,35 +176,36 @@ pub struct FitReport {
 impl FitReport {
     /// Every candidate of every prototype as a plan, best score first (ties: lower
     /// prototype id first); the first is `best`.
-    pub fn plans(&self) -> Vec<GraspPlan> {
-        let sdh = Sdh::new().ok();
-        let mut out: Vec<GraspPlan> = self
-            .prototypes
-            .iter()
-            .flat_map(|p| {
-                let hj = sdh
-                    .as_ref()
-                    .map(|s| hand_joints(s, p.preshape))
-                    .unwrap_or_default();
-                p.candidates.iter().map(move |c| GraspPlan {
-                    prototype: p.prototype,
-                    preshape: p.preshape,
-                    score: c.score,
-                    wrist_pose: c.wrist,
-                    joints: c.joints.clone(),
-                    flange_to_palm: FLANGE_TO_PALM,
-                    hand_joints: hj.clone(),
-                    part_pose: c.part,
-                })
-            })
-            .collect();
-        out.sort_by(|a, b| {
-            b.score
-                .total_cmp(&a.score)
-                .then(a.prototype.cmp(&b.prototype))
-        });
-        out
+    pub fn plans(&self) -> Result<Vec<GraspPlan>> {
+        Ok(ranked_plans(&self.prototypes, &Sdh::new()?))
     }
+}
+
+/// The candidates of `prototypes` as plans, best score first (ties: lower prototype id; a
+/// prototype's own candidates keep their order).
+fn ranked_plans(prototypes: &[PrototypeFit], sdh: &Sdh) -> Vec<GraspPlan> {
+    let mut out: Vec<GraspPlan> = prototypes
+        .iter()
+        .flat_map(|p| {
+            let hj = hand_joints(sdh, p.preshape);
+            p.candidates.iter().map(move |c| GraspPlan {
+                prototype: p.prototype,
+                preshape: p.preshape,
+                score: c.score,
+                wrist_pose: c.wrist,
+                joints: c.joints.clone(),
+                flange_to_palm: FLANGE_TO_PALM,
+                hand_joints: hj.clone(),
+                part_pose: c.part,
+            })
+        })
+        .collect();
+    out.sort_by(|a, b| {
+        b.score
+            .total_cmp(&a.score)
+            .then(a.prototype.cmp(&b.prototype))
+    });
+    out
 }
 
 /// Global proposal: a random model point and normal onto a random scene point and normal, with
@@ -415,29 +416,8 @@ pub fn fit(
     // expensive, evenly sized unit of work).
     let prototypes: Vec<PrototypeFit> =
         (0..dict.prototypes.len()).map(one).collect::<Result<_>>()?;
-    let best = prototypes
-        .iter()
-        .filter(|p| p.score.is_some())
-        .max_by(|a, b| {
-            a.score
-                .unwrap_or(f64::MIN)
-                .total_cmp(&b.score.unwrap_or(f64::MIN))
-                .then(b.prototype.cmp(&a.prototype))
-        });
-    let (best, reason) = match best {
-        Some(b) => (
-            Some(GraspPlan {
-                prototype: b.prototype,
-                preshape: b.preshape,
-                score: b.score.unwrap_or(0.0),
-                wrist_pose: b.wrist_pose.unwrap_or_default(),
-                joints: b.joints.clone().unwrap_or_default(),
-                flange_to_palm: FLANGE_TO_PALM,
-                hand_joints: hand_joints(&sdh, b.preshape),
-                part_pose: b.part_pose.unwrap_or_default(),
-            }),
-            None,
-        ),
+    let (best, reason) = match ranked_plans(&prototypes, &sdh).into_iter().next() {
+        Some(b) => (Some(b), None),
         None => {
             let r = prototypes
                 .iter()
