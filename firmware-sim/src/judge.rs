@@ -267,12 +267,13 @@ impl PhysicsJudge {
         &self,
         contacts: &'c [super::physics::statics::Contact],
         force: f64,
+        friction: f64,
     ) -> Problem<'c> {
         let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
         Problem {
             contacts,
             com: self.object.com,
-            friction: self.object.friction,
+            friction,
             finger_force: [force; 3],
             load: DVec3::new(0.0, 0.0, load),
             torque_scale: self.object.radius.max(0.01),
@@ -281,13 +282,24 @@ impl PhysicsJudge {
 
     /// The statics of a closing with grip force `force` per finger, and the outcome they give.
     pub fn assess(&self, closing: &Closing, force: f64) -> (GraspOutcome, String, Option<Statics>) {
+        self.assess_with_friction(closing, force, self.object.friction)
+    }
+
+    /// [`assess`](Self::assess) with friction coefficient `friction` instead of the object's
+    /// (what a grasp would need of a surface the planner has only seen).
+    pub fn assess_with_friction(
+        &self,
+        closing: &Closing,
+        force: f64,
+        friction: f64,
+    ) -> (GraspOutcome, String, Option<Statics>) {
         let n = closing.fingers_in_contact();
         if n < 2 {
             let (o, r) = classify(n, None, &self.params);
             return (o, r, None);
         }
         let contacts = closing.contacts();
-        let p = self.problem(&contacts, force);
+        let p = self.problem(&contacts, force, friction);
         match analyse(&p) {
             Ok(s) => {
                 let (o, r) = classify(n, Some(&s), &self.params);
@@ -302,7 +314,7 @@ impl PhysicsJudge {
     /// [`super::physics::statics::fixed_normal_load_factor`]).
     pub fn fixed_normal_lambda(&self, closing: &Closing, force: f64, s: &Statics) -> f64 {
         let contacts = closing.contacts();
-        let p = self.problem(&contacts, force);
+        let p = self.problem(&contacts, force, self.object.friction);
         super::physics::statics::fixed_normal_load_factor(&p, s, true)
     }
 

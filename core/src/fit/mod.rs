@@ -462,12 +462,7 @@ impl<'a> SnapshotView<'a> {
         for o in &scene.objects {
             let p: Vec<DVec3> = o.indices.iter().map(|&i| scene.points[i]).collect();
             let n: Vec<DVec3> = o.indices.iter().map(|&i| scene.normals[i]).collect();
-            let (m, _) = crate::snapshot::complete::mirror_completion(
-                &p,
-                &n,
-                scene.camera_position(),
-                scene.table.n,
-            );
+            let (m, _) = crate::snapshot::complete::scene_completion(scene, &p, &n);
             obstacles.extend(m);
         }
         SnapshotView {

@@ -60,7 +60,7 @@
 
 pub mod complete;
 mod filter;
-mod normals;
+pub mod normals;
 mod plane;
 mod segment;
 
