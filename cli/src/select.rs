@@ -28,9 +28,10 @@
 //! Of the candidates previewed firm or loose, the one with the least open-hand volume in space
 //! the camera could not see ([`Preview::unseen`], in steps of [`UNSEEN_STEP`]: the perceived
 //! back is a guess), then the largest load factor (the priors are guesses too, so the most
-//! margin is the best bet), is executed; else the best-scoring one whose motion plans; else the
-//! best-scoring one. The preview sees only the snapshot: the true mesh, mass and friction stay
-//! with the simulated robot's judge.
+//! margin is the best bet), is executed; else the one that would hold at the least friction of
+//! [`FRICTION_STEPS`] ([`Preview::friction_needed`]: the prior friction is a guess as well);
+//! else the best-scoring one whose motion plans; else the best-scoring one. The preview sees
+//! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
 //! `grasp` and `evaluate` anneal [`CANDIDATE_CHAINS`] chains per prototype ([`candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
@@ -148,7 +149,7 @@ impl Perceived {
             // Normals of the full-resolution pixels themselves: the prepared scene's come
             // from 15 mm neighbourhoods of 5 mm voxels, which flatten curved surfaces such as
             // a drill's barrel near its top, and the statics turn on the contact normals
-            // (evaluate over seeds 0-2: 69 % mean success with these, 61 % with the voxels').
+            // (BENCHMARKS.md: over seeds 0-2, 69 % mean success with these, 61 % with the voxels').
             nrm = protograsp::snapshot::normals::estimate_normals(
                 &pts,
                 scene.camera_position(),

@@ -443,6 +443,9 @@ pub fn fit(
 /// field, collisions and global proposals; the whole scene for [`align`]. The obstacles of
 /// `R` are the object points and each object's back completed by mirror symmetry
 /// ([`crate::snapshot::complete`]): the fingers must not be planned through the unseen half.
+/// The prior plane, not the one checked against free space, which is shallower: here the
+/// completion keeps the fingers away, and a back guessed too thin lets them hit the true
+/// one.
 pub struct SnapshotView<'a> {
     scene: &'a Scene,
     objects: Vec<DVec3>,
@@ -462,7 +465,12 @@ impl<'a> SnapshotView<'a> {
         for o in &scene.objects {
             let p: Vec<DVec3> = o.indices.iter().map(|&i| scene.points[i]).collect();
             let n: Vec<DVec3> = o.indices.iter().map(|&i| scene.normals[i]).collect();
-            let (m, _) = crate::snapshot::complete::scene_completion(scene, &p, &n);
+            let (m, _) = crate::snapshot::complete::mirror_completion(
+                &p,
+                &n,
+                scene.camera_position(),
+                scene.table.n,
+            );
             obstacles.extend(m);
         }
         SnapshotView {
