@@ -173,6 +173,8 @@ pub fn read_scenes(path: &Path) -> Result<SceneFile, Error> {
 pub struct SceneResult {
     /// Scene name.
     pub name: String,
+    /// Run of the scene list ([`EvalOptions::trials`]).
+    pub trial: u64,
     /// Outcome.
     pub outcome: GraspOutcome,
     /// Why (judge's reason, planner's or executor's error).
@@ -274,6 +276,10 @@ pub struct EvalOptions {
     pub limit: Option<usize>,
     /// Seed of learning, rendering, fitting and IK.
     pub seed: u64,
+    /// Runs of the whole scene list (at least 1): run `t` renders and fits with seed
+    /// `seed + t` (the dictionary is learned once, with `seed`). The outcome moves a lot with
+    /// the seed, so one run says little.
+    pub trials: u64,
     /// Execution settings.
     pub exec: ExecOptions,
     /// Which planned grasp is executed.
@@ -384,6 +390,7 @@ fn run_scene(
     let check = crate::select::path_check(&scene)?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
         name: s.name.clone(),
+        trial: 0,
         outcome,
         cause: cause_of(outcome, &reason),
         reason,
@@ -503,6 +510,9 @@ fn run_scene(
 
 /// Run the evaluation.
 pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error> {
+    if o.trials == 0 {
+        return Err(Error::param("evaluate: trials must be at least 1"));
+    }
     let file = read_scenes(&o.scenes)?;
     let base = o.scenes.parent().map(Path::to_path_buf).unwrap_or_default();
     let t0 = Instant::now();
@@ -526,31 +536,36 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
         .collect();
     let mut results = Vec::new();
     let mut skipped = Vec::new();
-    progress.begin("grasping novel objects", scenes.len() as u64);
-    for (i, s) in scenes.iter().enumerate() {
-        if progress.cancelled() {
-            return Err(Error::cancelled());
-        }
-        let path = resolve(&base, &s.object);
-        let collision = s
-            .collision
-            .as_ref()
-            .map(|c| resolve(&base, c))
-            .filter(|p| p.exists());
-        if !path.exists() && s.optional {
-            skipped.push((s.name.clone(), format!("{} not present", path.display())));
+    progress.begin("grasping novel objects", o.trials * scenes.len() as u64);
+    for trial in 0..o.trials {
+        for (i, s) in scenes.iter().enumerate() {
+            if progress.cancelled() {
+                return Err(Error::cancelled());
+            }
+            let path = resolve(&base, &s.object);
+            let collision = s
+                .collision
+                .as_ref()
+                .map(|c| resolve(&base, c))
+                .filter(|p| p.exists());
+            if !path.exists() && s.optional {
+                if trial == 0 {
+                    skipped.push((s.name.clone(), format!("{} not present", path.display())));
+                }
+                progress.advance(1);
+                continue;
+            }
+            let mut mesh = protograsp::io::read_mesh_file(&path)
+                .map_err(|e| e.context(format!("scene {}", s.name)))?;
+            mesh.scale(s.scale);
+            let seed =
+                protograsp::rng::Rng::stream(o.seed.wrapping_add(trial), &[i as u64]).next_u64();
+            let mut r = run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec, o.select)
+                .map_err(|e| e.context(format!("scene {}", s.name)))?;
+            r.trial = trial;
+            results.push(r);
             progress.advance(1);
-            continue;
         }
-        let mut mesh = protograsp::io::read_mesh_file(&path)
-            .map_err(|e| e.context(format!("scene {}", s.name)))?;
-        mesh.scale(s.scale);
-        let seed = protograsp::rng::Rng::stream(o.seed, &[i as u64]).next_u64();
-        results.push(
-            run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec, o.select)
-                .map_err(|e| e.context(format!("scene {}", s.name)))?,
-        );
-        progress.advance(1);
     }
     let mut table = Table1::default();
     for r in &results {
@@ -602,6 +617,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
             let collision = r.report.as_ref().and_then(|x| x.collision.as_ref());
             serde_json::json!({
                 "name": r.name,
+                "trial": r.trial,
                 "outcome": outcome_name(r.outcome),
                 "reason": r.reason,
                 "cause": r.cause,
@@ -656,13 +672,19 @@ pub fn to_text(e: &Evaluation) -> String {
     let (lo, hi) = wilson(t.firm + t.loose, n);
     let mut s = String::new();
     s.push_str("scene                      outcome  prototype   reason\n");
+    let trials = e.results.iter().map(|r| r.trial + 1).max().unwrap_or(1);
     for r in &e.results {
         let p = r.plan.as_ref().map_or("-".to_string(), |p| {
             format!("#{} {}", p.prototype, p.preshape.name())
         });
+        let name = if trials > 1 {
+            format!("{} (run {})", r.name, r.trial)
+        } else {
+            r.name.clone()
+        };
         s.push_str(&format!(
             "{:26} {:8} {:11} {}\n",
-            r.name,
+            name,
             outcome_name(r.outcome),
             p,
             r.reason
@@ -698,6 +720,26 @@ pub fn to_text(e: &Evaluation) -> String {
         "Grasps {n}, {:.2} s per grasp (plan + execution)",
         t.seconds_per_grasp
     ));
+    if trials > 1 {
+        s.push_str("\nSuccess by run (seed + run):");
+        for t in 0..trials {
+            let run: Vec<_> = e.results.iter().filter(|r| r.trial == t).collect();
+            let ok = run
+                .iter()
+                .filter(|r| r.outcome != GraspOutcome::Failure)
+                .count();
+            let firm = run
+                .iter()
+                .filter(|r| r.outcome == GraspOutcome::Firm)
+                .count();
+            s.push_str(&format!(
+                "\n  run {t}: {ok}/{} ({:.0}%), firm {firm} ({:.0}%)",
+                run.len(),
+                pct(ok, run.len()),
+                pct(firm, run.len())
+            ));
+        }
+    }
     let mut causes: BTreeMap<&str, usize> = BTreeMap::new();
     for r in &e.results {
         if r.outcome != GraspOutcome::Firm {
@@ -865,6 +907,7 @@ mod tests {
             dict: None,
             limit: Some(2),
             seed: 0,
+            trials: 1,
             exec: ExecOptions::default(),
             select: Selection::Preview,
             quiet: true,
@@ -900,16 +943,23 @@ mod tests {
                 && text.contains("Wilson"),
             "{text}"
         );
-        // Deterministic: the same seed gives the same outcomes.
+        // Deterministic: the same seed gives the same outcomes; with two runs, run 0 is the
+        // single run and run 1 is counted in the table too.
         let again = run(
             &EvalOptions {
                 limit: Some(1),
-                ..o
+                trials: 2,
+                ..o.clone()
             },
             &Silent,
         )
         .unwrap();
         assert_eq!(again.results[0].outcome, e.results[0].outcome);
         assert_eq!(again.results[0].reason, e.results[0].reason);
+        assert_eq!(again.results.len(), 2);
+        assert_eq!((again.results[0].trial, again.results[1].trial), (0, 1));
+        assert_eq!(again.table.n(), 2);
+        assert!(to_text(&again).contains("run 1: "));
+        assert!(run(&EvalOptions { trials: 0, ..o }, &Silent).is_err());
     }
 }

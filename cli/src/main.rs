@@ -239,6 +239,10 @@ enum Cmd {
         limit: Option<usize>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Runs of the scene list: run t renders and fits with seed + t (learning once with
+        /// seed); Table I counts every grasp of every run.
+        #[arg(long, default_value_t = 1)]
+        trials: u64,
         /// Grip force, newtons.
         #[arg(long, default_value_t = 20.0)]
         force: f64,
@@ -603,6 +607,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             dict,
             limit,
             seed,
+            trials,
             force,
             dump_physics,
             select,
@@ -620,6 +625,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 dict,
                 limit,
                 seed,
+                trials,
                 exec,
                 select,
                 quiet,
