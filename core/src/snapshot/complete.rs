@@ -25,9 +25,15 @@
 //! vertical in steps of [`TURN_STEP`], and for each normal the offsets from its `c0` down to
 //! 1 cm behind the front in [`OFFSET_STEP`] steps. Each normal keeps its deepest offset whose
 //! mirrored points lie in seen-through space at most [`MAX_CONTRADICTED`] of the time (or its
-//! least contradicted one); the normal with the least contradiction wins, ties going to the
-//! smallest turn. When nothing contradicts the prior plane (a can, a bottle, or no depth
-//! image at all) it is kept: the search only ever makes the completion shallower or turns it.
+//! least contradicted one). The normal with the least contradiction wins (all consistent ones
+//! tie), then the one whose offset is nearest its `c0` as a fraction of `c0 - front` (a box
+//! turned 30 degrees is consistent at full depth only about its own faces' normals), then the
+//! smallest turn. When nothing contradicts the prior plane (a can, a bottle, or no depth image
+//! at all) it is kept: the search only ever makes the completion shallower or turns it.
+//!
+//! The fit's `R` keeps the prior plane ([`crate::fit::SnapshotView`]): there a back guessed
+//! too thin lets the fingers hit the true one. The host's preview of a grasp uses this one,
+//! where a back guessed too thick hides the faces the fingers would close on.
 
 use crate::geometry::DVec3;
 use alloc::vec::Vec;
