@@ -291,7 +291,7 @@ pub struct EvalOptions {
 /// Which planned grasp is executed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Selection {
-    /// The first candidate that previews firm on the perceived object ([`crate::select`]).
+    /// The candidate the preview on the perceived object ranks first ([`crate::select`]).
     Preview,
     /// The fit's best score (the paper's rule).
     BestScore,
@@ -536,31 +536,38 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
         .collect();
     let mut results = Vec::new();
     let mut skipped = Vec::new();
+    // The meshes are read once; every run grasps the same objects.
+    let mut meshes = Vec::with_capacity(scenes.len());
+    for s in &scenes {
+        let path = resolve(&base, &s.object);
+        let collision = s
+            .collision
+            .as_ref()
+            .map(|c| resolve(&base, c))
+            .filter(|p| p.exists());
+        if !path.exists() && s.optional {
+            skipped.push((s.name.clone(), format!("{} not present", path.display())));
+            meshes.push(None);
+            continue;
+        }
+        let mut mesh = protograsp::io::read_mesh_file(&path)
+            .map_err(|e| e.context(format!("scene {}", s.name)))?;
+        mesh.scale(s.scale);
+        meshes.push(Some((mesh, (path, collision))));
+    }
     progress.begin("grasping novel objects", o.trials * scenes.len() as u64);
     for trial in 0..o.trials {
-        for (i, s) in scenes.iter().enumerate() {
+        for (i, (s, m)) in scenes.iter().zip(&meshes).enumerate() {
             if progress.cancelled() {
                 return Err(Error::cancelled());
             }
-            let path = resolve(&base, &s.object);
-            let collision = s
-                .collision
-                .as_ref()
-                .map(|c| resolve(&base, c))
-                .filter(|p| p.exists());
-            if !path.exists() && s.optional {
-                if trial == 0 {
-                    skipped.push((s.name.clone(), format!("{} not present", path.display())));
-                }
+            let Some((mesh, paths)) = m else {
                 progress.advance(1);
                 continue;
-            }
-            let mut mesh = protograsp::io::read_mesh_file(&path)
-                .map_err(|e| e.context(format!("scene {}", s.name)))?;
-            mesh.scale(s.scale);
+            };
             let seed =
                 protograsp::rng::Rng::stream(o.seed.wrapping_add(trial), &[i as u64]).next_u64();
-            let mut r = run_scene(&dict, s, &mesh, (path, collision), seed, &o.exec, o.select)
+            let mut r = run_scene(&dict, s, mesh, paths.clone(), seed, &o.exec, o.select)
                 .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
             results.push(r);

@@ -249,8 +249,8 @@ enum Cmd {
         /// Write every judged grasp's contacts and variants for scripts/validate_physics.py.
         #[arg(long)]
         dump_physics: Option<PathBuf>,
-        /// Which planned grasp to execute: the first previewed firm on the perceived object,
-        /// or the fit's best score (the paper's rule, for comparison).
+        /// Which planned grasp to execute: the one the preview on the perceived object ranks
+        /// first, or the fit's best score (the paper's rule, for comparison).
         #[arg(long, value_enum, default_value = "preview")]
         select: evaluate::Selection,
         #[arg(long)]

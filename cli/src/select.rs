@@ -9,12 +9,12 @@
 //! alone:
 //!
 //! 1. **Perceived object** ([`Perceived::from_scene`]): the full-resolution depth pixels of the
-//!    segmented object (normals from the prepared scene's nearest point), completed by
-//!    mirror symmetry (Bohg et al., "Mind the gap", ICRA 2011): the points are reflected
-//!    through the vertical plane perpendicular to the camera's horizontal viewing direction
-//!    placed at half the object's visible width behind its front (or half-way through its
-//!    visible depth when that is larger: the top face seen from above). Centre of mass: the
-//!    centroid of the completed points. Mass and friction are the planner's priors
+//!    segmented object, with normals estimated from the pixels themselves (6 mm
+//!    neighbourhoods), completed by mirror symmetry (Bohg et al., "Mind the gap", ICRA 2011)
+//!    through the vertical plane checked against the space the camera saw through
+//!    ([`protograsp::snapshot::complete::scene_completion`]: a thin object seen broadside stays
+//!    thin). Without a depth image, the prepared scene's points and normals. Centre of mass:
+//!    the centroid of the completed points. Mass and friction are the planner's priors
 //!    ([`Priors`]), not the object's.
 //! 2. **Motion**: [`plan_motion`] against the completed points, from the robot's joints. A
 //!    candidate whose motion cannot be planned, whose path is not clear, or whose lift is not
@@ -109,53 +109,46 @@ impl Perceived {
         let (n_up, d_up) = (scene.table.n, scene.table.d);
         let seen: Vec<DVec3> = obj.indices.iter().map(|&i| scene.points[i]).collect();
         let seen_n: Vec<DVec3> = obj.indices.iter().map(|&i| scene.normals[i]).collect();
-        let grid = SpatialGrid::build(&seen, 0.01)?;
-        // Full-resolution pixels in the object's box (grown by 1 cm), above the table.
-        let mut grown = obj.obb;
-        grown.half += DVec3::splat(0.01);
-        let mut pts = Vec::new();
-        let mut nrm = Vec::new();
-        match &scene.depth {
-            Some(d) => {
-                let k = &d.intrinsics;
-                for v in 0..k.height {
-                    for u in 0..k.width {
-                        let z = d.depth_at(u, v);
-                        if z.is_nan() || z <= 0.0 {
-                            continue;
-                        }
-                        let p = scene
-                            .camera_pose
-                            .transform_point(k.ray(u as f64, v as f64) * z);
-                        if !grown.contains(p) || n_up.dot(p) - d_up < ABOVE_TABLE {
-                            continue;
-                        }
-                        if let Some((i, _)) = grid.nearest(p, 0.01) {
-                            pts.push(p);
-                            nrm.push(seen_n[i]);
-                        }
+        // Full-resolution pixels in the object's box (grown by 1 cm), above the table, within
+        // 1 cm of the segmented object's points.
+        let mut pixels = Vec::new();
+        if let Some(d) = &scene.depth {
+            let grid = SpatialGrid::build(&seen, 0.01)?;
+            let mut grown = obj.obb;
+            grown.half += DVec3::splat(0.01);
+            let k = &d.intrinsics;
+            for v in 0..k.height {
+                for u in 0..k.width {
+                    let z = d.depth_at(u, v);
+                    if z.is_nan() || z <= 0.0 {
+                        continue;
+                    }
+                    let p = scene
+                        .camera_pose
+                        .transform_point(k.ray(u as f64, v as f64) * z);
+                    if !grown.contains(p) || n_up.dot(p) - d_up < ABOVE_TABLE {
+                        continue;
+                    }
+                    if grid.nearest(p, 0.01).is_some() {
+                        pixels.push(p);
                     }
                 }
             }
-            None => {
-                pts = seen.clone();
-                nrm = seen_n.clone();
-            }
         }
-        if pts.len() < 10 {
-            pts = seen;
-            nrm = seen_n;
-        } else if scene.depth.is_some() {
+        let (mut pts, mut nrm) = if pixels.len() >= 10 {
             // Normals of the full-resolution pixels themselves: the prepared scene's come
             // from 15 mm neighbourhoods of 5 mm voxels, which flatten curved surfaces such as
             // a drill's barrel near its top, and the statics turn on the contact normals
             // (BENCHMARKS.md: over seeds 0-2, 69 % mean success with these, 61 % with the voxels').
-            nrm = protograsp::snapshot::normals::estimate_normals(
-                &pts,
+            let n = protograsp::snapshot::normals::estimate_normals(
+                &pixels,
                 scene.camera_position(),
                 &PIXEL_NORMALS,
             )?;
-        }
+            (pixels, n)
+        } else {
+            (seen, seen_n)
+        };
         let (m, mn) = protograsp::snapshot::complete::scene_completion(scene, &pts, &nrm);
         pts.extend(m);
         nrm.extend(mn);

@@ -60,7 +60,16 @@ pub fn mirror_completion(
     camera: DVec3,
     up: DVec3,
 ) -> (Vec<DVec3>, Vec<DVec3>) {
-    mirror_completion_with(points, normals, camera, up, |_| false)
+    let Some(dir) = viewing_direction(points, camera, up) else {
+        return (Vec::new(), Vec::new());
+    };
+    let (c0, _) = prior_offset(points, dir, up);
+    let plane = MirrorPlane {
+        normal: dir,
+        offset: c0,
+        contradicted: 0.0,
+    };
+    reflect(points, normals, &plane)
 }
 
 /// The mirrored points and normals of one object's visible `points` through the plane that
@@ -89,6 +98,9 @@ pub fn scene_completion(
     points: &[DVec3],
     normals: &[DVec3],
 ) -> (Vec<DVec3>, Vec<DVec3>) {
+    let Some(depth) = &scene.depth else {
+        return mirror_completion(points, normals, scene.camera_position(), scene.table.n);
+    };
     let inv = scene.camera_pose.inverse();
     let tol = scene.visibility_tolerance;
     mirror_completion_with(
@@ -97,14 +109,43 @@ pub fn scene_completion(
         scene.camera_position(),
         scene.table.n,
         |x| {
-            scene.depth.as_ref().is_some_and(|d| {
-                matches!(
-                    d.visibility(inv.transform_point(x), tol),
-                    crate::snapshot::Visibility::FreeSpace(_)
-                )
-            })
+            matches!(
+                depth.visibility(inv.transform_point(x), tol),
+                crate::snapshot::Visibility::FreeSpace(_)
+            )
         },
     )
+}
+
+/// The camera's horizontal viewing direction onto the centroid of `points` (unit), or None
+/// for no points or a camera straight above them.
+fn viewing_direction(points: &[DVec3], camera: DVec3, up: DVec3) -> Option<DVec3> {
+    if points.is_empty() {
+        return None;
+    }
+    let centroid = points.iter().copied().sum::<DVec3>() / points.len() as f64;
+    let view = centroid - camera;
+    let dir = view - up * up.dot(view);
+    if !(dir.length() > 1e-6) {
+        return None;
+    }
+    Some(dir.normalize())
+}
+
+/// The prior plane's offset `c0` along unit normal `n` (module docs), and `front`.
+fn prior_offset(points: &[DVec3], n: DVec3, up: DVec3) -> (f64, f64) {
+    let side = up.cross(n);
+    let (mut front, mut back) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        let a = p.dot(n);
+        front = front.min(a);
+        back = back.max(a);
+        let s = p.dot(side);
+        lo = lo.min(s);
+        hi = hi.max(s);
+    }
+    ((front + 0.5 * (hi - lo)).max(0.5 * (front + back)), front)
 }
 
 /// A vertical mirror plane: unit normal (away from the camera) and offset along it.
@@ -126,16 +167,7 @@ pub fn completion_plane<F: Fn(DVec3) -> bool>(
     up: DVec3,
     seen_through: &F,
 ) -> Option<MirrorPlane> {
-    if points.is_empty() {
-        return None;
-    }
-    let centroid = points.iter().copied().sum::<DVec3>() / points.len() as f64;
-    let view = centroid - camera;
-    let dir = view - up * up.dot(view);
-    if !(dir.length() > 1e-6) {
-        return None;
-    }
-    let dir = dir.normalize();
+    let dir = viewing_direction(points, camera, up)?;
     let stride = points.len().div_ceil(CHECKED).max(1);
     let contradicted = |n: DVec3, c: f64| -> f64 {
         let (mut all, mut bad) = (0usize, 0usize);
@@ -160,18 +192,7 @@ pub fn completion_plane<F: Fn(DVec3) -> bool>(
     let order = core::iter::once(0).chain((1..=turns).flat_map(|k| [k, -k]));
     for k in order {
         let n = rotate_about(dir, up, k as f64 * TURN_STEP);
-        let side = up.cross(n);
-        let (mut front, mut back) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for p in points {
-            let a = p.dot(n);
-            front = front.min(a);
-            back = back.max(a);
-            let s = p.dot(side);
-            lo = lo.min(s);
-            hi = hi.max(s);
-        }
-        let c0 = (front + 0.5 * (hi - lo)).max(0.5 * (front + back));
+        let (c0, front) = prior_offset(points, n, up);
         let mut chosen: Option<MirrorPlane> = None;
         let mut least: Option<MirrorPlane> = None;
         let mut c = c0;
