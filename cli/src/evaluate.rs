@@ -19,7 +19,7 @@ use firmware_sim::host::HOME;
 use firmware_sim::sim::SimRobot;
 use firmware_sim::Port;
 use protograsp::dictionary::Dictionary;
-use protograsp::fit::{fit_snapshot, GraspPlan};
+use protograsp::fit::GraspPlan;
 use protograsp::progress::{Progress, Silent};
 use protograsp::render::{render, Camera, Intrinsics, Placed, RenderOptions, Table};
 use protograsp::wire::client::{Client, ClientConfig, Link};
@@ -385,8 +385,8 @@ fn run_scene(
         &opts,
     )?;
     let cloud = img.cloud_camera();
-    let params = crate::select::candidate_params(seed);
-    let (report, scene) = fit_snapshot(dict, &cloud, Some(camera.pose), &params, &Silent)?;
+    let (report, plans, scene) =
+        crate::select::candidates(dict, &cloud, Some(camera.pose), seed, &Silent)?;
     let check = crate::select::path_check(&scene)?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
         name: s.name.clone(),
@@ -403,7 +403,6 @@ fn run_scene(
         spec: s.clone(),
         paths: paths.clone(),
     };
-    let plans = report.plans()?;
     if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Ok(mk(
@@ -417,7 +416,7 @@ fn run_scene(
             t0.elapsed().as_secs_f64(),
         ));
     }
-    let exec = ExecOptions {
+    let mut exec = ExecOptions {
         poll: Duration::ZERO,
         seed,
         ..*exec
@@ -426,27 +425,38 @@ fn run_scene(
     let plan = match select {
         Selection::BestScore => plans[0].clone(),
         Selection::Preview => {
-            let (previews, pick) = crate::select::choose(
+            let (previews, pick) = crate::select::choose_or_widen(
+                dict,
                 &scene,
                 &check,
                 &plans,
                 &ready_joints()?,
                 &exec,
                 &Priors::default(),
+                &Silent,
             )?;
             for (i, p) in previews.iter().enumerate() {
                 preview_log.push(format!(
-                    "preview {}{}: #{} {} score {:.3}: {} ({})",
+                    "preview {}{}: #{} {} opened {:.0} deg, score {:.3}: {} ({})",
                     i,
                     if Some(i) == pick { " (chosen)" } else { "" },
                     p.plan.prototype,
                     p.plan.preshape.name(),
+                    p.opening.to_degrees(),
                     p.plan.score,
                     crate::robot_cmd::outcome_name(p.outcome),
                     p.reason
                 ));
             }
-            pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone())
+            match pick {
+                Some(i) => {
+                    exec.opening = previews[i].opening;
+                    let mut plan = previews[i].plan.clone();
+                    crate::select::set_opening(&mut plan, exec.opening)?;
+                    plan
+                }
+                None => plans[0].clone(),
+            }
         }
     };
     let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
@@ -473,7 +483,11 @@ fn run_scene(
     // Diagnostics: does the open hand at the planned pose itself meet the true object?
     let at_plan = judge.and_then(|j| {
         let p = plan.preshape;
-        let b = hand_boxes(j.sdh(), &hand_joints(p, p.knuckle(), [0.0; 3])).ok()?;
+        let b = hand_boxes(
+            j.sdh(),
+            &hand_joints(p, p.knuckle(), [0.0; 3], exec.opening),
+        )
+        .ok()?;
         open_hand_collision(j.object(), &b, &plan.wrist_pose)
     });
     let t = t0.elapsed().as_secs_f64();

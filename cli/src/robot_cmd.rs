@@ -250,6 +250,7 @@ pub fn refusal_message(code: &ErrorCode) -> String {
                 Field::MaxVelocity => "max velocity".into(),
                 Field::Force => "grip force (N)".into(),
                 Field::Distance => "lift distance (m)".into(),
+                Field::Opening => "finger opening (rad)".into(),
             };
             format!("{name} {value} is outside its limit [{min}, {max}]")
         }
@@ -522,6 +523,9 @@ pub struct ExecOptions {
     pub poll: Duration,
     /// Seed of the inverse kinematics restarts.
     pub seed: u64,
+    /// Finger opening of the preshape, radians (standard: 30 degrees; the preview may open
+    /// wider for a large object, see `select`).
+    pub opening: f64,
 }
 
 impl Default for ExecOptions {
@@ -536,6 +540,7 @@ impl Default for ExecOptions {
             lift: 0.10,
             poll: Duration::from_millis(10),
             seed: 0,
+            opening: protograsp::kinematics::sdh::DEFAULT_OPENING,
         }
     }
 }
@@ -770,7 +775,12 @@ pub fn plan_motion(
     let plan_q = to_array(&plan.joints)?;
     arm.check_limits(&plan_q)
         .map_err(|e| e.context("plan joints"))?;
-    let mut boxes = sdh.finger_boxes(plan.preshape);
+    protograsp::kinematics::sdh::check_opening(o.opening)?;
+    let mut boxes: Vec<_> = sdh
+        .boxes_at(&sdh.opened_joints(plan.preshape, o.opening))?
+        .into_iter()
+        .map(|(_, b)| b)
+        .collect();
     boxes.push(sdh.palm_box());
     let mut notes = Vec::new();
     let mut grasp = plan.wrist_pose;
@@ -779,7 +789,7 @@ pub fn plan_motion(
     if let Some(sc) = scene {
         let mut low = f64::INFINITY;
         for k in 0..=10 {
-            let j = sdh.closing_joints(plan.preshape, k as f64 / 10.0)?;
+            let j = sdh.closing_joints_from(plan.preshape, o.opening, k as f64 / 10.0)?;
             let bx: Vec<_> = sdh.boxes_at(&j)?.into_iter().map(|(_, b)| b).collect();
             low = low.min(sc.lowest(&bx, &grasp));
         }
@@ -1076,8 +1086,14 @@ pub fn execute<L: Link>(
         protograsp::grasp::Preshape::Parallel => Preshape::Parallel,
         protograsp::grasp::Preshape::Cylindric => Preshape::Cylindric,
     };
-    c.set_preshape(preshape)
-        .map_err(|e| client_error(e, robot, "SetPreshape"))?;
+    c.set_preshape_opening(preshape, o.opening)
+        .map_err(|e| client_error(e, robot, "SetPreshapeOpening"))?;
+    if (o.opening - protograsp::kinematics::sdh::DEFAULT_OPENING).abs() > 1e-9 {
+        log.push(format!(
+            "fingers opened {:.0} degrees",
+            o.opening.to_degrees()
+        ));
+    }
     for m in &motion.moves {
         let a = c
             .move_joints(m.q, m.velocity)
@@ -1182,14 +1198,12 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .camera_pose
         .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
         .transpose()?;
-    let params = crate::select::candidate_params(a.seed);
     let bar = crate::progress::Bar::new(a.quiet || a.json);
-    let (report, scene) = protograsp::fit::fit_snapshot(&dict, &cloud, camera, &params, &bar)
+    let (report, plans, scene) = crate::select::candidates(&dict, &cloud, camera, a.seed, &bar)
         .map_err(|e| e.context(a.snapshot.display()))?;
     let check = crate::select::path_check(&scene)?;
     bar.finish();
     let plan_s = t0.elapsed().as_secs_f64();
-    let plans = report.plans()?;
     if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
         return Err(Error::new(
@@ -1199,7 +1213,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     }
     let mut c = connect(&addr, &a.conn)?;
     let t1 = Instant::now();
-    let exec = ExecOptions {
+    let mut exec = ExecOptions {
         seed: a.seed,
         ..a.exec
     };
@@ -1207,15 +1221,21 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     let start = c
         .state()
         .map_err(|e| client_error(e, a.robot, "GetState"))?;
-    let (previews, pick) = crate::select::choose(
+    let (previews, pick) = crate::select::choose_or_widen(
+        &dict,
         &scene,
         &check,
         &plans,
         &start.joints,
         &exec,
         &crate::select::Priors::default(),
+        &protograsp::progress::Silent,
     )?;
-    let plan = pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone());
+    let mut plan = pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone());
+    if let Some(i) = pick {
+        exec.opening = previews[i].opening;
+        crate::select::set_opening(&mut plan, exec.opening)?;
+    }
     let preview = pick.map(|i| {
         serde_json::json!({
             "candidates": previews.len(),
@@ -1239,6 +1259,7 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
             "moves": ex.approach,
             "closing_lift": ex.closing_lift,
             "grip_force": exec.force,
+            "opening_deg": exec.opening.to_degrees(),
             "lift": exec.lift,
             "robot": state_json(&ex.state),
             "steps": ex.log,

@@ -87,6 +87,15 @@ const PIXEL_NORMALS: protograsp::snapshot::normals::NormalParams =
 pub const FRICTION_STEPS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 1.0];
 /// Candidates previewed at most.
 pub const MAX_PREVIEWS: usize = 48;
+/// Finger openings the preview tries for each candidate, radians: the standard 30 degrees of
+/// the demonstrations, then wider (45, 60, 75) so the fingers can pass around an object larger
+/// than the training objects (the paper's Sec. IV-B: a kettle a can-sized prototype matched).
+pub const OPENINGS: [f64; 4] = [
+    30.0 * core::f64::consts::PI / 180.0,
+    45.0 * core::f64::consts::PI / 180.0,
+    60.0 * core::f64::consts::PI / 180.0,
+    75.0 * core::f64::consts::PI / 180.0,
+];
 
 /// The perceived object (module docs, step 1).
 pub struct Perceived {
@@ -187,6 +196,93 @@ pub fn candidate_params(seed: u64) -> protograsp::fit::FitParams {
     p
 }
 
+/// The opening of the second candidate fit ([`candidates`]), radians (60 degrees).
+pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
+
+/// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
+/// fit then keeps the fingers of that opening out of the snapshot and the table).
+pub fn opened_dictionary(
+    dict: &protograsp::dictionary::Dictionary,
+    opening: f64,
+) -> Result<protograsp::dictionary::Dictionary, Error> {
+    let sdh = Sdh::new()?;
+    let mut out = dict.clone();
+    for p in &mut out.prototypes {
+        let boxes = sdh.boxes_at(&sdh.opened_joints(p.preshape, opening))?;
+        p.finger_boxes = boxes
+            .into_iter()
+            .map(|(_, b)| b.transformed(&p.grasp.wrist_in_part))
+            .collect();
+    }
+    Ok(out)
+}
+
+/// The candidates of `grasp` and `evaluate`: the plans of the fit of `dict` to the snapshot
+/// ([`candidate_params`]), best score first, and the prepared scene.
+pub fn candidates(
+    dict: &protograsp::dictionary::Dictionary,
+    cloud: &protograsp::PointCloud,
+    camera: Option<Pose>,
+    seed: u64,
+    progress: &dyn protograsp::progress::Progress,
+) -> Result<(protograsp::fit::FitReport, Vec<GraspPlan>, Scene), Error> {
+    let (report, scene) =
+        protograsp::fit::fit_snapshot(dict, cloud, camera, &candidate_params(seed), progress)?;
+    let plans = report.plans()?;
+    Ok((report, plans, scene))
+}
+
+/// [`choose`] among `plans` (the standard fit of `dict` to `scene`); when none previews as
+/// holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
+/// choose among those too. The wide fit finds poses around objects larger than the training
+/// objects, where the standard fingers would go through the visible surface; it is the
+/// fallback, not the rule, because the demonstrations were made at the standard opening.
+/// Returns every preview (the standard ones first) and the index of the one to execute.
+#[allow(clippy::too_many_arguments)]
+pub fn choose_or_widen(
+    dict: &protograsp::dictionary::Dictionary,
+    scene: &Scene,
+    check: &SceneCheck,
+    plans: &[GraspPlan],
+    start: &[f64; DOF],
+    exec: &ExecOptions,
+    priors: &Priors,
+    progress: &dyn protograsp::progress::Progress,
+) -> Result<(Vec<Preview>, Option<usize>), Error> {
+    let (mut previews, pick) = choose(scene, check, plans, start, exec, priors)?;
+    let holds = |pv: &[Preview], i: Option<usize>| {
+        i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
+    };
+    if holds(&previews, pick) {
+        return Ok((previews, pick));
+    }
+    let wide = protograsp::fit::fit(
+        &opened_dictionary(dict, WIDE_OPENING)?,
+        &protograsp::fit::SnapshotView::new(scene),
+        &Chain::iiwa7()?,
+        &candidate_params(exec.seed),
+        progress,
+    )?;
+    let (more, wide_pick) = choose(scene, check, &wide.plans()?, start, exec, priors)?;
+    if !holds(&more, wide_pick) {
+        return Ok((previews, pick));
+    }
+    let n = previews.len();
+    previews.extend(more);
+    Ok((previews, wide_pick.map(|i| n + i)))
+}
+
+/// Set `plan`'s hand joints to its preshape opened `opening` radians (what the robot is told).
+pub fn set_opening(plan: &mut GraspPlan, opening: f64) -> Result<(), Error> {
+    let sdh = Sdh::new()?;
+    plan.hand_joints = sdh
+        .opened_joints(plan.preshape, opening)
+        .into_iter()
+        .map(|(n, q)| (n.to_string(), q))
+        .collect();
+    Ok(())
+}
+
 /// What the motion planner checks the open hand's path against, in the preview and in the
 /// execution alike (so the executed motion is the previewed one): the fit's obstacles, that
 /// is the object points and their mirrored backs ([`protograsp::fit::SnapshotView`]). The
@@ -219,6 +315,28 @@ pub struct Preview {
     /// The least friction coefficient (of the prior and [`FRICTION_STEPS`]) at which the
     /// grasp previews as holding, when the fingers close on the object without a collision.
     pub friction_needed: Option<f64>,
+    /// The finger opening this preview is for, radians (one of [`OPENINGS`]): the execution
+    /// sets it with the preshape.
+    pub opening: f64,
+}
+
+impl Preview {
+    /// Order of previews of one candidate at different openings: holding before not, firm
+    /// before loose, then less hand in unseen space (in [`UNSEEN_STEP`]s), then the larger load
+    /// factor, then the lower friction needed.
+    fn rank(&self) -> (u8, f64, f64, f64) {
+        let o = match self.outcome {
+            GraspOutcome::Firm => 2,
+            GraspOutcome::Loose => 1,
+            GraspOutcome::Failure => 0,
+        };
+        (
+            o,
+            -(self.unseen / UNSEEN_STEP).floor(),
+            self.lambda.unwrap_or(0.0),
+            -self.friction_needed.unwrap_or(f64::INFINITY),
+        )
+    }
 }
 
 /// The hand's preview machinery for one scene.
@@ -304,8 +422,27 @@ impl<'a> Previewer<'a> {
         }
     }
 
-    /// Preview `plan` from joints `start` (module docs, steps 2-4).
+    /// Preview `plan` from joints `start` at every opening of [`OPENINGS`] and keep the best
+    /// ([`Preview::rank`]; ties keep the narrower opening). The narrowest opening that previews
+    /// firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
+        let mut best: Option<Preview> = None;
+        for opening in OPENINGS {
+            let p = self.preview_at(plan, start, &ExecOptions { opening, ..*exec });
+            let firm = p.outcome == GraspOutcome::Firm;
+            if best.as_ref().is_none_or(|b| p.rank() > b.rank()) {
+                best = Some(p);
+            }
+            if firm {
+                break;
+            }
+        }
+        // OPENINGS is not empty.
+        best.unwrap_or_else(|| self.preview_at(plan, start, exec))
+    }
+
+    /// Preview `plan` from joints `start` with the opening of `exec` (module docs, steps 2-4).
+    pub fn preview_at(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
         let fail = |reason: String, motion: Option<MotionPlan>| Preview {
             plan: plan.clone(),
             outcome: GraspOutcome::Failure,
@@ -314,6 +451,7 @@ impl<'a> Previewer<'a> {
             lambda: None,
             unseen: 1.0,
             friction_needed: None,
+            opening: exec.opening,
         };
         let (to_table, judge) = match self.object_of(plan).map(|k| &self.objects[k]) {
             Some(Ok((t, j))) => (t, j),
@@ -335,7 +473,12 @@ impl<'a> Previewer<'a> {
         // The open hand along the moves.
         let open = match hand_boxes(
             &self.sdh,
-            &hand_joints(plan.preshape, plan.preshape.knuckle(), [0.0; 3]),
+            &hand_joints(
+                plan.preshape,
+                plan.preshape.knuckle(),
+                [0.0; 3],
+                exec.opening,
+            ),
         ) {
             Ok(b) => b,
             Err(e) => return fail(format!("hand model: {e}"), Some(motion)),
@@ -385,7 +528,7 @@ impl<'a> Previewer<'a> {
             -DVec3::Y * ROBUST_OFFSET,
         ] {
             let w = Pose::new(wrist.r, wrist.t + wrist.transform_vector(off));
-            match judge.close_at(&w, plan.preshape) {
+            match judge.close_at_opening(&w, plan.preshape, exec.opening) {
                 Ok(c) => closings.push((off != DVec3::ZERO, c)),
                 Err(e) => return fail(format!("closing: {e}"), Some(motion)),
             }
@@ -449,6 +592,7 @@ impl<'a> Previewer<'a> {
             lambda,
             unseen,
             friction_needed,
+            opening: exec.opening,
         }
     }
 }
@@ -674,7 +818,9 @@ mod tests {
             (wrist.t - chosen.plan.wrist_pose.t).length() < 0.031,
             "the motion grasps where the plan said"
         );
-        let closing = judge.close_at(&wrist, chosen.plan.preshape).unwrap();
+        let closing = judge
+            .close_at_opening(&wrist, chosen.plan.preshape, chosen.opening)
+            .unwrap();
         let (outcome, reason, _) = judge.assess(&closing, exec.force);
         assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
     }

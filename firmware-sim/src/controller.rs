@@ -27,6 +27,7 @@
 use crate::limits::Limits;
 use crate::robot::Robot;
 use heapless::Vec;
+use protograsp::kinematics::sdh::DEFAULT_OPENING;
 use protograsp::wire::{
     decode_payload, encode_frame, seq_newer, Ack, CommandKind, ErrorCode, FaultCause, Field, Frame,
     HandMotion, Hello, Mode, Preshape, Request, Response, RobotState, Welcome, DOF, MAX_FRAME_LEN,
@@ -337,7 +338,9 @@ impl<R: Robot> Controller<R> {
             }
         };
         let version = self.sessions[slot].version;
-        let Some(req) = req.filter(|_| frame.version == version) else {
+        // A request newer than the session's version is not a message of that version.
+        let Some(req) = req.filter(|r| frame.version == version && r.since_version() <= version)
+        else {
             self.stats.refused = self.stats.refused.saturating_add(1);
             let code = if frame.version == version {
                 ErrorCode::Malformed
@@ -492,7 +495,24 @@ impl<R: Robot> Controller<R> {
                     Ok(duration_us) => self.start_motion(slot, kind, target, duration_us),
                 }
             }
-            Request::SetPreshape(p) => self.set_preshape(kind, p),
+            Request::SetPreshape(p) => self.set_preshape(kind, p, DEFAULT_OPENING),
+            Request::SetPreshapeOpening { preshape, opening } => {
+                let (lo, hi) = self.cfg.limits.opening;
+                if !opening.is_finite() {
+                    return err(ErrorCode::NonFinite {
+                        field: Field::Opening,
+                    });
+                }
+                if !(lo..=hi).contains(&opening) {
+                    return err(ErrorCode::OutOfRange {
+                        field: Field::Opening,
+                        value: opening,
+                        min: lo,
+                        max: hi,
+                    });
+                }
+                self.set_preshape(kind, preshape, opening)
+            }
             Request::CloseHand { force } => {
                 let (lo, hi) = self.cfg.limits.force;
                 if !force.is_finite() {
@@ -537,7 +557,7 @@ impl<R: Robot> Controller<R> {
         }
     }
 
-    fn set_preshape(&mut self, kind: CommandKind, p: Preshape) -> Response {
+    fn set_preshape(&mut self, kind: CommandKind, p: Preshape, opening: f64) -> Response {
         let hand = self.robot.hand();
         let open = !self.gripping && hand.closure <= 1e-6;
         if !matches!(self.mode, Mode::Idle | Mode::Moving) || !open {
@@ -546,7 +566,7 @@ impl<R: Robot> Controller<R> {
                 mode: self.mode,
             });
         }
-        self.robot.set_preshape(p);
+        self.robot.set_preshape(p, opening);
         ack(kind, self.mode, 0)
     }
 

@@ -32,6 +32,7 @@ use crate::host::ObjectSpec;
 use crate::sim::{GraspJudge, GraspTrial};
 use glam::DVec3;
 use protograsp::geometry::{Obb, Pose};
+use protograsp::kinematics::sdh::DEFAULT_OPENING;
 use protograsp::kinematics::{Chain, Sdh, FLANGE_TO_PALM};
 use protograsp::wire::{GraspOutcome, Preshape as WirePreshape, DOF};
 use protograsp::TriMesh;
@@ -153,7 +154,7 @@ pub struct PhysicsJudge {
     params: JudgeParams,
     sdh: Sdh,
     arm: Chain,
-    open_boxes: Option<(f64, [Obb; 10])>,
+    open_boxes: Option<(f64, f64, [Obb; 10])>,
     seen_clear: bool,
     collision: Option<Collision>,
     closing: Option<([f64; DOF], Closing)>,
@@ -259,7 +260,17 @@ impl PhysicsJudge {
         wrist: &Pose,
         preshape: protograsp::grasp::Preshape,
     ) -> Result<Closing, String> {
-        close_hand(&self.object, &self.sdh, wrist, preshape)
+        self.close_at_opening(wrist, preshape, DEFAULT_OPENING)
+    }
+
+    /// Close the hand at `wrist` from the fingers opened `opening` radians (no state change).
+    pub fn close_at_opening(
+        &self,
+        wrist: &Pose,
+        preshape: protograsp::grasp::Preshape,
+        opening: f64,
+    ) -> Result<Closing, String> {
+        close_hand(&self.object, &self.sdh, wrist, preshape, opening)
     }
 
     /// The statics problem of a lift on `contacts` with grip force `force` per finger.
@@ -322,14 +333,19 @@ impl PhysicsJudge {
         &mut self,
         preshape: protograsp::grasp::Preshape,
         knuckle: f64,
+        opening: f64,
     ) -> Option<[Obb; 10]> {
-        if let Some((k, b)) = self.open_boxes {
-            if k == knuckle {
+        if let Some((k, o, b)) = self.open_boxes {
+            if k == knuckle && o == opening {
                 return Some(b);
             }
         }
-        let b = hand_boxes(&self.sdh, &hand_joints(preshape, knuckle, [0.0; 3])).ok()?;
-        self.open_boxes = Some((knuckle, b));
+        let b = hand_boxes(
+            &self.sdh,
+            &hand_joints(preshape, knuckle, [0.0; 3], opening),
+        )
+        .ok()?;
+        self.open_boxes = Some((knuckle, opening, b));
         Some(b)
     }
 }
@@ -339,11 +355,16 @@ impl PhysicsJudge {
 const HAND_RADIUS: f64 = 0.17;
 
 impl GraspJudge for PhysicsJudge {
-    fn contact_closure(&mut self, joints: &[f64; DOF], preshape_w: WirePreshape) -> Option<f64> {
+    fn contact_closure(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape_w: WirePreshape,
+        opening: f64,
+    ) -> Option<f64> {
         let p = preshape(preshape_w);
         let closing = self
             .wrist_pose(joints)
-            .and_then(|w| close_hand(&self.object, &self.sdh, &w, p));
+            .and_then(|w| close_hand(&self.object, &self.sdh, &w, p, opening));
         match closing {
             Ok(c) => {
                 let any = c.fingers.iter().any(|f| f.stall != Stall::Nothing);
@@ -380,10 +401,16 @@ impl GraspJudge for PhysicsJudge {
             lift_height,
         };
         let closing = match &self.closing {
-            Some((q, c)) if *q == trial.grasp_joints => Ok(c.clone()),
-            _ => self
-                .wrist_pose(&trial.grasp_joints)
-                .and_then(|w| close_hand(&self.object, &self.sdh, &w, preshape(trial.preshape))),
+            Some((q, c)) if *q == trial.grasp_joints && c.opening == trial.opening => Ok(c.clone()),
+            _ => self.wrist_pose(&trial.grasp_joints).and_then(|w| {
+                close_hand(
+                    &self.object,
+                    &self.sdh,
+                    &w,
+                    preshape(trial.preshape),
+                    trial.opening,
+                )
+            }),
         };
         if let Some(c) = &self.collision {
             report.reason = format!(
@@ -411,7 +438,13 @@ impl GraspJudge for PhysicsJudge {
         outcome
     }
 
-    fn observe(&mut self, joints: &[f64; DOF], preshape_w: WirePreshape, knuckle: f64) {
+    fn observe(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape_w: WirePreshape,
+        knuckle: f64,
+        opening: f64,
+    ) {
         if self.collision.is_some() {
             return;
         }
@@ -426,7 +459,7 @@ impl GraspJudge for PhysicsJudge {
             self.seen_clear = true;
             return;
         }
-        if let Some(boxes) = self.open_boxes(preshape(preshape_w), knuckle) {
+        if let Some(boxes) = self.open_boxes(preshape(preshape_w), knuckle, opening) {
             let hit = open_hand_collision(&self.object, &boxes, &wrist);
             // An overlap the hand starts in (the object was put there, or the hand has just
             // opened around it) is not a collision; entering one after being clear is.
@@ -494,6 +527,68 @@ mod tests {
         (o, r, s, c)
     }
 
+    /// A standing cylinder of radius `r` and height `h` (a 48-sided prism, outward faces) on
+    /// the table at `(x, 0)`.
+    fn cylinder_judge(r: f64, h: f64, x: f64) -> PhysicsJudge {
+        let n = 48u32;
+        let mut v = Vec::new();
+        for z in [0.0, h] {
+            for i in 0..n {
+                let a = f64::from(i) * core::f64::consts::TAU / f64::from(n);
+                v.push(DVec3::new(x + r * a.cos(), r * a.sin(), z));
+            }
+        }
+        v.push(DVec3::new(x, 0.0, 0.0));
+        v.push(DVec3::new(x, 0.0, h));
+        let mut f = Vec::new();
+        for i in 0..n {
+            let k = (i + 1) % n;
+            f.push([i, k, n + k]);
+            f.push([i, n + k, n + i]);
+            f.push([2 * n, k, i]);
+            f.push([2 * n + 1, n + i, n + k]);
+        }
+        let m = TriMesh::try_new(v, f).unwrap();
+        PhysicsJudge::new(&m, &Pose::IDENTITY, 0.2, 0.6, JudgeParams::default()).unwrap()
+    }
+
+    /// A 13 cm cylinder (the pitcher's body) grasped from the side: the standard 30-degree
+    /// opening puts a proximal link into it, the 60-degree opening passes around it and the
+    /// closing holds it firmly.
+    #[test]
+    fn a_wider_opening_passes_around_a_wide_cylinder() {
+        use protograsp::grasp::Preshape;
+        use protograsp::kinematics::sdh::DEFAULT_OPENING;
+        let j = cylinder_judge(0.065, 0.2, 0.7);
+        // Palm +z along +x (approach), closing axis along y.
+        let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::Y, DVec3::Z, DVec3::X));
+        let open = |opening: f64| {
+            hand_boxes(
+                j.sdh(),
+                &hand_joints(Preshape::Parallel, 0.0, [0.0; 3], opening),
+            )
+            .unwrap()
+        };
+        let w = Pose::new(r, DVec3::new(0.7 - 0.195, 0.0095, 0.1));
+        let hit = open_hand_collision(j.object(), &open(DEFAULT_OPENING), &w);
+        assert!(hit.as_ref().is_some_and(|c| !c.table), "{hit:?}");
+        let sixty = 60f64.to_radians();
+        assert_eq!(open_hand_collision(j.object(), &open(sixty), &w), None);
+        let c = j.close_at_opening(&w, Preshape::Parallel, sixty).unwrap();
+        assert_eq!(c.fingers_in_contact(), 3, "{c:?}");
+        // The pads press toward the axis, across the closing axis (world y).
+        for p in c.fingers.iter().flat_map(|f| &f.patches) {
+            assert!(p.normal.y.abs() > 0.5 && p.normal.z.abs() < 0.2, "{p:?}");
+        }
+        let (o, r, _) = j.assess(&c, 20.0);
+        assert_eq!(o, GraspOutcome::Firm, "{r}");
+        // Out of range: an error, not a closing.
+        assert!(j.close_at_opening(&w, Preshape::Parallel, 1.6).is_err());
+        assert!(j
+            .close_at_opening(&w, Preshape::Parallel, f64::NAN)
+            .is_err());
+    }
+
     #[test]
     fn squeezed_box_firm_frictionless_failure_heavy_loose() {
         // Centre the box where the thumb and finger pads meet (hand x = -0.0095, which is
@@ -551,7 +646,7 @@ mod tests {
         let q_pre = joints_at(&down(grasp_h + 0.16), None);
         let q = joints_at(&down(grasp_h), Some(&q_pre));
         let mut r = SimRobot::with_judge(q_pre, Some(judge));
-        r.set_preshape(WirePreshape::Parallel);
+        r.set_preshape(WirePreshape::Parallel, DEFAULT_OPENING);
         // Move in small synchronised steps, as the controller's interpolation does.
         for k in 1..=200 {
             let s = k as f64 / 200.0;

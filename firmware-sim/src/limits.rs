@@ -77,6 +77,9 @@ pub struct Limits {
     /// Grip force range, newtons. The SDH URDF gives no force; 1..=40 N is this project's
     /// safety bound for the simulated hand (a real SDH driver should set its own).
     pub force: (f64, f64),
+    /// Finger opening range of `SetPreshapeOpening`, radians: 0 to 80 degrees (the SDH URDF's
+    /// proximal joints stop at 90).
+    pub opening: (f64, f64),
     /// Largest lift, metres.
     pub max_lift: f64,
     /// Lift speed, metres per second (the lift's duration is `distance / lift_speed`).
@@ -98,6 +101,7 @@ impl Limits {
             position,
             velocity,
             force: (1.0, 40.0),
+            opening: (0.0, protograsp::kinematics::sdh::MAX_OPENING),
             max_lift: 0.5,
             lift_speed: 0.1,
         }

@@ -13,8 +13,10 @@ pub trait Robot {
     fn read_joints(&mut self) -> [f64; DOF];
     /// The position setpoint for the current control cycle, radians.
     fn set_joint_targets(&mut self, q: &[f64; DOF]);
-    /// Move the hand's knuckle to `preshape` (hand open).
-    fn set_preshape(&mut self, preshape: Preshape);
+    /// Move the hand's knuckle to `preshape` and open the fingers `opening` radians
+    /// (proximal flexion `-opening`, distal `+opening`; hand open). The controller has checked
+    /// `opening` against its limits.
+    fn set_preshape(&mut self, preshape: Preshape, opening: f64);
     /// Close the fingers until they stall at `force` newtons or close fully.
     fn close_hand(&mut self, force: f64);
     /// Open the fingers.

@@ -18,6 +18,7 @@
 
 use crate::robot::Robot;
 use glam::{DMat3, DQuat, DVec3, EulerRot};
+use protograsp::kinematics::sdh::DEFAULT_OPENING;
 use protograsp::wire::{GraspOutcome, HandMotion, HandState, Preshape, DOF};
 
 /// Knuckle speed, rad/s.
@@ -36,6 +37,8 @@ pub struct GraspTrial {
     pub lift_joints: [f64; DOF],
     /// Preshape.
     pub preshape: Preshape,
+    /// Finger opening the hand closed from, radians.
+    pub opening: f64,
     /// Commanded grip force, newtons.
     pub force: f64,
     /// Finger closure reached when closing stopped.
@@ -46,16 +49,23 @@ pub struct GraspTrial {
 /// simulated hand touches and how a grasp ends. Implementations must reason from the object
 /// (mesh, pose, mass, friction), never from the planner's score.
 pub trait GraspJudge {
-    /// The closure (0..1) at which the fingers, closing with `preshape` at arm joints
-    /// `joints`, first touch the object and stall; `None` when they close on nothing.
-    fn contact_closure(&mut self, joints: &[f64; DOF], preshape: Preshape) -> Option<f64>;
+    /// The closure (0..1) at which the fingers, closing with `preshape` from `opening`
+    /// radians at arm joints `joints`, first touch the object and stall; `None` when they
+    /// close on nothing.
+    fn contact_closure(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape: Preshape,
+        opening: f64,
+    ) -> Option<f64>;
     /// The outcome of a grasp followed by a lift.
     fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome;
     /// Every control cycle while the hand is open (not closing, not closed): the arm's joints,
-    /// the preshape and the knuckle's current angle (radians), so the judge can sweep the open
-    /// hand along the actual motion and notice collisions on approach.
-    fn observe(&mut self, joints: &[f64; DOF], preshape: Preshape, knuckle: f64) {
-        let _ = (joints, preshape, knuckle);
+    /// the preshape, the knuckle's current angle and the finger opening (radians), so the
+    /// judge can sweep the open hand along the actual motion and notice collisions on
+    /// approach.
+    fn observe(&mut self, joints: &[f64; DOF], preshape: Preshape, knuckle: f64, opening: f64) {
+        let _ = (joints, preshape, knuckle, opening);
     }
     /// The hand was told to open: the grasp, if any, is over (a new approach starts).
     fn released(&mut self) {}
@@ -66,7 +76,7 @@ pub trait GraspJudge {
 pub struct NoJudge;
 
 impl GraspJudge for NoJudge {
-    fn contact_closure(&mut self, _: &[f64; DOF], _: Preshape) -> Option<f64> {
+    fn contact_closure(&mut self, _: &[f64; DOF], _: Preshape, _: f64) -> Option<f64> {
         None
     }
     fn judge(&mut self, _: &GraspTrial) -> GraspOutcome {
@@ -81,6 +91,7 @@ pub struct SimRobot<J: GraspJudge = NoJudge> {
     setpoint: [f64; DOF],
     vmax: [f64; DOF],
     preshape: Preshape,
+    opening: f64,
     knuckle: f64,
     closure: f64,
     closure_goal: f64,
@@ -111,6 +122,7 @@ impl<J: GraspJudge> SimRobot<J> {
             setpoint: q,
             vmax,
             preshape: Preshape::Parallel,
+            opening: DEFAULT_OPENING,
             knuckle: 0.0,
             closure: 0.0,
             closure_goal: 0.0,
@@ -166,8 +178,9 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
     fn set_joint_targets(&mut self, q: &[f64; DOF]) {
         self.setpoint = *q;
     }
-    fn set_preshape(&mut self, preshape: Preshape) {
+    fn set_preshape(&mut self, preshape: Preshape, opening: f64) {
         self.preshape = preshape;
+        self.opening = opening;
     }
     fn close_hand(&mut self, force: f64) {
         self.force = force;
@@ -175,7 +188,7 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
         let contact = self
             .judge
             .as_mut()
-            .and_then(|j| j.contact_closure(&self.q, self.preshape));
+            .and_then(|j| j.contact_closure(&self.q, self.preshape, self.opening));
         self.closure_goal = contact.unwrap_or(1.0).clamp(0.0, 1.0);
         self.outcome = None;
         self.grasp = None;
@@ -223,7 +236,7 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
         self.closure = approach(self.closure, self.closure_goal, CLOSING_SPEED * dt);
         if self.closure == 0.0 && self.closure_goal == 0.0 {
             if let Some(j) = self.judge.as_mut() {
-                j.observe(&self.q, self.preshape, self.knuckle);
+                j.observe(&self.q, self.preshape, self.knuckle, self.opening);
             }
         }
         // Closing was commanded (a force is set) and the fingers stopped, possibly at once when
@@ -235,6 +248,7 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
                     grasp_joints: self.q,
                     lift_joints: self.q,
                     preshape: self.preshape,
+                    opening: self.opening,
                     force: self.force,
                     closure: self.closure,
                 },

@@ -50,7 +50,7 @@ fn hello(c: &mut Ctl, port: &mut Port, id: u64) {
         0,
         Request::Hello(Hello {
             min_version: 1,
-            max_version: 1,
+            max_version: PROTOCOL_VERSION,
             client_id: id,
         }),
     );
@@ -82,14 +82,14 @@ fn hello_first_and_version_negotiation() {
         &mut p,
         0,
         Request::Hello(Hello {
-            min_version: 2,
+            min_version: 3,
             max_version: 9,
             client_id: 1,
         }),
     );
     assert!(matches!(
         refused(r),
-        ErrorCode::UnsupportedVersion { min: 1, max: 1 }
+        ErrorCode::UnsupportedVersion { min: 1, max: 2 }
     ));
     let r = send(
         &mut c,
@@ -102,11 +102,83 @@ fn hello_first_and_version_negotiation() {
         }),
     );
     let Response::Welcome(w) = r else { panic!() };
-    assert_eq!((w.version, w.last_seq, w.dof), (1, 0, 7));
+    assert_eq!((w.version, w.last_seq, w.dof), (2, 0, 7));
     assert!(matches!(
         send(&mut c, &mut p, 1, Request::GetState),
         Response::State(_)
     ));
+}
+
+/// A version-1 host gets version 1, and the version-2 `SetPreshapeOpening` is not a message of
+/// its session: refused as malformed, not executed. Version 2 checks the opening's range.
+#[test]
+fn preshape_opening_needs_version_2_and_is_range_checked() {
+    let v1 = |seq: u32, req: &Request| {
+        let mut b = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(1, seq, req, &mut b).unwrap();
+        b[..n].to_vec()
+    };
+    let mut c = ctl();
+    let mut p = Port::new();
+    let hello1 = Request::Hello(Hello {
+        min_version: 1,
+        max_version: 1,
+        client_id: 7,
+    });
+    let r = send_raw(&mut c, &mut p, &v1(0, &hello1));
+    assert!(
+        matches!(r[0].1, Response::Welcome(w) if w.version == 1),
+        "{r:?}"
+    );
+    let open60 = Request::SetPreshapeOpening {
+        preshape: Preshape::Cylindric,
+        opening: 60f64.to_radians(),
+    };
+    let r = send_raw(&mut c, &mut p, &v1(1, &open60));
+    assert_eq!(refused(r[0].1), ErrorCode::Malformed);
+    assert_eq!(c.state().hand.preshape, Preshape::Parallel);
+    let r = send_raw(
+        &mut c,
+        &mut p,
+        &v1(2, &Request::SetPreshape(Preshape::Cylindric)),
+    );
+    assert!(matches!(r[0].1, Response::Ack(_)), "{r:?}");
+
+    let mut c = ctl();
+    let mut p = Port::new();
+    hello(&mut c, &mut p, 8);
+    let Response::Ack(a) = send(&mut c, &mut p, 1, open60) else {
+        panic!("60 degrees is accepted")
+    };
+    assert_eq!(a.command, CommandKind::SetPreshapeOpening);
+    assert_eq!(c.state().hand.preshape, Preshape::Cylindric);
+    for (seq, bad) in [(2, 85f64.to_radians()), (3, -0.1), (4, f64::NAN)] {
+        let r = refused(send(
+            &mut c,
+            &mut p,
+            seq,
+            Request::SetPreshapeOpening {
+                preshape: Preshape::Parallel,
+                opening: bad,
+            },
+        ));
+        if bad.is_nan() {
+            assert_eq!(
+                r,
+                ErrorCode::NonFinite {
+                    field: Field::Opening
+                }
+            );
+        } else {
+            assert!(
+                matches!(r, ErrorCode::OutOfRange { field: Field::Opening, min, max, .. }
+                    if min == 0.0 && (max - 80f64.to_radians()).abs() < 1e-12),
+                "{r:?}"
+            );
+        }
+    }
+    // Refused openings leave the preshape alone.
+    assert_eq!(c.state().hand.preshape, Preshape::Cylindric);
 }
 
 #[test]
@@ -345,7 +417,7 @@ fn replay_is_answered_from_cache_not_executed() {
         0,
         Request::Hello(Hello {
             min_version: 1,
-            max_version: 1,
+            max_version: PROTOCOL_VERSION,
             client_id: 7,
         }),
     );
@@ -485,7 +557,11 @@ fn fuzz_controller_with_mutated_frames() {
         for v in t.iter_mut() {
             *v += (rng.uniform() - 0.5) * 0.2;
         }
-        match rng.below(8) {
+        match rng.below(9) {
+            7 => Request::SetPreshapeOpening {
+                preshape: Preshape::Parallel,
+                opening: rng.uniform() * 1.6,
+            },
             0 => Request::MoveJoints {
                 target: t,
                 max_velocity: rng.uniform() * 2.0,
@@ -589,10 +665,14 @@ fn fuzz_controller_with_hostile_values() {
         for v in target.iter_mut() {
             *v = val(&mut rng, 7.0);
         }
-        let req = match rng.below(7) {
+        let req = match rng.below(8) {
             0 | 1 => Request::MoveJoints {
                 target,
                 max_velocity: val(&mut rng, 25.0),
+            },
+            6 => Request::SetPreshapeOpening {
+                preshape: Preshape::Cylindric,
+                opening: val(&mut rng, 4.0),
             },
             2 => Request::CloseHand {
                 force: val(&mut rng, 100.0),
@@ -604,7 +684,13 @@ fn fuzz_controller_with_hostile_values() {
             5 => Request::OpenHand,
             _ => Request::ClearFault,
         };
-        let _ = send(&mut c, &mut p, seq, req);
+        let r = send(&mut c, &mut p, seq, req);
+        if let Request::SetPreshapeOpening { opening, .. } = req {
+            let ok = opening.is_finite() && (lim.opening.0..=lim.opening.1).contains(&opening);
+            if !ok {
+                assert!(matches!(r, Response::Error(_)), "{opening} accepted: {r:?}");
+            }
+        }
         c.tick(c.now_us() + 1000 * rng.below(50) as u64);
         let s = c.state();
         for i in 0..DOF {

@@ -93,7 +93,7 @@ fn concurrent_clients_survive_hostile_connections() {
         0,
         &Request::Hello(Hello {
             min_version: 1,
-            max_version: 1,
+            max_version: PROTOCOL_VERSION,
             client_id: 99,
         }),
     );
@@ -216,7 +216,7 @@ fn replayed_frames_are_not_executed_twice() {
         0,
         &Request::Hello(Hello {
             min_version: 1,
-            max_version: 1,
+            max_version: PROTOCOL_VERSION,
             client_id: 42,
         }),
     ))

@@ -270,3 +270,59 @@ fn preshape_serde_names_and_limits() {
         DVec3::new(0.0, 0.0, sdh::ADAPTER_THICKNESS)
     );
 }
+
+/// The opened closing line: the standard opening is the preshape, every opening ends at the
+/// same closed hand, and a wider opening spreads the fingertips further from the palm axis by
+/// the closed form of the two-link finger (proximal at `-opening`, distal parallel to the
+/// approach: the tip moves out by the proximal length times the change in `sin(opening)`).
+#[test]
+fn wider_openings_spread_the_fingertips_and_close_to_the_same_hand() {
+    let h = Sdh::new().unwrap();
+    for p in Preshape::ALL {
+        let std = h.closing_joints_from(p, sdh::DEFAULT_OPENING, 0.0).unwrap();
+        assert_eq!(std, h.hand_joints(p));
+        assert_eq!(h.opened_joints(p, sdh::DEFAULT_OPENING), h.hand_joints(p));
+        for o in [0.0, 0.5, 1.0, sdh::MAX_OPENING] {
+            let a = h.closing_joints_from(p, o, 1.0).unwrap();
+            let c = h.closed_joints(p);
+            assert!(
+                a.iter()
+                    .zip(&c)
+                    .all(|(x, y)| x.0 == y.0 && (x.1 - y.1).abs() < 1e-12),
+                "opening {o}: {a:?} vs {c:?}"
+            );
+        }
+        let axis_distance = |o: f64| -> [f64; 3] {
+            let t = h.fingertips(&h.opened_joints(p, o)).unwrap();
+            t.map(|x| DVec3::new(x.x, x.y, 0.0).length())
+        };
+        let (a, b) = (
+            axis_distance(30f64.to_radians()),
+            axis_distance(60f64.to_radians()),
+        );
+        // Proximal link length: the distance between the proximal and distal joint axes.
+        let len = {
+            let u = h.urdf();
+            let j = u.joint("sdh_finger_13_joint").unwrap();
+            j.origin.t.length()
+        };
+        let want = len * (60f64.to_radians().sin() - 30f64.to_radians().sin());
+        for k in 0..3 {
+            assert!(
+                (b[k] - a[k] - want).abs() < 0.01,
+                "{p:?} finger {k}: {} -> {} (want +{want})",
+                a[k],
+                b[k]
+            );
+        }
+    }
+    assert!(h
+        .closing_joints_from(Preshape::Parallel, -0.1, 0.5)
+        .is_err());
+    assert!(h
+        .closing_joints_from(Preshape::Parallel, sdh::MAX_OPENING + 0.01, 0.5)
+        .is_err());
+    assert!(h
+        .closing_joints_from(Preshape::Parallel, f64::NAN, 0.5)
+        .is_err());
+}

@@ -105,6 +105,15 @@ pub const PALM_LINK: &str = "sdh_palm_link";
 pub const PRESHAPE_PROXIMAL: f64 = -core::f64::consts::FRAC_PI_6;
 /// Preshape distal flexion, radians (+30 degrees: distal links parallel to the approach axis).
 pub const PRESHAPE_DISTAL: f64 = core::f64::consts::FRAC_PI_6;
+/// Opening of the preshape, radians: how far the proximal links stand open before the hand
+/// closes (the proximal flexion is `-opening`, the distal `+opening`, so the distal links stay
+/// parallel to the approach axis). The standard opening is 30 degrees, the one the
+/// demonstrations, the learning and the fit use; the robot may open wider for a large object
+/// (see [`Sdh::closing_joints_from`]).
+pub const DEFAULT_OPENING: f64 = -PRESHAPE_PROXIMAL;
+/// Widest opening the robot side accepts, radians (80 degrees: the proximal joints' limit is
+/// 90).
+pub const MAX_OPENING: f64 = 80.0 * core::f64::consts::PI / 180.0;
 /// Closed proximal flexion, radians (both preshapes).
 pub const CLOSED_PROXIMAL: f64 = 0.0;
 /// Closed distal flexion of the parallel preshape, radians (25 degrees).
@@ -209,6 +218,17 @@ impl Preshape {
     }
 }
 
+/// Check a preshape opening (radians): finite and in `[0, MAX_OPENING]`.
+pub fn check_opening(opening: f64) -> Result<()> {
+    if opening.is_finite() && (0.0..=MAX_OPENING).contains(&opening) {
+        Ok(())
+    } else {
+        Err(Error::param(format!(
+            "hand opening must be in [0, {MAX_OPENING:.3}] rad, got {opening}"
+        )))
+    }
+}
+
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]
 pub struct Sdh {
@@ -301,6 +321,12 @@ impl Sdh {
         self.joints_with(preshape.knuckle(), PRESHAPE_PROXIMAL, PRESHAPE_DISTAL)
     }
 
+    /// Every SDH revolute joint at the preshape opened by `opening` radians
+    /// ([`DEFAULT_OPENING`] gives [`hand_joints`](Self::hand_joints)).
+    pub fn opened_joints(&self, preshape: Preshape, opening: f64) -> Vec<(&'static str, f64)> {
+        self.joints_with(preshape.knuckle(), -opening, opening)
+    }
+
     /// Every SDH revolute joint at the end of the closing motion of `preshape`.
     pub fn closed_joints(&self, preshape: Preshape) -> Vec<(&'static str, f64)> {
         self.joints_with(
@@ -313,16 +339,30 @@ impl Sdh {
     /// The closing motion: joints at `s` in `[0, 1]` (0 = preshape, 1 = closed), linear in
     /// joint space with the knuckle held.
     pub fn closing_joints(&self, preshape: Preshape, s: f64) -> Result<Vec<(&'static str, f64)>> {
+        self.closing_joints_from(preshape, DEFAULT_OPENING, s)
+    }
+
+    /// The closing motion from the preshape opened by `opening` radians (in
+    /// `[0, MAX_OPENING]`): proximal from `-opening` to [`CLOSED_PROXIMAL`], distal from
+    /// `opening` to the preshape's closed flexion, linear in `s`. A wider opening lets the
+    /// fingers pass around a larger object; the closed hand is the same.
+    pub fn closing_joints_from(
+        &self,
+        preshape: Preshape,
+        opening: f64,
+        s: f64,
+    ) -> Result<Vec<(&'static str, f64)>> {
         if !s.is_finite() || !(0.0..=1.0).contains(&s) {
             return Err(Error::param(format!(
                 "closing parameter s must be in [0, 1], got {s}"
             )));
         }
+        check_opening(opening)?;
         let lerp = |a: f64, b: f64| a + s * (b - a);
         Ok(self.joints_with(
             preshape.knuckle(),
-            lerp(PRESHAPE_PROXIMAL, CLOSED_PROXIMAL),
-            lerp(PRESHAPE_DISTAL, preshape.closed_distal()),
+            lerp(-opening, CLOSED_PROXIMAL),
+            lerp(opening, preshape.closed_distal()),
         ))
     }
 

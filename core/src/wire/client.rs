@@ -17,8 +17,8 @@
 //! ```
 
 use super::{
-    decode_payload, encode_frame, Ack, EncodeError, ErrorCode, Event, FrameDecoder, HandMotion,
-    Hello, Mode, Preshape, Request, Response, RobotState, Welcome, DOF, MAX_FRAME_LEN,
+    decode_payload, encode_frame, Ack, CommandKind, EncodeError, ErrorCode, Event, FrameDecoder,
+    HandMotion, Hello, Mode, Preshape, Request, Response, RobotState, Welcome, DOF, MAX_FRAME_LEN,
     MIN_PROTOCOL_VERSION, PROTOCOL_VERSION,
 };
 use std::fmt;
@@ -440,6 +440,29 @@ impl<L: Link> Client<L> {
     /// Set the hand preshape.
     pub fn set_preshape(&mut self, preshape: Preshape) -> Result<Ack, ClientError> {
         self.command(Request::SetPreshape(preshape), "SetPreshape")
+    }
+
+    /// Set the hand preshape with the fingers opened `opening` radians
+    /// ([`Request::SetPreshapeOpening`]). A robot that speaks only version 1 gets a plain
+    /// `SetPreshape` when `opening` is the standard 30 degrees, and the request is refused
+    /// here (nothing sent) otherwise.
+    pub fn set_preshape_opening(
+        &mut self,
+        preshape: Preshape,
+        opening: f64,
+    ) -> Result<Ack, ClientError> {
+        if self.version >= 2 {
+            return self.command(
+                Request::SetPreshapeOpening { preshape, opening },
+                "SetPreshapeOpening",
+            );
+        }
+        if (opening - crate::kinematics::sdh::DEFAULT_OPENING).abs() < 1e-9 {
+            return self.set_preshape(preshape);
+        }
+        Err(ClientError::Refused(ErrorCode::Unsupported {
+            command: CommandKind::SetPreshapeOpening,
+        }))
     }
 
     /// Close the hand with `force` newtons.

@@ -86,6 +86,10 @@ mod tests {
             Request::Stop,
             Request::Heartbeat,
             Request::ClearFault,
+            Request::SetPreshapeOpening {
+                preshape: Preshape::Parallel,
+                opening: 1.0,
+            },
         ];
         for (i, r) in reqs.iter().enumerate() {
             let (buf, n) = frame_of(r, i as u32 + 1);

@@ -1,4 +1,4 @@
-//! The messages of protocol version 1.
+//! The messages of protocol versions 1 and 2 (2 adds [`Request::SetPreshapeOpening`]).
 //!
 //! Every message is a plain `Copy` value with fixed-size fields (no strings, no vectors), so it
 //! encodes and decodes with postcard without a heap. Enums are encoded by variant index:
@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 /// The newest protocol version this build speaks.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 /// The oldest protocol version this build speaks.
 pub const MIN_PROTOCOL_VERSION: u8 = 1;
 /// Number of arm joints carried by the messages (KUKA LBR iiwa: 7).
@@ -76,6 +76,15 @@ pub enum Request {
     Heartbeat,
     /// Leave [`Mode::Fault`] after its cause has been dealt with.
     ClearFault,
+    /// Set the hand preshape with the fingers opened `opening` radians (proximal flexion
+    /// `-opening`, distal `+opening`; the hand must be open). [`Request::SetPreshape`] is this
+    /// with the standard 30 degrees. Protocol version 2 and later.
+    SetPreshapeOpening {
+        /// Knuckle preshape.
+        preshape: Preshape,
+        /// Finger opening, radians, in `[0, 80 degrees]`.
+        opening: f64,
+    },
 }
 
 /// The kind of a [`Request`], for acknowledgements and errors.
@@ -101,6 +110,8 @@ pub enum CommandKind {
     Heartbeat,
     /// [`Request::ClearFault`].
     ClearFault,
+    /// [`Request::SetPreshapeOpening`].
+    SetPreshapeOpening,
 }
 
 impl Request {
@@ -117,6 +128,15 @@ impl Request {
             Request::Stop => CommandKind::Stop,
             Request::Heartbeat => CommandKind::Heartbeat,
             Request::ClearFault => CommandKind::ClearFault,
+            Request::SetPreshapeOpening { .. } => CommandKind::SetPreshapeOpening,
+        }
+    }
+
+    /// The oldest protocol version that has this request.
+    pub fn since_version(&self) -> u8 {
+        match self {
+            Request::SetPreshapeOpening { .. } => 2,
+            _ => 1,
         }
     }
 }
@@ -244,6 +264,8 @@ pub enum Field {
     Force,
     /// `Lift.distance`.
     Distance,
+    /// `SetPreshapeOpening.opening`.
+    Opening,
 }
 
 /// Why the robot refused a request. Limits name the joint (0-based), the value and the bound.

@@ -102,7 +102,8 @@ impl Robot for StubRobot {
         // SAFETY: single-threaded main loop; the volatile write keeps the setpoint observable.
         unsafe { core::ptr::addr_of_mut!(SETPOINT_MAILBOX).write_volatile(*q) };
     }
-    fn set_preshape(&mut self, preshape: Preshape) {
+    fn set_preshape(&mut self, preshape: Preshape, _opening: f64) {
+        // The stub's instant hand has no finger opening to set.
         self.hand.preshape = preshape;
     }
     fn close_hand(&mut self, force: f64) {

@@ -22,7 +22,7 @@
 //! # Closing
 //!
 //! Each finger closes on its own along the SDH closing motion (joint-space line from the
-//! preshape, [`protograsp::kinematics::Sdh::closing_joints`]), the object held in place:
+//! preshape opened by the commanded opening, [`protograsp::kinematics::Sdh::closing_joints_from`]), the object held in place:
 //! quasi-static, the object does not move until every finger has stalled. The closure `s`
 //! steps by 1 / [`CLOSING_STEPS`] until the finger's proximal or distal box touches the object
 //! or enters the table, then the first touching closure is refined by [`BISECTIONS`]
@@ -36,7 +36,7 @@ use glam::DVec3;
 use protograsp::geometry::{Obb, Pose};
 use protograsp::kinematics::sdh::{
     self, Preshape, Sdh, CLOSED_PROXIMAL, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX,
-    PRESHAPE_DISTAL, PRESHAPE_PROXIMAL, PROXIMAL_MESH_BOX,
+    PROXIMAL_MESH_BOX,
 };
 use protograsp::spatial::SpatialGrid;
 use protograsp::TriMesh;
@@ -233,13 +233,16 @@ pub fn in_table(b: &Obb) -> bool {
 }
 
 /// Closure parameters of the three fingers to joint values: the knuckle and, per finger, the
-/// proximal and distal flexion on the closing line of `preshape` (knuckle overridden by
-/// `knuckle`).
-pub fn hand_joints(preshape: Preshape, knuckle: f64, s: [f64; 3]) -> Vec<(&'static str, f64)> {
-    let prox =
-        |s: f64| PRESHAPE_PROXIMAL + s.clamp(0.0, 1.0) * (CLOSED_PROXIMAL - PRESHAPE_PROXIMAL);
-    let dist =
-        |s: f64| PRESHAPE_DISTAL + s.clamp(0.0, 1.0) * (preshape.closed_distal() - PRESHAPE_DISTAL);
+/// proximal and distal flexion on the closing line of `preshape` opened `opening` radians
+/// ([`Sdh::closing_joints_from`]; knuckle overridden by `knuckle`).
+pub fn hand_joints(
+    preshape: Preshape,
+    knuckle: f64,
+    s: [f64; 3],
+    opening: f64,
+) -> Vec<(&'static str, f64)> {
+    let prox = |s: f64| -opening + s.clamp(0.0, 1.0) * (CLOSED_PROXIMAL + opening);
+    let dist = |s: f64| opening + s.clamp(0.0, 1.0) * (preshape.closed_distal() - opening);
     vec![
         (sdh::JOINTS[0], knuckle),
         ("sdh_finger_12_joint", prox(s[0])),
@@ -323,6 +326,8 @@ pub struct Closing {
     pub wrist: Pose,
     /// Preshape.
     pub preshape: Preshape,
+    /// Finger opening the hand closed from, radians.
+    pub opening: f64,
     /// Finger 1, finger 2, thumb.
     pub fingers: [FingerClosing; 3],
     /// The hand's boxes at the stall closures (palm first, base frame).
@@ -366,12 +371,13 @@ fn finger_blocked(
     sdh: &Sdh,
     wrist: &Pose,
     preshape: Preshape,
+    opening: f64,
     k: usize,
     s: f64,
 ) -> Result<Option<Stall>, String> {
     let mut ss = [0.0; 3];
     ss[k] = s;
-    let boxes = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), ss))?;
+    let boxes = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), ss, opening))?;
     let mut table = false;
     for i in [3 * k + 2, 3 * k + 3] {
         let b = boxes[i].transformed(wrist);
@@ -452,14 +458,17 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
     })
 }
 
-/// Close every finger of `preshape` at wrist pose `wrist` on `obj` (module docs).
+/// Close every finger of `preshape`, opened `opening` radians, at wrist pose `wrist` on `obj`
+/// (module docs).
 #[allow(clippy::needless_range_loop)]
 pub fn close_hand(
     obj: &ObjectModel,
     sdh: &Sdh,
     wrist: &Pose,
     preshape: Preshape,
+    opening: f64,
 ) -> Result<Closing, String> {
+    protograsp::kinematics::sdh::check_opening(opening).map_err(|e| e.to_string())?;
     let mut fingers: Vec<FingerClosing> = Vec::with_capacity(3);
     let mut stall_s = [1.0; 3];
     for k in 0..3 {
@@ -467,13 +476,13 @@ pub fn close_hand(
         let mut prev = 0.0;
         for step in 0..=CLOSING_STEPS {
             let s = step as f64 / CLOSING_STEPS as f64;
-            if let Some(st) = finger_blocked(obj, sdh, wrist, preshape, k, s)? {
+            if let Some(st) = finger_blocked(obj, sdh, wrist, preshape, opening, k, s)? {
                 let (mut lo, mut hi) = (prev, s);
                 let mut what = st;
                 if step > 0 {
                     for _ in 0..BISECTIONS {
                         let mid = 0.5 * (lo + hi);
-                        match finger_blocked(obj, sdh, wrist, preshape, k, mid)? {
+                        match finger_blocked(obj, sdh, wrist, preshape, opening, k, mid)? {
                             Some(w) => {
                                 hi = mid;
                                 what = w;
@@ -495,7 +504,10 @@ pub fn close_hand(
             patches: Vec::new(),
         });
     }
-    let local = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), stall_s))?;
+    let local = hand_boxes(
+        sdh,
+        &hand_joints(preshape, preshape.knuckle(), stall_s, opening),
+    )?;
     let mut boxes = local;
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
@@ -517,6 +529,7 @@ pub fn close_hand(
     Ok(Closing {
         wrist: *wrist,
         preshape,
+        opening,
         fingers,
         boxes,
     })
