@@ -1375,6 +1375,13 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("velocity limit"), "{e}");
+        // The finger opening (protocol 2): out of range is refused by name, in range is set.
+        let mut c = connect(&Address::parse(&addr).unwrap(), &conn).unwrap();
+        let e = c.set_preshape_opening(Preshape::Parallel, 1.6).unwrap_err();
+        let m = client_error(e, &addr, "SetPreshapeOpening").to_string();
+        assert!(m.contains("finger opening (rad) 1.6 is outside"), "{m}");
+        c.set_preshape_opening(Preshape::Cylindric, 1.0).unwrap();
+        assert_eq!(c.state().unwrap().hand.preshape, Preshape::Cylindric);
         sim.shutdown();
     }
 

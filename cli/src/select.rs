@@ -24,6 +24,12 @@
 //! 4. **Closing and statics**: the fingers close on the perceived object and the same
 //!    friction-cone statics the simulator uses ([`firmware_sim::host::judge`]) classify the
 //!    grasp as firm, loose or failure under the priors.
+//! 5. **Opening**: steps 2-4 run with the fingers opened 30 degrees (the demonstrations'
+//!    preshape), then 45, 60 and 75 ([`OPENINGS`]) until one previews firm; the best of them
+//!    ([`Preview::rank`]) is the candidate's preview, and the execution sends its opening with
+//!    the preshape (protocol 2, `SetPreshapeOpening`). A wider opening lets the fingers pass
+//!    around an object larger than the training objects, the paper's kettle case (Sec. IV-B),
+//!    without scaling the prototype: the closed hand is the same.
 //!
 //! Of the candidates previewed firm or loose, the one with the least open-hand volume in space
 //! the camera could not see ([`Preview::unseen`], in steps of [`UNSEEN_STEP`]: the perceived
@@ -35,6 +41,10 @@
 //!
 //! `grasp` and `evaluate` anneal [`CANDIDATE_CHAINS`] chains per prototype ([`candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
+//! When none of them previews as holding, [`choose_or_widen`] fits the dictionary again with
+//! its fingers at [`WIDE_OPENING`] (the fit then keeps those wider fingers out of the
+//! snapshot, which finds poses around a large object that the standard fingers would go
+//! through) and chooses among those candidates the same way.
 
 use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
 use firmware_sim::host::judge::{JudgeParams, PhysicsJudge};

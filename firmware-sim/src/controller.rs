@@ -5,8 +5,8 @@
 //!
 //! | mode | entered by | accepts (besides `GetState`, `Heartbeat`, `Stop`, `ClearFault`) |
 //! |---|---|---|
-//! | `Idle` | start, end of a move or `Stop` with the hand open, `OpenHand`, `ClearFault` | `MoveJoints`, `SetPreshape`, `CloseHand`, `OpenHand`, `Lift` |
-//! | `Moving` | `MoveJoints`, `Lift` | `MoveJoints` (re-target, same session), `SetPreshape` (hand open) |
+//! | `Idle` | start, end of a move or `Stop` with the hand open, `OpenHand`, `ClearFault` | `MoveJoints`, `SetPreshape`, `SetPreshapeOpening` (0-80 degrees), `CloseHand`, `OpenHand`, `Lift` |
+//! | `Moving` | `MoveJoints`, `Lift` | `MoveJoints` (re-target, same session), `SetPreshape`, `SetPreshapeOpening` (hand open) |
 //! | `Grasping` | `CloseHand` | `OpenHand` |
 //! | `Holding` | fingers stalled or fully closed, end of a move or `Stop` with the hand closed | `MoveJoints`, `OpenHand`, `Lift` |
 //! | `Fault` | watchdog, hardware fault | `ClearFault` only |

@@ -6,6 +6,10 @@
 //! * **Messages** ([`Request`], [`Response`]): postcard-encoded, fixed-size, `Copy`, no heap.
 //!   Version negotiation by [`Hello`] / [`Welcome`]; typed acknowledgements ([`Ack`]) and
 //!   errors ([`ErrorCode`]) that name the violated limit (joint index, value, bound).
+//!   Version 2 adds [`Request::SetPreshapeOpening`] (the preshape with the fingers opened
+//!   wider than the standard 30 degrees); in a version-1 session that request is
+//!   [`ErrorCode::Malformed`], and the client falls back to `SetPreshape` when the opening is
+//!   the standard one.
 //! * **Frames** ([`encode_frame`], [`FrameDecoder`]): `COBS(version u8 | seq u32 LE | payload |
 //!   CRC-32 LE) 0x00`, at most [`MAX_FRAME_LEN`] = 256 bytes on the wire. The streaming decoder
 //!   takes arbitrary chunks, resynchronises on the next `0x00` after garbage, rejects oversize
