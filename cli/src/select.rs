@@ -436,19 +436,18 @@ impl<'a> Previewer<'a> {
     /// ([`Preview::rank`]; ties keep the narrower opening). The narrowest opening that previews
     /// firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
-        let mut best: Option<Preview> = None;
-        for opening in OPENINGS {
-            let p = self.preview_at(plan, start, &ExecOptions { opening, ..*exec });
-            let firm = p.outcome == GraspOutcome::Firm;
-            if best.as_ref().is_none_or(|b| p.rank() > b.rank()) {
-                best = Some(p);
-            }
-            if firm {
+        let at = |opening: f64| self.preview_at(plan, start, &ExecOptions { opening, ..*exec });
+        let mut best = at(OPENINGS[0]);
+        for &opening in &OPENINGS[1..] {
+            if best.outcome == GraspOutcome::Firm {
                 break;
             }
+            let p = at(opening);
+            if p.rank() > best.rank() {
+                best = p;
+            }
         }
-        // OPENINGS is not empty.
-        best.unwrap_or_else(|| self.preview_at(plan, start, exec))
+        best
     }
 
     /// Preview `plan` from joints `start` with the opening of `exec` (module docs, steps 2-4).

@@ -149,6 +149,22 @@ fn ack(command: CommandKind, mode: Mode, eta_us: u64) -> Response {
     })
 }
 
+/// `value` finite and in `[lo, hi]`, or the error naming `field`.
+fn in_range(field: Field, value: f64, (lo, hi): (f64, f64)) -> Result<(), ErrorCode> {
+    if !value.is_finite() {
+        return Err(ErrorCode::NonFinite { field });
+    }
+    if !(lo..=hi).contains(&value) {
+        return Err(ErrorCode::OutOfRange {
+            field,
+            value,
+            min: lo,
+            max: hi,
+        });
+    }
+    Ok(())
+}
+
 fn err(code: ErrorCode) -> Response {
     Response::Error(code)
 }
@@ -497,36 +513,14 @@ impl<R: Robot> Controller<R> {
             }
             Request::SetPreshape(p) => self.set_preshape(kind, p, DEFAULT_OPENING),
             Request::SetPreshapeOpening { preshape, opening } => {
-                let (lo, hi) = self.cfg.limits.opening;
-                if !opening.is_finite() {
-                    return err(ErrorCode::NonFinite {
-                        field: Field::Opening,
-                    });
-                }
-                if !(lo..=hi).contains(&opening) {
-                    return err(ErrorCode::OutOfRange {
-                        field: Field::Opening,
-                        value: opening,
-                        min: lo,
-                        max: hi,
-                    });
+                if let Err(code) = in_range(Field::Opening, opening, self.cfg.limits.opening) {
+                    return err(code);
                 }
                 self.set_preshape(kind, preshape, opening)
             }
             Request::CloseHand { force } => {
-                let (lo, hi) = self.cfg.limits.force;
-                if !force.is_finite() {
-                    return err(ErrorCode::NonFinite {
-                        field: Field::Force,
-                    });
-                }
-                if !(lo..=hi).contains(&force) {
-                    return err(ErrorCode::OutOfRange {
-                        field: Field::Force,
-                        value: force,
-                        min: lo,
-                        max: hi,
-                    });
+                if let Err(code) = in_range(Field::Force, force, self.cfg.limits.force) {
+                    return err(code);
                 }
                 if self.mode != Mode::Idle {
                     return err(ErrorCode::InvalidState {
