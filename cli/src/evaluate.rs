@@ -448,15 +448,9 @@ fn run_scene(
                     p.reason
                 ));
             }
-            match pick {
-                Some(i) => {
-                    exec.opening = previews[i].opening;
-                    let mut plan = previews[i].plan.clone();
-                    crate::select::set_opening(&mut plan, exec.opening)?;
-                    plan
-                }
-                None => plans[0].clone(),
-            }
+            let (plan, opening) = crate::select::executed_plan(&previews, pick, &plans)?;
+            exec.opening = opening;
+            plan
         }
     };
     let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())

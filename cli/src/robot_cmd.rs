@@ -1231,11 +1231,8 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         &crate::select::Priors::default(),
         &protograsp::progress::Silent,
     )?;
-    let mut plan = pick.map_or_else(|| plans[0].clone(), |i| previews[i].plan.clone());
-    if let Some(i) = pick {
-        exec.opening = previews[i].opening;
-        crate::select::set_opening(&mut plan, exec.opening)?;
-    }
+    let (plan, opening) = crate::select::executed_plan(&previews, pick, &plans)?;
+    exec.opening = opening;
     let preview = pick.map(|i| {
         serde_json::json!({
             "candidates": previews.len(),

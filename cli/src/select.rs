@@ -101,7 +101,7 @@ pub const MAX_PREVIEWS: usize = 48;
 /// the demonstrations, then wider (45, 60, 75) so the fingers can pass around an object larger
 /// than the training objects (the paper's Sec. IV-B: a kettle a can-sized prototype matched).
 pub const OPENINGS: [f64; 4] = [
-    30.0 * core::f64::consts::PI / 180.0,
+    protograsp::kinematics::sdh::DEFAULT_OPENING,
     45.0 * core::f64::consts::PI / 180.0,
     60.0 * core::f64::consts::PI / 180.0,
     75.0 * core::f64::consts::PI / 180.0,
@@ -206,7 +206,7 @@ pub fn candidate_params(seed: u64) -> protograsp::fit::FitParams {
     p
 }
 
-/// The opening of the second candidate fit ([`candidates`]), radians (60 degrees).
+/// The opening of the fallback fit ([`choose_or_widen`]), radians (60 degrees).
 pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
 
 /// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
@@ -242,8 +242,8 @@ pub fn candidates(
     Ok((report, plans, scene))
 }
 
-/// [`choose`] among `plans` (the standard fit of `dict` to `scene`); when none previews as
-/// holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
+/// [`Previewer::choose`] among `plans` (the standard fit of `dict` to `scene`); when none
+/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
 /// choose among those too. The wide fit finds poses around objects larger than the training
 /// objects, where the standard fingers would go through the visible surface; it is the
 /// fallback, not the rule, because the demonstrations were made at the standard opening.
@@ -259,7 +259,8 @@ pub fn choose_or_widen(
     priors: &Priors,
     progress: &dyn protograsp::progress::Progress,
 ) -> Result<(Vec<Preview>, Option<usize>), Error> {
-    let (mut previews, pick) = choose(scene, check, plans, start, exec, priors)?;
+    let pv = Previewer::new(scene, check, priors)?;
+    let (mut previews, pick) = pv.choose(plans, start, exec);
     let holds = |pv: &[Preview], i: Option<usize>| {
         i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
     };
@@ -273,7 +274,7 @@ pub fn choose_or_widen(
         &candidate_params(exec.seed),
         progress,
     )?;
-    let (more, wide_pick) = choose(scene, check, &wide.plans()?, start, exec, priors)?;
+    let (more, wide_pick) = pv.choose(&wide.plans()?, start, exec);
     if !holds(&more, wide_pick) {
         return Ok((previews, pick));
     }
@@ -282,15 +283,27 @@ pub fn choose_or_widen(
     Ok((previews, wide_pick.map(|i| n + i)))
 }
 
-/// Set `plan`'s hand joints to its preshape opened `opening` radians (what the robot is told).
-pub fn set_opening(plan: &mut GraspPlan, opening: f64) -> Result<(), Error> {
-    let sdh = Sdh::new()?;
-    plan.hand_joints = sdh
-        .opened_joints(plan.preshape, opening)
+/// What to execute after [`choose_or_widen`]: the picked preview's plan with its hand joints at
+/// the preview's opening (what the robot is told), and that opening; without a pick, the
+/// best-scoring plan at the standard opening. `plans` must not be empty.
+pub fn executed_plan(
+    previews: &[Preview],
+    pick: Option<usize>,
+    plans: &[GraspPlan],
+) -> Result<(GraspPlan, f64), Error> {
+    let Some(p) = pick.and_then(|i| previews.get(i)) else {
+        let plan = plans
+            .first()
+            .ok_or_else(|| Error::new(ErrorKind::Empty, "no grasp planned"))?;
+        return Ok((plan.clone(), protograsp::kinematics::sdh::DEFAULT_OPENING));
+    };
+    let mut plan = p.plan.clone();
+    plan.hand_joints = Sdh::new()?
+        .opened_joints(plan.preshape, p.opening)
         .into_iter()
         .map(|(n, q)| (n.to_string(), q))
         .collect();
-    Ok(())
+    Ok((plan, p.opening))
 }
 
 /// What the motion planner checks the open hand's path against, in the preview and in the
@@ -606,23 +619,28 @@ impl<'a> Previewer<'a> {
     }
 }
 
-/// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
-/// execute (module docs), or None when `plans` is empty. `check` is [`path_check`] of
-/// `scene`, the one the execution uses too.
-pub fn choose(
-    scene: &Scene,
-    check: &SceneCheck,
-    plans: &[GraspPlan],
-    start: &[f64; DOF],
-    exec: &ExecOptions,
-    priors: &Priors,
-) -> Result<(Vec<Preview>, Option<usize>), Error> {
-    let pv = Previewer::new(scene, check, priors)?;
-    let out: Vec<Preview> = plans
-        .iter()
-        .take(MAX_PREVIEWS)
-        .map(|p| pv.preview(p, start, exec))
-        .collect();
+impl Previewer<'_> {
+    /// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
+    /// execute (module docs), or None when `plans` is empty. The perceived objects are the
+    /// ones [`Previewer::new`] built, so several lists of plans can be previewed on them.
+    pub fn choose(
+        &self,
+        plans: &[GraspPlan],
+        start: &[f64; DOF],
+        exec: &ExecOptions,
+    ) -> (Vec<Preview>, Option<usize>) {
+        let out: Vec<Preview> = plans
+            .iter()
+            .take(MAX_PREVIEWS)
+            .map(|p| self.preview(p, start, exec))
+            .collect();
+        let pick = pick(&out);
+        (out, pick)
+    }
+}
+
+/// The preview to execute among `out` (module docs).
+fn pick(out: &[Preview]) -> Option<usize> {
     // Among the grasps that preview as holding: the least hand volume in unseen space (in
     // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
     // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
@@ -649,11 +667,10 @@ pub fn choose(
             _ => Some((i, mu)),
         })
         .map(|(i, _)| i);
-    let pick = holding
+    holding
         .or(least_friction)
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
-        .or(if out.is_empty() { None } else { Some(0) });
-    Ok((out, pick))
+        .or(if out.is_empty() { None } else { Some(0) })
 }
 
 #[cfg(test)]
@@ -811,8 +828,9 @@ mod tests {
         let start = crate::evaluate::ready_joints().unwrap();
         let exec = ExecOptions::default();
         let check = path_check(&scene).unwrap();
-        let (previews, pick) =
-            choose(&scene, &check, &plans, &start, &exec, &Priors::default()).unwrap();
+        let (previews, pick) = Previewer::new(&scene, &check, &Priors::default())
+            .unwrap()
+            .choose(&plans, &start, &exec);
         let i = pick.unwrap();
         let chosen = &previews[i];
         assert_eq!(chosen.outcome, GraspOutcome::Firm, "{}", chosen.reason);

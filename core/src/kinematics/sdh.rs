@@ -229,6 +229,17 @@ pub fn check_opening(opening: f64) -> Result<()> {
     }
 }
 
+/// Proximal and distal flexion (radians) at closure `s` (clamped to `[0, 1]`) of the closing
+/// motion of `preshape` from the fingers opened `opening` radians: proximal from `-opening` to
+/// [`CLOSED_PROXIMAL`], distal from `opening` to the preshape's closed flexion, linear in `s`.
+pub fn closing_flexion(preshape: Preshape, opening: f64, s: f64) -> (f64, f64) {
+    let s = s.clamp(0.0, 1.0);
+    (
+        -opening + s * (CLOSED_PROXIMAL + opening),
+        opening + s * (preshape.closed_distal() - opening),
+    )
+}
+
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]
 pub struct Sdh {
@@ -358,12 +369,8 @@ impl Sdh {
             )));
         }
         check_opening(opening)?;
-        let lerp = |a: f64, b: f64| a + s * (b - a);
-        Ok(self.joints_with(
-            preshape.knuckle(),
-            lerp(-opening, CLOSED_PROXIMAL),
-            lerp(opening, preshape.closed_distal()),
-        ))
+        let (proximal, distal) = closing_flexion(preshape, opening, s);
+        Ok(self.joints_with(preshape.knuckle(), proximal, distal))
     }
 
     /// Check joint positions against the URDF limits; the error names the joint and the limit.

@@ -35,8 +35,7 @@ use super::statics::Contact;
 use glam::DVec3;
 use protograsp::geometry::{Obb, Pose};
 use protograsp::kinematics::sdh::{
-    self, Preshape, Sdh, CLOSED_PROXIMAL, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX,
-    PROXIMAL_MESH_BOX,
+    self, Preshape, Sdh, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX, PROXIMAL_MESH_BOX,
 };
 use protograsp::spatial::SpatialGrid;
 use protograsp::TriMesh;
@@ -241,16 +240,15 @@ pub fn hand_joints(
     s: [f64; 3],
     opening: f64,
 ) -> Vec<(&'static str, f64)> {
-    let prox = |s: f64| -opening + s.clamp(0.0, 1.0) * (CLOSED_PROXIMAL + opening);
-    let dist = |s: f64| opening + s.clamp(0.0, 1.0) * (preshape.closed_distal() - opening);
+    let [f1, f2, th] = s.map(|s| sdh::closing_flexion(preshape, opening, s));
     vec![
         (sdh::JOINTS[0], knuckle),
-        ("sdh_finger_12_joint", prox(s[0])),
-        ("sdh_finger_13_joint", dist(s[0])),
-        ("sdh_finger_22_joint", prox(s[1])),
-        ("sdh_finger_23_joint", dist(s[1])),
-        ("sdh_thumb_2_joint", prox(s[2])),
-        ("sdh_thumb_3_joint", dist(s[2])),
+        ("sdh_finger_12_joint", f1.0),
+        ("sdh_finger_13_joint", f1.1),
+        ("sdh_finger_22_joint", f2.0),
+        ("sdh_finger_23_joint", f2.1),
+        ("sdh_thumb_2_joint", th.0),
+        ("sdh_thumb_3_joint", th.1),
     ]
 }
 
