@@ -54,12 +54,14 @@ pub const USAGE: &str =
     "usage: firmware-sim [--listen ADDR:PORT] [--allow-remote] [--serial [DEVICE]]
                     [--watchdog-ms MS]
                     [--object MESH --object-pose tx,ty,tz,qw,qx,qy,qz --mass KG --friction MU]
-       firmware-sim bench [--round-trips N] [--garbage-mib N]
+       firmware-sim bench [--round-trips N] [--garbage-mib N] [--robot tcp://ADDR:PORT]
 
 Serves the protograsp command layer from a simulated KUKA iiwa 7 + Schunk SDH.
 --listen      TCP address (default 127.0.0.1:0 when no --serial; port 0 picks one).
               Prints `listening on ADDR:PORT` as the first line of stdout.
---serial      without DEVICE: create a pseudo-terminal and print `serial on /dev/pts/N`.";
+--serial      without DEVICE: create a pseudo-terminal and print `serial on /dev/pts/N`.
+bench --robot time GetState round trips to a robot already listening there (e.g. the
+              firmware image in QEMU: scripts/run-firmware) instead of the simulator.";
 
 fn parse_f64s(s: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();

@@ -66,6 +66,9 @@ mod board {
     /// and APB1's timers (no PLL, all prescalers 1).
     #[cfg(not(feature = "board-netduinoplus2"))]
     pub const TIMER_HZ: u32 = 16_000_000;
+    /// Core clock (SysTick's, which only wakes the idle loop), Hz.
+    #[cfg(not(feature = "board-netduinoplus2"))]
+    pub const CORE_HZ: u32 = 16_000_000;
     /// APB1 clock (USART2's kernel clock), Hz.
     #[cfg(not(feature = "board-netduinoplus2"))]
     pub const APB1_HZ: u32 = 16_000_000;
@@ -75,6 +78,9 @@ mod board {
     /// against wall clock in firmware-sim/README.md.
     #[cfg(feature = "board-netduinoplus2")]
     pub const TIMER_HZ: u32 = 1_000_000_000;
+    /// The core clock QEMU gives the machine (168 MHz), Hz.
+    #[cfg(feature = "board-netduinoplus2")]
+    pub const CORE_HZ: u32 = 168_000_000;
     /// APB1 at HCLK / 4, as on a real 168 MHz F405 (QEMU ignores the baud rate).
     #[cfg(feature = "board-netduinoplus2")]
     pub const APB1_HZ: u32 = 42_000_000;
@@ -128,6 +134,7 @@ mod uart {
     const CR1_UE: u32 = 1 << 13;
     const CR1_TE: u32 = 1 << 3;
     const CR1_RE: u32 = 1 << 2;
+    const CR1_RXNEIE: u32 = 1 << 5;
 
     /// Clock the USART and its pins, route PA2/PA3 to it (alternate function 7), set 8N1 at
     /// [`super::board::BAUD`] and enable the transmitter and receiver.
@@ -145,8 +152,16 @@ mod uart {
             // bits), i.e. the divisor rounded to the nearest integer.
             let brr = (super::board::APB1_HZ + super::board::BAUD / 2) / super::board::BAUD;
             BRR.write_volatile(brr);
-            CR1.write_volatile(CR1_UE | CR1_TE | CR1_RE);
+            // RXNEIE: a received byte pends USART2's interrupt, which wakes [`super::idle`]
+            // (interrupts stay masked; nothing is handled in interrupt context).
+            CR1.write_volatile(CR1_UE | CR1_TE | CR1_RE | CR1_RXNEIE);
         }
+    }
+
+    /// Whether a received byte waits.
+    pub fn rx_ready() -> bool {
+        // SAFETY: as above.
+        unsafe { SR.read_volatile() & RXNE != 0 }
     }
 
     /// Read the bytes waiting (at most `buf.len()`).
@@ -174,6 +189,44 @@ mod uart {
     }
 }
 
+/// Sleep (WFI) until a byte arrives or the next millisecond's SysTick: a polling loop would
+/// keep the core busy, and under QEMU would take the host CPU from the emulator's I/O thread
+/// that feeds the UART. Interrupts are masked (PRIMASK), so a pending USART2 interrupt or
+/// SysTick only wakes the core; both are un-pended here before sleeping.
+fn idle() {
+    const NVIC_ICPR1: *mut u32 = 0xE000_E284 as *mut u32;
+    const SCB_ICSR: *mut u32 = 0xE000_ED04 as *mut u32;
+    const PENDSTCLR: u32 = 1 << 25;
+    // SAFETY: architecturally defined NVIC / SCB registers; WFI has no memory effects.
+    unsafe {
+        NVIC_ICPR1.write_volatile(1 << (USART2_IRQ - 32));
+        SCB_ICSR.write_volatile(PENDSTCLR);
+        // A byte that arrived before the un-pend would not wake us: look first.
+        if !uart::rx_ready() {
+            core::arch::asm!("wfi", options(nomem, nostack, preserves_flags));
+        }
+    }
+}
+
+/// USART2's interrupt number on the STM32F401 / F405.
+const USART2_IRQ: u32 = 38;
+
+/// Mask interrupts, let USART2's and SysTick's pend (to wake [`idle`]), SysTick every 1 ms.
+fn init_wakeups() {
+    const NVIC_ISER1: *mut u32 = 0xE000_E104 as *mut u32;
+    const SYST_CSR: *mut u32 = 0xE000_E010 as *mut u32;
+    const SYST_RVR: *mut u32 = 0xE000_E014 as *mut u32;
+    const SYST_CVR: *mut u32 = 0xE000_E018 as *mut u32;
+    // SAFETY: architecturally defined registers; PRIMASK keeps every handler from running.
+    unsafe {
+        core::arch::asm!("cpsid i", options(nomem, nostack, preserves_flags));
+        NVIC_ISER1.write_volatile(1 << (USART2_IRQ - 32));
+        SYST_RVR.write_volatile(board::CORE_HZ / 1000 - 1);
+        SYST_CVR.write_volatile(0);
+        SYST_CSR.write_volatile(0b111); // enable, pend on wrap, processor clock
+    }
+}
+
 /// The arm's joints at boot: elbow bent, flange pointing down (firmware-sim's `HOME`).
 const HOME: [f64; 7] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
 
@@ -187,6 +240,7 @@ static mut STATE: MaybeUninit<(Controller<Hardware>, Port)> = MaybeUninit::unini
 #[entry]
 fn main() -> ! {
     clock::init();
+    init_wakeups();
     uart::init();
     let robot: Hardware = SimRobot::new(HOME);
     // The controller and the link state live in a static (not on the stack), so the image's
@@ -210,5 +264,8 @@ fn main() -> ! {
         ctl.tick(us_hi + u64::from(us));
         let n = uart::read(&mut rx);
         port.receive(ctl, &rx[..n], uart::write);
+        if n == 0 {
+            idle();
+        }
     }
 }

@@ -171,19 +171,55 @@ pub fn scan_rate(data: &[u8], reps: usize) -> f64 {
     data.len() as f64 / best / 1e6
 }
 
+/// `n` GetState round trips, one by one, to a robot already listening at `addr` (e.g. the
+/// firmware image in QEMU, `scripts/run-firmware`), after `n / 10` warm-up requests: the
+/// sorted round-trip times.
+pub fn round_trip_to(addr: &str, n: usize) -> Result<Vec<Duration>, String> {
+    let cfg = ClientConfig {
+        timeout: Duration::from_secs(2),
+        ..ClientConfig::default()
+    };
+    let mut c = Client::connect_tcp(addr, cfg).map_err(|e| format!("{addr}: {e}"))?;
+    for _ in 0..n / 10 {
+        c.state().map_err(|e| e.to_string())?;
+    }
+    let mut times = Vec::with_capacity(n);
+    for _ in 0..n {
+        let t = Instant::now();
+        black_box(c.state().map_err(|e| e.to_string())?);
+        times.push(t.elapsed());
+    }
+    times.sort();
+    Ok(times)
+}
+
 /// Run the benchmarks and print the figures.
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut n = 10_000usize;
     let mut mib = 64usize;
+    let mut robot = None;
     let mut i = 0;
     while i < args.len() {
         let v = args.get(i + 1).and_then(|v| v.parse::<usize>().ok());
         match (args[i].as_str(), v) {
             ("--round-trips", Some(v)) if v > 0 => n = v,
             ("--garbage-mib", Some(v)) if v > 0 => mib = v,
+            ("--robot", _) if i + 1 < args.len() => robot = Some(args[i + 1].clone()),
             (a, _) => return Err(format!("bench: bad argument {a:?}\n{}", super::USAGE)),
         }
         i += 2;
+    }
+    if let Some(addr) = robot {
+        let addr = addr.strip_prefix("tcp://").unwrap_or(&addr);
+        let t = round_trip_to(addr, n)?;
+        println!(
+            "round trip GetState to {addr} over TCP ({n} requests): median {:.1} us, p99 {:.1} us, min {:.1} us, max {:.1} us",
+            us(percentile(&t, 0.5)),
+            us(percentile(&t, 0.99)),
+            us(t[0]),
+            us(t[t.len() - 1])
+        );
+        return Ok(());
     }
     println!("firmware-sim bench ({} round trips, {mib} MiB garbage)", n);
     let rt = round_trip(n)?;
