@@ -2,10 +2,10 @@
 
 use crate::progress::Bar;
 use protograsp::dictionary::Dictionary;
-use protograsp::fit::{align as core_align, fit_snapshot, FitParams, SnapshotView};
+use protograsp::fit::{align_snapshot, fit_snapshot, FitParams};
 use protograsp::io::{read_cloud_file, read_geometry_file, write_cloud_file, Geometry};
 use protograsp::render::{render as core_render, Camera, Intrinsics, Placed, RenderOptions, Table};
-use protograsp::snapshot::{prepare, PrepareParams};
+use protograsp::snapshot::CameraPlacement;
 use protograsp::{Error, ErrorKind, Pose};
 use std::path::Path;
 use std::time::Instant;
@@ -25,6 +25,16 @@ pub fn parse_pose(s: &str, what: &str) -> Result<Pose, Error> {
         )));
     }
     Pose::try_from_parts([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]]).map_err(|e| e.context(what))
+}
+
+/// The camera placement as a `--camera-pose` value and its height and tilt over the table.
+fn placement_line(c: &CameraPlacement) -> String {
+    let q = c.pose.quaternion_wxyz();
+    format!(
+        "camera pose {} --camera-pose {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5} ({:.3} m above the table, optical axis {:.1} deg below it)",
+        if c.estimated { "estimated (none given):" } else { "given:" },
+        c.pose.t.x, c.pose.t.y, c.pose.t.z, q[0], q[1], q[2], q[3], c.height, c.tilt_deg
+    )
 }
 
 fn read_dict(path: &Path) -> Result<Dictionary, Error> {
@@ -80,19 +90,16 @@ pub fn fit(
         v["seconds"] = serde_json::json!(secs);
         v["camera_pose"] = serde_json::to_value(scene.camera_pose).unwrap_or_default();
         v["camera_pose_estimated"] = serde_json::json!(scene.camera_pose_estimated);
+        v["camera"] = serde_json::to_value(scene.camera_placement()).unwrap_or_default();
         println!("{v}");
     } else {
         eprintln!(
-            "scene: {} points, {} above the table in {} objects, camera pose {}",
+            "scene: {} points, {} above the table in {} objects",
             scene.points.len(),
             report.scene.object_points,
             scene.objects.len(),
-            if scene.camera_pose_estimated {
-                "placed by default (none given)"
-            } else {
-                "given"
-            }
         );
+        eprintln!("{}", placement_line(&scene.camera_placement()));
         for p in &report.prototypes {
             match p.score {
                 Some(s) => println!("prototype #{} {:9} score {s:.3}", p.prototype, p.preshape.name()),
@@ -158,29 +165,21 @@ pub fn align(
     };
     let cloud = read_cloud_file(snapshot)?;
     let camera = camera.map(|c| parse_pose(c, "--camera-pose")).transpose()?;
-    // Align in the snapshot's own coordinates: the camera frame, or the cloud's frame when it
-    // carries a viewpoint.
-    let cam = camera.or(cloud.viewpoint).unwrap_or(Pose::IDENTITY);
-    let scene = prepare(&cloud, Some(cam), &PrepareParams::default())
-        .map_err(|e| e.context(snapshot.display()))?;
     let params = FitParams {
         seed,
         ..Default::default()
     };
-    let a = core_align(&mp, &mn, &SnapshotView::new(&scene), &params)?;
-    // Model -> base -> snapshot coordinates (undo the camera pose when one was given only to
-    // locate the table).
-    let to_snapshot = if camera.is_some() {
-        cam.inverse()
-    } else {
-        Pose::IDENTITY
-    };
-    let pose = to_snapshot.mul_pose(&a.pose);
+    // The same rules as `fit` for the table and the base frame; the pose comes back in the
+    // snapshot's own coordinates either way.
+    let (a, scene) = align_snapshot(&mp, &mn, &cloud, camera, &params)
+        .map_err(|e| e.context(snapshot.display()))?;
+    let pose = a.pose;
+    let placement = scene.camera_placement();
     let secs = t0.elapsed().as_secs_f64();
     if json {
         println!(
             "{}",
-            serde_json::json!({"pose": pose, "score": a.score, "seconds": secs})
+            serde_json::json!({"pose": pose, "score": a.score, "camera": placement, "seconds": secs})
         );
     } else {
         let q = pose.quaternion_wxyz();
@@ -188,6 +187,7 @@ pub fn align(
             "pose: {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5}  score {:.3}",
             pose.t.x, pose.t.y, pose.t.z, q[0], q[1], q[2], q[3], a.score
         );
+        eprintln!("{}", placement_line(&placement));
         eprintln!("{secs:.2} s");
     }
     Ok(())

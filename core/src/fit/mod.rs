@@ -513,10 +513,43 @@ impl SceneView for SnapshotView<'_> {
     }
 }
 
-/// Prepare a snapshot and fit the dictionary with the default arm (KUKA LBR iiwa 7 R800).
-/// `camera_pose` is the camera-to-base transform when known; otherwise a PCD `VIEWPOINT`
-/// means the points are already in the base frame and the viewpoint is the camera pose there;
-/// with neither, [`crate::snapshot::prepare`] places the base frame by its default rule.
+/// Prepare a snapshot by the rules `fit` and `align` share: `camera_pose` is the
+/// camera-to-base transform when known; otherwise a non-identity PCD `VIEWPOINT` means the
+/// points are in the base frame and the viewpoint is the camera pose there (when the table is
+/// not below that camera, the viewpoint is a sensor convention and the next rule applies);
+/// with neither (an identity `VIEWPOINT` is none: it means the camera frame),
+/// [`crate::snapshot::prepare`] finds the table as the dominant plane facing the camera and
+/// places the base frame by its default rule, whatever the camera's orientation.
+pub fn prepare_snapshot(
+    cloud: &PointCloud,
+    camera_pose: Option<Pose>,
+    params: &PrepareParams,
+) -> Result<Scene> {
+    match (camera_pose, cloud.viewpoint) {
+        (Some(c), _) => prepare(cloud, Some(c), params),
+        (None, Some(v)) if v != Pose::IDENTITY => match prepare(cloud, Some(v), params) {
+            Ok(s) => Ok(s),
+            // The viewpoint did not describe a base frame with the table below (PCL writes
+            // sensor conventions there too): place the robot by the default rule instead.
+            Err(e) if e.kind() == ErrorKind::NoConvergence => prepare(cloud, None, params),
+            Err(e) => Err(e),
+        },
+        (None, _) => prepare(cloud, None, params),
+    }
+}
+
+/// The transform from a prepared scene's base frame to the coordinates of the cloud it was
+/// prepared from (the camera frame, or the cloud's own frame when its viewpoint was used).
+pub fn base_to_cloud(cloud: &PointCloud, scene: &Scene) -> Pose {
+    let vp = match cloud.viewpoint {
+        Some(v) if !scene.viewpoint_ignored => v,
+        _ => Pose::IDENTITY,
+    };
+    vp.mul_pose(&scene.camera_pose.inverse())
+}
+
+/// Prepare a snapshot and fit the dictionary with the default arm (KUKA LBR iiwa 7 R800);
+/// the snapshot is prepared by [`prepare_snapshot`].
 pub fn fit_snapshot(
     dict: &Dictionary,
     cloud: &PointCloud,
@@ -524,21 +557,31 @@ pub fn fit_snapshot(
     params: &FitParams,
     progress: &dyn Progress,
 ) -> Result<(FitReport, Scene)> {
-    let params_prep = PrepareParams::default();
-    let scene = match (camera_pose, cloud.viewpoint) {
-        (Some(c), _) => prepare(cloud, Some(c), &params_prep)?,
-        (None, Some(v)) => match prepare(cloud, Some(v), &params_prep) {
-            Ok(s) => s,
-            // The viewpoint did not describe a base frame with the table below (PCL writes
-            // sensor conventions there too): place the robot by the default rule instead.
-            Err(e) if e.kind() == ErrorKind::NoConvergence => prepare(cloud, None, &params_prep)?,
-            Err(e) => return Err(e),
-        },
-        (None, None) => prepare(cloud, None, &params_prep)?,
-    };
+    let scene = prepare_snapshot(cloud, camera_pose, &PrepareParams::default())?;
     let arm = Chain::iiwa7()?;
     let report = fit(dict, &SnapshotView::new(&scene), &arm, params, progress)?;
     Ok((report, scene))
+}
+
+/// Prepare a snapshot by [`prepare_snapshot`] and [`align`] a model (points, normals) in it.
+/// The returned pose maps model coordinates to the cloud's own coordinates (see
+/// [`base_to_cloud`]), so it does not depend on whether or how the camera pose was known.
+pub fn align_snapshot(
+    model_points: &[DVec3],
+    model_normals: &[DVec3],
+    cloud: &PointCloud,
+    camera_pose: Option<Pose>,
+    params: &FitParams,
+) -> Result<(Alignment, Scene)> {
+    let scene = prepare_snapshot(cloud, camera_pose, &PrepareParams::default())?;
+    let a = align(
+        model_points,
+        model_normals,
+        &SnapshotView::new(&scene),
+        params,
+    )?;
+    let pose = base_to_cloud(cloud, &scene).mul_pose(&a.pose);
+    Ok((Alignment { pose, ..a }, scene))
 }
 
 /// Result of [`align`].

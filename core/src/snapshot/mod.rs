@@ -347,7 +347,34 @@ pub struct Scene {
     pub visibility_tolerance: f64,
 }
 
+/// Where the camera is relative to the table: what a user passes back as `--camera-pose`,
+/// and the two figures that describe it independently of the base frame's placement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraPlacement {
+    /// Camera-to-base transform.
+    pub pose: Pose,
+    /// Whether `pose` was placed by the default rule (none was given).
+    pub estimated: bool,
+    /// Height of the camera's optical centre above the table plane, metres.
+    pub height: f64,
+    /// Tilt: angle of the optical axis below the table plane, degrees (90 looks straight
+    /// down, 0 along the table).
+    pub tilt_deg: f64,
+}
+
 impl Scene {
+    /// The camera's placement over the table (see [`CameraPlacement`]).
+    pub fn camera_placement(&self) -> CameraPlacement {
+        let axis = self.camera_pose.transform_vector(DVec3::Z);
+        let down = (-axis.dot(self.table.n)).clamp(-1.0, 1.0);
+        CameraPlacement {
+            pose: self.camera_pose,
+            estimated: self.camera_pose_estimated,
+            height: self.table.signed_distance(self.camera_pose.t),
+            tilt_deg: libm::asin(down).to_degrees(),
+        }
+    }
+
     /// Camera position in the base frame.
     pub fn camera_position(&self) -> DVec3 {
         self.camera_pose.t
