@@ -29,7 +29,11 @@ pub fn parse_pose(s: &str, what: &str) -> Result<Pose, Error> {
 
 /// The camera placement as a `--camera-pose` value and its height and tilt over the table.
 fn placement_line(c: &CameraPlacement) -> String {
-    let q = c.pose.quaternion_wxyz();
+    // q and -q are the same rotation: print the one with w >= 0.
+    let mut q = c.pose.quaternion_wxyz();
+    if q[0] < 0.0 {
+        q = q.map(|x| -x);
+    }
     format!(
         "camera pose {} --camera-pose {:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5} ({:.3} m above the table, optical axis {:.1} deg below it)",
         if c.estimated { "estimated (none given):" } else { "given:" },

@@ -171,7 +171,11 @@ fn drive<L: Link>(mut fresh: impl FnMut() -> L) {
     let s = still(&mut c);
     assert_eq!(s.mode, Mode::Idle);
     assert!(close(&s.joints, &t, 1e-9), "{:?}", s.joints);
-    assert!(s.uptime_ms >= t_ack + 250, "0.3 rad at 1 rad/s took {} ms", s.uptime_ms - t_ack);
+    assert!(
+        s.uptime_ms >= t_ack + 250,
+        "0.3 rad at 1 rad/s took {} ms",
+        s.uptime_ms - t_ack
+    );
 
     // Out of the limits: refused, naming the joint and its limit; nothing changes.
     let before = c.state().unwrap();
@@ -210,7 +214,10 @@ fn drive<L: Link>(mut fresh: impl FnMut() -> L) {
     let (r1, p1) = firmware_sim::sim::flange_pose(&s.joints);
     assert!(((p1 - p0) - glam::DVec3::new(0.0, 0.0, 0.05)).length() < 1e-4);
     assert!((r1 - r0).abs().to_cols_array().iter().all(|&x| x < 1e-3));
-    assert_eq!(s.grasp, None, "no physics in the image: no outcome invented");
+    assert_eq!(
+        s.grasp, None,
+        "no physics in the image: no outcome invented"
+    );
     c.open_hand().unwrap();
     let s = still(&mut c);
     assert_eq!((s.mode, s.hand.closure), (Mode::Idle, 0.0));
@@ -224,7 +231,11 @@ fn drive<L: Link>(mut fresh: impl FnMut() -> L) {
     c.stop().unwrap();
     let s = still(&mut c);
     assert_eq!(s.mode, Mode::Idle);
-    assert!(s.joints[2] > start[2] && s.joints[2] < far[2], "{}", s.joints[2]);
+    assert!(
+        s.joints[2] > start[2] && s.joints[2] < far[2],
+        "{}",
+        s.joints[2]
+    );
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(c.state().unwrap().joints, s.joints);
 
@@ -236,7 +247,11 @@ fn drive<L: Link>(mut fresh: impl FnMut() -> L) {
     std::thread::sleep(Duration::from_millis(1500));
     let s = c.state().unwrap();
     assert_eq!((s.mode, s.fault), (Mode::Fault, Some(FaultCause::Watchdog)));
-    assert!(s.joints[2] < start[2] && s.joints[2] > far[2], "{}", s.joints[2]);
+    assert!(
+        s.joints[2] < start[2] && s.joints[2] > far[2],
+        "{}",
+        s.joints[2]
+    );
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(c.state().unwrap().joints, s.joints);
     assert!(matches!(
