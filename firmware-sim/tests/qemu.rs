@@ -290,6 +290,80 @@ fn drive<L: Link>(mut fresh: impl FnMut() -> L) {
     assert!(close(&still(&mut c).joints, &t, 1e-9));
 }
 
+/// The `protograsp` binary next to this test's executable (built by `cargo build`).
+fn cli() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let p = exe.parent()?.parent()?.join("protograsp");
+    p.exists().then_some(p)
+}
+
+/// `protograsp robot state|move-joints --robot URL` against the image, as against
+/// firmware-sim: JSON state, a move that arrives, an out-of-limit move refused (exit code 1,
+/// the limit named) with the state unchanged.
+fn drive_cli(url: &str) {
+    let Some(exe) = cli() else {
+        eprintln!("CLI part skipped: the protograsp binary is not built (cargo build --release -p protograsp-cli)");
+        return;
+    };
+    let run = |args: &[&str]| {
+        Command::new(&exe)
+            .arg("robot")
+            .args(args)
+            .args(["--robot", url, "--timeout-ms", "2000"])
+            .output()
+            .unwrap()
+    };
+    let state = || -> serde_json::Value {
+        let out = run(&["state", "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let s = state();
+    assert_eq!(s["mode"], "Idle", "{s}");
+    let mut q: Vec<f64> = s["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    q[3] += 0.1;
+    let arg = q
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let out = run(&["move-joints", &arg, "--velocity", "1.0"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = state();
+    assert!(
+        (s["joints"][3].as_f64().unwrap() - q[3]).abs() < 1e-9,
+        "{s}"
+    );
+    let mut bad = q.clone();
+    bad[0] = 3.5;
+    let arg = bad
+        .iter()
+        .map(|x| format!("{x}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let out = run(&["move-joints", &arg]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("iiwa_joint_1") && err.contains("2.9671"),
+        "{err}"
+    );
+    assert_eq!(state()["joints"], s["joints"]);
+}
+
 #[test]
 fn image_over_tcp() {
     if !qemu_present() {
@@ -307,6 +381,7 @@ fn image_over_tcp() {
         s.set_nodelay(true).unwrap();
         s
     });
+    drive_cli(&format!("tcp://{addr}"));
 }
 
 #[test]
@@ -322,4 +397,5 @@ fn image_over_pty() {
         .to_string();
     assert!(path.starts_with("/dev/pts/"), "{path}");
     drive(|| SerialLink::open(&path).unwrap());
+    drive_cli(&format!("serial://{path}"));
 }
