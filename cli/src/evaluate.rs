@@ -9,13 +9,11 @@
 //! Table I: firm, loose, failure, success rate with a 95 % Wilson interval, and time per grasp.
 
 use crate::robot_cmd::{execute, outcome_name, ExecOptions};
-use crate::select::Priors;
 use firmware_sim::controller::{Config, Controller};
 use firmware_sim::host::judge::{GraspReport, JudgeParams, PhysicsJudge};
 use firmware_sim::host::physics::contact::{
     box_name, hand_boxes, hand_joints, open_hand_collision, Collision, Stall, FINGER_NAMES,
 };
-use firmware_sim::host::HOME;
 use firmware_sim::sim::SimRobot;
 use firmware_sim::Port;
 use protograsp::dictionary::Dictionary;
@@ -291,7 +289,7 @@ pub struct EvalOptions {
 /// Which planned grasp is executed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Selection {
-    /// The candidate the preview on the perceived object ranks first ([`crate::select`]).
+    /// The candidate the preview on the perceived object ranks first ([`protograsp::plan::preview`]).
     Preview,
     /// The fit's best score (the paper's rule).
     BestScore,
@@ -344,21 +342,7 @@ fn resolve(base: &Path, p: &str) -> PathBuf {
 /// above the table at (0.4, 0), clear of every object (firmware-sim's `HOME` has the fingers
 /// 11 cm above the table at x = 0.6, inside tall objects placed there).
 pub fn ready_joints() -> Result<[f64; 7], Error> {
-    use protograsp::geometry::{DMat3, DQuat, DVec3};
-    let arm = protograsp::kinematics::Chain::iiwa7()?;
-    let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
-    let wrist = Pose::new(r, DVec3::new(0.4, 0.0, 0.65));
-    let flange = wrist.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM.inverse());
-    let q = arm
-        .inverse(
-            &flange,
-            Some(&HOME),
-            &protograsp::kinematics::IkOptions::default(),
-        )?
-        .q;
-    let mut out = [0.0; 7];
-    out.copy_from_slice(&q);
-    Ok(out)
+    protograsp::plan::ready_joints(&protograsp::kinematics::Chain::iiwa7()?)
 }
 
 /// One scene: render, plan, execute on a fresh simulated robot.
@@ -385,9 +369,28 @@ fn run_scene(
         &opts,
     )?;
     let cloud = img.cloud_camera();
-    let (report, plans, scene) =
-        crate::select::candidates(dict, &cloud, Some(camera.pose), seed, &Silent)?;
-    let check = crate::select::path_check(&scene)?;
+    let scene = protograsp::fit::prepare_snapshot(&cloud, Some(camera.pose))?;
+    let robot_model = protograsp::plan::Robot::iiwa7_sdh()?;
+    let exec = ExecOptions {
+        poll: Duration::ZERO,
+        seed,
+        ..*exec
+    };
+    let choice = protograsp::plan::plan(
+        &scene,
+        dict,
+        &robot_model,
+        &ready_joints()?,
+        &crate::robot_cmd::plan_options(
+            &exec,
+            seed,
+            match select {
+                Selection::Preview => protograsp::plan::Selection::Preview,
+                Selection::BestScore => protograsp::plan::Selection::BestScore,
+            },
+        ),
+        &Silent,
+    )?;
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
         name: s.name.clone(),
         trial: 0,
@@ -403,11 +406,10 @@ fn run_scene(
         spec: s.clone(),
         paths: paths.clone(),
     };
-    if plans.is_empty() {
-        let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
+    let Some(plan) = choice.grasp.clone() else {
         return Ok(mk(
             GraspOutcome::Failure,
-            format!("no grasp planned: {why}"),
+            choice.reasons.join("; "),
             None,
             None,
             None,
@@ -415,44 +417,30 @@ fn run_scene(
             Vec::new(),
             t0.elapsed().as_secs_f64(),
         ));
-    }
-    let mut exec = ExecOptions {
-        poll: Duration::ZERO,
-        seed,
-        ..*exec
     };
     let mut preview_log = Vec::new();
-    let plan = match select {
-        Selection::BestScore => plans[0].clone(),
-        Selection::Preview => {
-            let (previews, pick) = crate::select::choose_or_widen(
-                dict,
-                &scene,
-                &check,
-                &plans,
-                &ready_joints()?,
-                &exec,
-                &Priors::default(),
-                &Silent,
-            )?;
-            for (i, p) in previews.iter().enumerate() {
-                preview_log.push(format!(
-                    "preview {}{}: #{} {} opened {:.0} deg, score {:.3}: {} ({})",
-                    i,
-                    if Some(i) == pick { " (chosen)" } else { "" },
-                    p.plan.prototype,
-                    p.plan.preshape.name(),
-                    p.opening.to_degrees(),
-                    p.plan.score,
-                    crate::robot_cmd::outcome_name(p.outcome),
-                    p.reason
-                ));
-            }
-            let (plan, opening) = crate::select::executed_plan(&previews, pick, &plans)?;
-            exec.opening = opening;
-            plan
-        }
-    };
+    for (i, c) in choice.candidates.iter().enumerate() {
+        let p = &c.preview;
+        preview_log.push(format!(
+            "preview {}{}: #{} {} opened {:.0} deg, score {:.3}: {} ({})",
+            i,
+            if Some(i) == choice.chosen {
+                " (chosen)"
+            } else {
+                ""
+            },
+            p.plan.prototype,
+            p.plan.preshape.name(),
+            p.opening.to_degrees(),
+            p.plan.score,
+            crate::robot_cmd::outcome_name(p.outcome),
+            p.reason
+        ));
+    }
+    let opening = choice
+        .motion
+        .as_ref()
+        .map_or(protograsp::kinematics::sdh::DEFAULT_OPENING, |m| m.opening);
     let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
     let ctl = Controller::new(
@@ -471,17 +459,19 @@ fn run_scene(
         .hello()
         .map_err(|e| crate::robot_cmd::client_error(e, "sim", "Hello"))?;
     let robot = format!("sim:{}", s.name);
-    let result = execute(&mut client, &robot, &plan, Some(&check), &exec);
+    let result = match &choice.motion {
+        Some(m) => execute(&mut client, &robot, &plan, m, &exec),
+        None => Err(Error::new(
+            ErrorKind::NoConvergence,
+            choice.reasons.join("; "),
+        )),
+    };
     let judge = client.link_mut().controller().robot().judge();
     let judge_report = judge.and_then(|j| j.last_report()).cloned();
     // Diagnostics: does the open hand at the planned pose itself meet the true object?
     let at_plan = judge.and_then(|j| {
         let p = plan.preshape;
-        let b = hand_boxes(
-            j.sdh(),
-            &hand_joints(p, p.knuckle(), [0.0; 3], exec.opening),
-        )
-        .ok()?;
+        let b = hand_boxes(j.sdh(), &hand_joints(p, p.knuckle(), [0.0; 3], opening)).ok()?;
         open_hand_collision(j.object(), &b, &plan.wrist_pose)
     });
     let t = t0.elapsed().as_secs_f64();
@@ -899,6 +889,148 @@ pub fn command(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A link that decodes and keeps every request the host writes before passing it on.
+    struct Recorder {
+        inner: MemLink,
+        decoder: protograsp::wire::FrameDecoder,
+        seen: Vec<protograsp::wire::Request>,
+    }
+
+    impl Read for Recorder {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            self.inner.read(buf)
+        }
+    }
+
+    impl Write for Recorder {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            let seen = &mut self.seen;
+            self.decoder.feed_all(buf, |ev| {
+                if let protograsp::wire::Event::Frame(f) = ev {
+                    if let Some(r) = protograsp::wire::decode_payload(f.payload) {
+                        seen.push(r);
+                    }
+                }
+            });
+            self.inner.write(buf)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Link for Recorder {
+        fn set_read_timeout(&mut self, _: Duration) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// The first scene of the shipped scene file rendered with seed 0, the shipped dictionary
+    /// and the scene's mesh.
+    fn first_scene() -> (SceneSpec, TriMesh, protograsp::snapshot::Scene, Dictionary) {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let path = root.join("data/scenes/novel.json");
+        let file = read_scenes(&path).unwrap();
+        let s = file.scenes[0].clone();
+        let base = path.parent().unwrap().to_path_buf();
+        let mut mesh = protograsp::io::read_mesh_file(&resolve(&base, &s.object)).unwrap();
+        mesh.scale(s.scale);
+        let pose = pose7(&s.pose, "pose").unwrap();
+        let camera = Camera::new(
+            Intrinsics::KINECT,
+            pose7(&s.camera_pose, "camera_pose").unwrap(),
+        );
+        let img = render(
+            &camera,
+            &[Placed::new(&mesh, pose)],
+            &Table::rect(pose.t.x, pose.t.y, 1.2, 0.8),
+            &RenderOptions::default(),
+        )
+        .unwrap();
+        let scene =
+            protograsp::fit::prepare_snapshot(&img.cloud_camera(), Some(camera.pose)).unwrap();
+        let dict = Dictionary::from_json(
+            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
+        )
+        .unwrap();
+        (s, mesh, scene, dict)
+    }
+
+    /// The library's plan is the same on 1 and 2 threads (candidates previewed in parallel,
+    /// collected in order), and executing it against the in-process simulator sends exactly
+    /// the planned moves, every command within the robot's limits (issue 11: a lift or
+    /// transfer outside the joint limits is never sent).
+    #[test]
+    fn the_plan_is_deterministic_and_only_commands_within_the_limits_are_sent() {
+        use protograsp::plan::{plan, PlanOptions, Robot, Verdict};
+        use protograsp::wire::Request;
+        let (s, mesh, scene, dict) = first_scene();
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = ready_joints().unwrap();
+        let opts = PlanOptions::default();
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap())
+        };
+        let one = on(1);
+        let two = on(2);
+        assert_eq!(
+            serde_json::to_string(&one).unwrap(),
+            serde_json::to_string(&two).unwrap()
+        );
+        assert_eq!(one.verdict, Verdict::Grasp, "{:?}", one.reasons);
+        let (grasp, motion) = crate::robot_cmd::executable(&one).unwrap();
+        motion.check_limits(&robot.limits).unwrap();
+        let pose = pose7(&s.pose, "pose").unwrap();
+        let judge =
+            PhysicsJudge::new(&mesh, &pose, s.mass, s.friction, JudgeParams::default()).unwrap();
+        let ctl = Controller::new(SimRobot::with_judge(start, Some(judge)), Config::default());
+        let link = Recorder {
+            inner: MemLink::new(ctl, Duration::from_millis(5)),
+            decoder: protograsp::wire::FrameDecoder::new(),
+            seen: Vec::new(),
+        };
+        let mut client = Client::new(link, ClientConfig::default());
+        client.hello().unwrap();
+        let exec = ExecOptions {
+            poll: Duration::ZERO,
+            ..ExecOptions::default()
+        };
+        let ex = crate::robot_cmd::execute(&mut client, "sim", grasp, motion, &exec).unwrap();
+        assert!(ex.outcome.is_some());
+        let lim = robot.limits;
+        let mut moves = Vec::new();
+        for r in &client.link_mut().seen {
+            match *r {
+                Request::MoveJoints {
+                    target,
+                    max_velocity,
+                } => {
+                    for (j, (q, (lo, hi))) in target.iter().zip(lim.position).enumerate() {
+                        assert!(*q >= lo && *q <= hi, "joint {} target {q} sent", j + 1);
+                        assert!(max_velocity > 0.0 && max_velocity <= lim.velocity[j]);
+                    }
+                    moves.push(target);
+                }
+                Request::CloseHand { force } => {
+                    assert!(force >= lim.force.0 && force <= lim.force.1)
+                }
+                Request::Lift { distance } => assert!(distance <= lim.max_lift),
+                Request::SetPreshapeOpening { opening, .. } => {
+                    assert!(opening >= lim.opening.0 && opening <= lim.opening.1)
+                }
+                _ => {}
+            }
+        }
+        // Exactly the planned moves (and the planned lift's, if the robot refused its own).
+        let planned: Vec<[f64; 7]> = motion.moves.iter().map(|m| m.q).collect();
+        assert_eq!(&moves[..planned.len()], &planned[..]);
+        assert!(moves.len() == planned.len() || moves[planned.len()..] == motion.lift_path[..]);
+    }
 
     #[test]
     fn wilson_interval() {

@@ -9,7 +9,6 @@ mod evaluate;
 mod plot;
 mod progress;
 mod robot_cmd;
-mod select;
 mod serve;
 mod snap;
 

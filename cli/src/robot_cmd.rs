@@ -8,13 +8,12 @@
 //! reported with the limit they name (joint, value, bound).
 
 use protograsp::fit::GraspPlan;
-use protograsp::geometry::DVec3;
-use protograsp::kinematics::{Chain, IkOptions, FLANGE_TO_PALM};
+use protograsp::plan::{GraspChoice, MotionOptions, MotionPlan, Verdict};
 use protograsp::wire::client::{Client, ClientConfig, ClientError, Link};
 use protograsp::wire::{
     ErrorCode, Field, GraspOutcome, HandMotion, Mode, Preshape, RobotState, DOF,
 };
-use protograsp::{Error, ErrorKind, Pose};
+use protograsp::{Error, ErrorKind};
 use std::io::{self, Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
@@ -528,6 +527,21 @@ pub struct ExecOptions {
     pub opening: f64,
 }
 
+impl ExecOptions {
+    /// The planning part of these options (everything but the polling).
+    pub fn motion(&self) -> MotionOptions {
+        MotionOptions {
+            pregrasp: self.pregrasp,
+            velocity: self.velocity,
+            approach_velocity: self.approach_velocity,
+            force: self.force,
+            lift: self.lift,
+            seed: self.seed,
+            opening: self.opening,
+        }
+    }
+}
+
 impl Default for ExecOptions {
     /// 10 cm pre-grasp, 0.8 rad/s on the transfer and descent, 0.3 rad/s on the approach,
     /// 20 N grip, 10 cm lift, 10 ms polling.
@@ -555,8 +569,9 @@ pub struct Execution {
     /// Pre-grasp distance used, metres.
     pub pregrasp_distance: f64,
     /// Direction of the pre-grasp from the grasp ("approach axis" or "above").
-    pub pregrasp_direction: &'static str,
-    /// The grasp joints used (the plan's, or re-solved; see [`plan_motion`]).
+    pub pregrasp_direction: String,
+    /// The grasp joints used (the plan's, or re-solved; see
+    /// [`protograsp::plan::plan_motion`]).
     pub grasp: [f64; DOF],
     /// Every move's joint target (hover, descent, approach), the last one the grasp.
     pub approach: Vec<[f64; DOF]>,
@@ -568,499 +583,15 @@ pub struct Execution {
     pub log: Vec<String>,
 }
 
-fn to_array(q: &[f64]) -> Result<[f64; DOF], Error> {
-    q.try_into().map_err(|_| {
-        Error::new(
-            ErrorKind::Mismatch,
-            format!("plan has {} arm joints, the robot {DOF}", q.len()),
-        )
-    })
-}
-
-/// Joints for the wrist (palm) pose `wrist`, near `near`.
-fn ik(arm: &Chain, wrist: &Pose, near: &[f64], seed: u64) -> Result<[f64; DOF], Error> {
-    let flange = wrist.mul_pose(&FLANGE_TO_PALM.inverse());
-    let s = arm.inverse(
-        &flange,
-        Some(near),
-        &IkOptions {
-            seed,
-            ..IkOptions::default()
-        },
-    )?;
-    to_array(&s.q)
-}
-
-/// What the host knows of the scene from the snapshot: the object points and the table plane
-/// (base frame), for checking the open hand's path.
-pub struct SceneCheck {
-    grid: protograsp::spatial::SpatialGrid,
-    top: f64,
-    table: (DVec3, f64),
-}
-
-/// Margin kept between the open hand's boxes and the snapshot's object points on the
-/// transfer and the descent, metres (the final approach keeps none, like the planner's own
-/// feasibility test: the fingers end close to the surface by design).
-pub const PATH_MARGIN: f64 = 0.005;
-/// How far below the snapshot's table plane a box may reach on a checked path, metres (the
-/// plane is estimated from noisy depth; the planner allows boxes down to the plane).
-pub const TABLE_TOLERANCE: f64 = 0.002;
-/// Height the hovering hand keeps above the highest object point, metres.
-pub const HOVER_CLEARANCE: f64 = 0.05;
-/// Lowest the closing fingers may reach above the table, metres (the host raises the grasp
-/// when the closing motion would dig the fingertips into the table).
-pub const CLOSING_TABLE_CLEARANCE: f64 = 0.003;
-/// Largest upward correction of the grasp for the closing table clearance, metres.
-pub const MAX_CLOSING_LIFT: f64 = 0.03;
-
-impl SceneCheck {
-    /// From the snapshot's object points and table plane `n . x = d` (n up).
-    pub fn new(points: &[DVec3], table: (DVec3, f64)) -> Result<SceneCheck, Error> {
-        let grid = protograsp::spatial::SpatialGrid::build(points, 0.01)?;
-        let top = points
-            .iter()
-            .map(|p| table.0.dot(*p) - table.1)
-            .fold(0.0, f64::max);
-        Ok(SceneCheck { grid, top, table })
-    }
-
-    /// Whether the open hand (boxes in the palm frame) at wrist pose `w` is clear of the object
-    /// points by `margin` and no lower than [`TABLE_TOLERANCE`] below the table.
-    fn clear(&self, boxes: &[protograsp::geometry::Obb], w: &Pose, margin: f64) -> bool {
-        boxes.iter().all(|b| {
-            let mut g = b.transformed(w);
-            let above =
-                g.min_signed_distance_to_plane(self.table.0, self.table.1) >= -TABLE_TOLERANCE;
-            g.half += DVec3::splat(margin);
-            above && !self.grid.any_in_obb(&g)
-        })
-    }
-
-    /// Whether the straight line (position lerp, rotation slerp) from `a` to `b` is clear.
-    fn line_clear(
-        &self,
-        boxes: &[protograsp::geometry::Obb],
-        a: &Pose,
-        b: &Pose,
-        margin: f64,
-    ) -> bool {
-        let n = (((b.t - a.t).length() / 0.005).ceil() as usize).clamp(1, 400);
-        (0..=n).all(|k| self.clear(boxes, &lerp(a, b, k as f64 / n as f64), margin))
-    }
-
-    /// Lowest point of `boxes` at `w` above the table plane.
-    fn lowest(&self, boxes: &[protograsp::geometry::Obb], w: &Pose) -> f64 {
-        boxes
-            .iter()
-            .map(|b| {
-                b.transformed(w)
-                    .min_signed_distance_to_plane(self.table.0, self.table.1)
-            })
-            .fold(f64::INFINITY, f64::min)
-    }
-}
-
-fn lerp(a: &Pose, b: &Pose, s: f64) -> Pose {
-    Pose::new(a.r.slerp(b.r, s), a.t + (b.t - a.t) * s)
-}
-
-/// One commanded move.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Move {
-    /// Joint target.
-    pub q: [f64; DOF],
-    /// Joint velocity cap, rad/s.
-    pub velocity: f64,
-}
-
-/// The motion that executes a plan: a joint-space transfer to a hover pose above the
-/// pre-grasp pose, straight down to the pre-grasp pose, straight in to the grasp.
-#[derive(Debug, Clone)]
-pub struct MotionPlan {
-    /// The grasp joints (the plan's, or corrected for the closing table clearance).
-    pub grasp: [f64; DOF],
-    /// The pre-grasp joints.
-    pub pregrasp: [f64; DOF],
-    /// Pre-grasp distance, metres.
-    pub pregrasp_distance: f64,
-    /// Direction of the pre-grasp from the grasp ("approach axis" or "above").
-    pub pregrasp_direction: &'static str,
-    /// Upward correction of the grasp for the closing table clearance, metres.
-    pub closing_lift: f64,
-    /// Every move, in order (the last one reaches `grasp`).
-    pub moves: Vec<Move>,
-    /// Notes on the choices made.
-    pub notes: Vec<String>,
-}
-
-/// Joints along the straight line from wrist pose `a` to `b` (every 2 cm and 10 degrees),
-/// starting near `start` (the joints at `a`); the first element is at the first step past
-/// `a`, the last at `b`.
-fn line_ik(
-    arm: &Chain,
-    a: &Pose,
-    b: &Pose,
-    start: &[f64; DOF],
-    seed: u64,
-) -> Result<Vec<[f64; DOF]>, Error> {
-    let n = (((b.t - a.t).length() / 0.02)
-        .max(a.angle_to(b) / 0.17)
-        .ceil() as usize)
-        .clamp(1, 200);
-    let mut out = Vec::with_capacity(n);
-    let mut prev = *start;
-    for k in 1..=n {
-        let q = ik(arm, &lerp(a, b, k as f64 / n as f64), &prev, seed)?;
-        out.push(q);
-        prev = q;
-    }
-    Ok(out)
-}
-
-/// Smallest distance of `q` to its joint limits, radians.
-fn limit_margin(arm: &Chain, q: &[f64]) -> f64 {
-    arm.joints()
-        .iter()
-        .zip(q)
-        .map(|(j, v)| (v - j.lower).min(j.upper - v))
-        .fold(f64::INFINITY, f64::min)
-}
-
-/// Whether the open hand stays clear of the snapshot along the joint-space line from `a` to
-/// `b` (forward kinematics at 100 points).
-fn joint_line_clear(
-    arm: &Chain,
-    sc: &SceneCheck,
-    boxes: &[protograsp::geometry::Obb],
-    a: &[f64; DOF],
-    b: &[f64; DOF],
-) -> bool {
-    (0..=100).all(|k| {
-        let s = k as f64 / 100.0;
-        let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + s * (y - x)).collect();
-        arm.forward(&q)
-            .map(|f| sc.clear(boxes, &f.mul_pose(&FLANGE_TO_PALM), PATH_MARGIN))
-            .unwrap_or(false)
-    })
-}
-
-/// Plan the motion that executes `plan` (see [`MotionPlan`]) from joints `start`, checking the
-/// open hand's path against what the snapshot showed (`scene`; without one, no checks):
-///
-/// * Closing table clearance: when the closing fingers (their boxes along the whole closing
-///   motion) would reach below [`CLOSING_TABLE_CLEARANCE`] above the snapshot's table, the
-///   grasp is raised by the deficit (at most [`MAX_CLOSING_LIFT`]).
-/// * Arm configuration: among the plan's joints and other inverse-kinematics solutions of the
-///   same wrist pose (nearest the middle of the joint ranges, and seeded restarts), the one
-///   whose lift (the wrist raised by [`ExecOptions::lift`]) is reachable and that keeps the
-///   largest distance to the joint limits along it.
-/// * Pre-grasp: the grasp backed off along the hand's approach axis by 1, 1.5 or 2 times
-///   [`ExecOptions::pregrasp`], else straight up by as much: the first whose straight path to
-///   the grasp and whose vertical descent from the hover pose are clear of the snapshot's
-///   object points (by [`PATH_MARGIN`]) and reachable.
-/// * Hover: the pre-grasp raised until the hand clears the highest object point by
-///   [`HOVER_CLEARANCE`] (or 15 or 30 cm when the joint-space transfer from `start` to the
-///   lower hover is not clear of the snapshot). The descent and the approach are straight
-///   lines of inverse-kinematics waypoints computed backward from the grasp joints, so the
-///   arm keeps its configuration; the transfer from `start` is one joint-space move.
-pub fn plan_motion(
-    plan: &GraspPlan,
-    scene: Option<&SceneCheck>,
-    start: &[f64; DOF],
-    o: &ExecOptions,
-) -> Result<MotionPlan, Error> {
-    let arm = Chain::iiwa7()?;
-    let sdh = protograsp::kinematics::Sdh::new()?;
-    let plan_q = to_array(&plan.joints)?;
-    arm.check_limits(&plan_q)
-        .map_err(|e| e.context("plan joints"))?;
-    protograsp::kinematics::sdh::check_opening(o.opening)?;
-    let mut boxes: Vec<_> = sdh
-        .boxes_at(&sdh.opened_joints(plan.preshape, o.opening))?
-        .into_iter()
-        .map(|(_, b)| b)
-        .collect();
-    boxes.push(sdh.palm_box());
-    let mut notes = Vec::new();
-    let mut grasp = plan.wrist_pose;
-    let mut closing_lift = 0.0;
-    let up = scene.map_or(DVec3::Z, |s| s.table.0);
-    if let Some(sc) = scene {
-        let mut low = f64::INFINITY;
-        for k in 0..=10 {
-            let j = sdh.closing_joints_from(plan.preshape, o.opening, k as f64 / 10.0)?;
-            let bx: Vec<_> = sdh.boxes_at(&j)?.into_iter().map(|(_, b)| b).collect();
-            low = low.min(sc.lowest(&bx, &grasp));
-        }
-        if low < CLOSING_TABLE_CLEARANCE {
-            let dz = (CLOSING_TABLE_CLEARANCE - low).min(MAX_CLOSING_LIFT);
-            let raised = Pose::new(grasp.r, grasp.t + up * dz);
-            if ik(&arm, &raised, &plan_q, o.seed).is_ok() {
-                grasp = raised;
-                closing_lift = dz;
-                notes.push(format!(
-                    "grasp raised {:.1} mm so the closing fingers clear the table",
-                    dz * 1e3
-                ));
-            } else {
-                notes.push("closing fingers may touch the table (raised grasp unreachable)".into());
-            }
-        }
-    }
-    // Arm configuration.
-    let mut candidates: Vec<[f64; DOF]> = Vec::new();
-    if closing_lift == 0.0 {
-        candidates.push(plan_q);
-    }
-    let mid = arm.mid_configuration();
-    let mut prefs: Vec<Vec<f64>> = vec![plan_q.to_vec(), mid.clone()];
-    let mut rng = protograsp::rng::Rng::new(o.seed ^ 0x0067_7261_7370);
-    for _ in 0..6 {
-        prefs.push(arm.random_configuration(&mut rng));
-    }
-    for p in &prefs {
-        if let Ok(q) = ik(&arm, &grasp, p, o.seed) {
-            if candidates
-                .iter()
-                .all(|c| c.iter().zip(&q).any(|(a, b)| (a - b).abs() > 1e-3))
-            {
-                candidates.push(q);
-            }
-        }
-    }
-    let lifted = Pose::new(grasp.r, grasp.t + up * o.lift);
-    let mut best: Option<(f64, [f64; DOF])> = None;
-    for q in &candidates {
-        let Ok(path) = line_ik(&arm, &grasp, &lifted, q, o.seed) else {
-            continue;
-        };
-        let margin = path
-            .iter()
-            .map(|p| limit_margin(&arm, p))
-            .fold(limit_margin(&arm, q), f64::min);
-        if best.is_none_or(|(m, _)| margin > m + 1e-9) {
-            best = Some((margin, *q));
-        }
-    }
-    let grasp_q = match best {
-        Some((m, q)) => {
-            if q != plan_q {
-                notes.push(format!(
-                    "arm configuration re-solved for the lift ({:.2} rad from the joint limits)",
-                    m
-                ));
-            }
-            q
-        }
-        None => {
-            notes.push("no configuration reaches the lift pose: keeping the plan's".into());
-            if closing_lift > 0.0 {
-                ik(&arm, &grasp, &plan_q, o.seed)?
-            } else {
-                plan_q
-            }
-        }
-    };
-    let back_axis = grasp.transform_vector(DVec3::new(0.0, 0.0, -1.0));
-    struct Cand {
-        pre: Pose,
-        d: f64,
-        name: &'static str,
-        back: Vec<[f64; DOF]>,
-        hover: Option<(Pose, Vec<[f64; DOF]>)>,
-        clear: bool,
-    }
-    let hover_of =
-        |pre: &Pose, pre_q: &[f64; DOF], clearance: f64| -> Option<(Pose, Vec<[f64; DOF]>)> {
-            let sc = scene?;
-            let need = sc.top + clearance - sc.lowest(&boxes, pre);
-            if need <= 0.005 {
-                return None;
-            }
-            let hover = Pose::new(pre.r, pre.t + up * need);
-            line_ik(&arm, pre, &hover, pre_q, o.seed)
-                .ok()
-                .map(|r| (hover, r))
-        };
-    let mut fallback: Option<Cand> = None;
-    let mut chosen: Option<Cand> = None;
-    'search: for (dir, name) in [(back_axis, "approach axis"), (up, "above")] {
-        for d in [
-            o.pregrasp,
-            1.5 * o.pregrasp,
-            2.0 * o.pregrasp,
-            0.5 * o.pregrasp,
-            0.25 * o.pregrasp,
-            3.0 * o.pregrasp,
-        ] {
-            let pre = Pose::new(grasp.r, grasp.t + dir * d);
-            let Ok(back) = line_ik(&arm, &grasp, &pre, &grasp_q, o.seed) else {
-                continue;
-            };
-            let pre_q = back.last().copied().unwrap_or(grasp_q);
-            let mut hover = hover_of(&pre, &pre_q, HOVER_CLEARANCE);
-            let clear = scene.is_none_or(|sc| {
-                if !sc.line_clear(&boxes, &pre, &grasp, 0.0) {
-                    return false;
-                }
-                if hover
-                    .as_ref()
-                    .is_none_or(|(h, _)| sc.line_clear(&boxes, h, &pre, PATH_MARGIN))
-                {
-                    return true;
-                }
-                // Beside a tall object the fingers would pass through it on the way down:
-                // go to the pre-grasp pose in one joint move instead, when that is clear.
-                if joint_line_clear(&arm, sc, &boxes, start, &pre_q) {
-                    hover = None;
-                    return true;
-                }
-                false
-            });
-            let c = Cand {
-                pre,
-                d,
-                name,
-                back,
-                hover,
-                clear,
-            };
-            if clear {
-                chosen = Some(c);
-                break 'search;
-            }
-            if fallback.is_none() {
-                fallback = Some(c);
-            }
-        }
-    }
-    let Some(c) = chosen.or(fallback) else {
-        return Err(Error::new(
-            ErrorKind::NoConvergence,
-            "no reachable pre-grasp pose near the grasp",
-        ));
-    };
-    if !c.clear {
-        notes.push("no pre-grasp path clear of the snapshot: approaching anyway".into());
-    }
-    let _ = c.pre;
-    let pre_q = c.back.last().copied().unwrap_or(grasp_q);
-    let mut approach: Vec<[f64; DOF]> = c.back.iter().rev().skip(1).copied().collect();
-    approach.push(grasp_q);
-    // The transfer: a joint-space move to the hover pose (or the pre-grasp pose), raised
-    // further (15 or 30 cm above the object) when the move from `start` is not clear of the
-    // snapshot.
-    let mut hover = c.hover.clone();
-    if let Some(sc) = scene {
-        let first = |h: &Option<(Pose, Vec<[f64; DOF]>)>| {
-            h.as_ref()
-                .and_then(|(_, r)| r.last().copied())
-                .unwrap_or(pre_q)
-        };
-        if !joint_line_clear(&arm, sc, &boxes, start, &first(&hover)) {
-            let mut found = false;
-            for extra in [0.15, 0.30] {
-                let h = hover_of(&c.pre, &pre_q, extra);
-                if h.is_some() && joint_line_clear(&arm, sc, &boxes, start, &first(&h)) {
-                    hover = h;
-                    found = true;
-                    break;
-                }
-            }
-            if !found {
-                notes.push("transfer is not clear of the snapshot".into());
-            }
-        }
-    }
-    // When even that is not clear: a straight line from the start's wrist pose to the highest
-    // hover pose, its waypoints solved backward from the hover joints (so the arm arrives in
-    // the configuration of the descent), after a joint move at the start's pose.
-    let mut transfer: Vec<[f64; DOF]> = Vec::new();
-    if let (Some(sc), true) = (
-        scene,
-        notes
-            .last()
-            .is_some_and(|n| n.starts_with("transfer is not clear")),
-    ) {
-        if let Some((h, rise)) = hover_of(&c.pre, &pre_q, 0.30) {
-            let hq = rise.last().copied().unwrap_or(pre_q);
-            let ws = arm.forward(start).map(|f| f.mul_pose(&FLANGE_TO_PALM));
-            if let Ok(ws) = ws {
-                if let Ok(back) = line_ik(&arm, &h, &ws, &hq, o.seed) {
-                    let t0 = back.last().copied().unwrap_or(hq);
-                    let mut fwd: Vec<[f64; DOF]> = back.iter().rev().copied().collect();
-                    fwd.push(hq);
-                    let ok = joint_line_clear(&arm, sc, &boxes, start, &t0)
-                        && fwd
-                            .windows(2)
-                            .all(|p| joint_line_clear(&arm, sc, &boxes, &p[0], &p[1]));
-                    if ok {
-                        notes.pop();
-                        notes.push("transfer along a straight line from the start".into());
-                        transfer = fwd;
-                        hover = Some((h, rise));
-                    }
-                }
-            }
-        }
-    }
-    let mut moves: Vec<Move> = transfer
-        .iter()
-        .map(|q| Move {
-            q: *q,
-            velocity: o.velocity,
-        })
-        .collect();
-    if let Some((_, rise)) = &hover {
-        if transfer.is_empty() {
-            moves.push(Move {
-                q: rise.last().copied().unwrap_or(pre_q),
-                velocity: o.velocity,
-            });
-        }
-        let mut down: Vec<[f64; DOF]> = rise.iter().rev().skip(1).copied().collect();
-        down.push(pre_q);
-        moves.extend(down.into_iter().map(|q| Move {
-            q,
-            velocity: o.velocity,
-        }));
-    } else {
-        moves.push(Move {
-            q: pre_q,
-            velocity: o.velocity,
-        });
-    }
-    moves.extend(approach.iter().map(|q| Move {
-        q: *q,
-        velocity: o.approach_velocity,
-    }));
-    notes.push(format!("pre-grasp {:.0} mm back ({})", c.d * 1e3, c.name));
-    if let Some((h, _)) = &hover {
-        notes.push(format!(
-            "hover {:.0} mm above the pre-grasp",
-            (h.t - c.pre.t).length() * 1e3
-        ));
-    }
-    Ok(MotionPlan {
-        grasp: grasp_q,
-        pregrasp: pre_q,
-        pregrasp_distance: c.d,
-        pregrasp_direction: c.name,
-        closing_lift,
-        moves,
-        notes,
-    })
-}
-
-/// Execute `plan` on the robot behind `c`: open the hand if needed, set the preshape, move
-/// along [`plan_motion`] (hover, pre-grasp, approach), close with the grip force, lift, and
-/// read the outcome. `scene` is what the snapshot showed (for the path checks).
+/// Execute `plan` on the robot behind `c` by sending what `motion` says and nothing else
+/// (see [`protograsp::plan::plan_motion`]): open the hand if needed, set the preshape and
+/// opening, the moves (hover, pre-grasp, approach), close with the motion's grip force, lift,
+/// and read the outcome.
 pub fn execute<L: Link>(
     c: &mut Client<L>,
     robot: &str,
     plan: &GraspPlan,
-    scene: Option<&SceneCheck>,
+    motion: &MotionPlan,
     o: &ExecOptions,
 ) -> Result<Execution, Error> {
     let mut log = Vec::new();
@@ -1074,7 +605,6 @@ pub fn execute<L: Link>(
             format!("robot {robot} is in fault ({:?}): clear it first", s.fault),
         ));
     }
-    let motion = plan_motion(plan, scene, &s.joints, o)?;
     log.extend(motion.notes.iter().cloned());
     if s.mode != Mode::Idle || s.hand.closure > 0.0 {
         c.open_hand()
@@ -1086,12 +616,12 @@ pub fn execute<L: Link>(
         protograsp::grasp::Preshape::Parallel => Preshape::Parallel,
         protograsp::grasp::Preshape::Cylindric => Preshape::Cylindric,
     };
-    c.set_preshape_opening(preshape, o.opening)
+    c.set_preshape_opening(preshape, motion.opening)
         .map_err(|e| client_error(e, robot, "SetPreshapeOpening"))?;
-    if (o.opening - protograsp::kinematics::sdh::DEFAULT_OPENING).abs() > 1e-9 {
+    if (motion.opening - protograsp::kinematics::sdh::DEFAULT_OPENING).abs() > 1e-9 {
         log.push(format!(
             "fingers opened {:.0} degrees",
-            o.opening.to_degrees()
+            motion.opening.to_degrees()
         ));
     }
     for m in &motion.moves {
@@ -1101,17 +631,17 @@ pub fn execute<L: Link>(
         w(c, "a move", a.eta_ms)?;
     }
     log.push(format!("{} moves to the grasp", motion.moves.len()));
-    c.close_hand(o.force)
+    c.close_hand(motion.force)
         .map_err(|e| client_error(e, robot, "CloseHand"))?;
     let s = w(c, "CloseHand", 5_000)?;
     log.push(format!(
         "closed at {:.3} with {} N",
-        s.hand.closure, o.force
+        s.hand.closure, motion.force
     ));
     // A lift the robot cannot plan (a joint limit on the way) is retried shorter.
     let mut lifted = None;
     let mut last = None;
-    for h in [o.lift, 0.75 * o.lift, 0.5 * o.lift] {
+    for h in [motion.lift, 0.75 * motion.lift, 0.5 * motion.lift] {
         match c.lift(h) {
             Ok(a) => {
                 lifted = Some((h, a));
@@ -1128,23 +658,22 @@ pub fn execute<L: Link>(
             st
         }
         None => {
-            // The robot's own lift planner refused: lift along the host's straight line.
+            // The robot's own lift planner refused: the planned lift's joint moves (within
+            // the limits, checked by the planner).
             let err = last.unwrap_or_else(|| Error::new(ErrorKind::Io, "Lift refused"));
-            let arm = Chain::iiwa7()?;
-            let q0 = s.joints;
-            let w0 = arm.forward(&q0)?.mul_pose(&FLANGE_TO_PALM);
-            let top = Pose::new(w0.r, w0.t + DVec3::Z * o.lift);
-            let path = line_ik(&arm, &w0, &top, &q0, o.seed).map_err(|_| err)?;
+            if motion.lift_path.is_empty() {
+                return Err(err);
+            }
             let mut st = s;
-            for q in path {
+            for q in &motion.lift_path {
                 let a = c
-                    .move_joints(q, o.approach_velocity)
+                    .move_joints(*q, o.approach_velocity)
                     .map_err(|e| client_error(e, robot, "MoveJoints (lift)"))?;
                 st = w(c, "the lift", a.eta_ms)?;
             }
             log.push(format!(
                 "Lift refused by the robot; lifted {:.0} mm by joint moves",
-                o.lift * 1e3
+                motion.lift * 1e3
             ));
             st
         }
@@ -1154,7 +683,7 @@ pub fn execute<L: Link>(
         outcome: state.grasp,
         pregrasp: motion.pregrasp,
         pregrasp_distance: motion.pregrasp_distance,
-        pregrasp_direction: motion.pregrasp_direction,
+        pregrasp_direction: motion.pregrasp_direction.clone(),
         grasp: motion.grasp,
         approach: moves,
         closing_lift: motion.closing_lift,
@@ -1198,71 +727,54 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .camera_pose
         .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
         .transpose()?;
-    let bar = crate::progress::Bar::new(a.quiet || a.json);
-    let (report, plans, scene) = crate::select::candidates(&dict, &cloud, camera, a.seed, &bar)
+    let scene = protograsp::fit::prepare_snapshot(&cloud, camera)
         .map_err(|e| e.context(a.snapshot.display()))?;
-    let check = crate::select::path_check(&scene)?;
-    bar.finish();
-    let plan_s = t0.elapsed().as_secs_f64();
-    if plans.is_empty() {
-        let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
-        return Err(Error::new(
-            ErrorKind::Empty,
-            format!("no grasp planned ({why}); the robot was not moved"),
-        ));
-    }
     let mut c = connect(&addr, &a.conn)?;
-    let t1 = Instant::now();
-    let mut exec = ExecOptions {
-        seed: a.seed,
-        ..a.exec
-    };
-    // Preview every candidate on the perceived object from the robot's joints (crate::select).
     let start = c
         .state()
         .map_err(|e| client_error(e, a.robot, "GetState"))?;
-    let (previews, pick) = crate::select::choose_or_widen(
-        &dict,
+    let bar = crate::progress::Bar::new(a.quiet || a.json);
+    let robot = protograsp::plan::Robot::iiwa7_sdh()?;
+    let choice = protograsp::plan::plan(
         &scene,
-        &check,
-        &plans,
+        &dict,
+        &robot,
         &start.joints,
-        &exec,
-        &crate::select::Priors::default(),
-        &protograsp::progress::Silent,
-    )?;
-    let (plan, opening) = crate::select::executed_plan(&previews, pick, &plans)?;
-    exec.opening = opening;
-    let preview = pick.map(|i| {
-        serde_json::json!({
-            "candidates": previews.len(),
-            "chosen": i,
-            "expected": outcome_name(previews[i].outcome),
-            "reason": previews[i].reason,
-        })
-    });
-    let ex = execute(&mut c, a.robot, &plan, Some(&check), &exec)?;
+        &plan_options(&a.exec, a.seed, protograsp::plan::Selection::Preview),
+        &bar,
+    )
+    .map_err(|e| e.context(a.snapshot.display()))?;
+    bar.finish();
+    let plan_s = t0.elapsed().as_secs_f64();
+    let (plan, motion) = executable(&choice)?;
+    let t1 = Instant::now();
+    let ex = execute(&mut c, a.robot, plan, motion, &a.exec)?;
     let exec_s = t1.elapsed().as_secs_f64();
     let outcome = ex.outcome.map(outcome_name);
     let text = if a.json {
-        serde_json::json!({
+        let rest = serde_json::json!({
             "outcome": outcome,
             "plan": plan,
-            "preview": preview,
+            "preview": choice.chosen.map(|i| serde_json::json!({
+                "candidates": choice.candidates.len(),
+                "chosen": i,
+                "expected": choice.expected.map(outcome_name),
+                "reason": choice.candidates[i].preview.reason,
+            })),
             "pregrasp_joints": ex.pregrasp,
             "pregrasp_distance": ex.pregrasp_distance,
             "pregrasp_direction": ex.pregrasp_direction,
             "grasp_joints": ex.grasp,
             "moves": ex.approach,
             "closing_lift": ex.closing_lift,
-            "grip_force": exec.force,
-            "opening_deg": exec.opening.to_degrees(),
-            "lift": exec.lift,
+            "grip_force": motion.force,
+            "opening_deg": motion.opening.to_degrees(),
+            "lift": motion.lift,
             "robot": state_json(&ex.state),
             "steps": ex.log,
             "seconds": {"plan": plan_s, "execute": exec_s},
-        })
-        .to_string()
+        });
+        with_choice(&choice, rest)?
     } else {
         format!(
             "plan: prototype #{} ({}), score {:.3}\n{}\noutcome: {}",
@@ -1274,6 +786,56 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         )
     };
     writeln!(out, "{text}").map_err(|e| Error::new(ErrorKind::Io, e.to_string()))
+}
+
+/// The planner's options from the CLI's execution settings.
+pub fn plan_options(
+    exec: &ExecOptions,
+    seed: u64,
+    select: protograsp::plan::Selection,
+) -> protograsp::plan::PlanOptions {
+    protograsp::plan::PlanOptions {
+        seed,
+        motion: exec.motion(),
+        priors: protograsp::plan::Priors::default(),
+        select,
+    }
+}
+
+/// The plan and motion to send, or why nothing is sent.
+pub fn executable(choice: &GraspChoice) -> Result<(&GraspPlan, &MotionPlan), Error> {
+    let _ = Verdict::Grasp;
+    match (&choice.grasp, &choice.motion) {
+        (Some(p), Some(m)) => Ok((p, m)),
+        _ => Err(Error::new(
+            ErrorKind::Empty,
+            format!(
+                "no grasp planned ({}); the robot was not moved",
+                if choice.reasons.is_empty() {
+                    "no motion".to_string()
+                } else {
+                    choice.reasons.join("; ")
+                }
+            ),
+        )),
+    }
+}
+
+/// The JSON object `{"choice": CHOICE, ...rest}`, where CHOICE is byte for byte
+/// `serde_json::to_string(choice)` (what the browser prints for the same inputs).
+pub fn with_choice(choice: &GraspChoice, rest: serde_json::Value) -> Result<String, Error> {
+    let c = serde_json::to_string(choice)
+        .map_err(|e| Error::new(ErrorKind::Format, format!("plan JSON: {e}")))?;
+    let r = rest.to_string();
+    let inner = r
+        .strip_prefix('{')
+        .and_then(|r| r.strip_suffix('}'))
+        .unwrap_or("");
+    Ok(if inner.is_empty() {
+        format!("{{\"choice\":{c}}}")
+    } else {
+        format!("{{\"choice\":{c},{inner}}}")
+    })
 }
 
 #[cfg(test)]

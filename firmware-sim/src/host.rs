@@ -506,5 +506,5 @@ pub fn run(opts: &Options) -> Result<(), String> {
 pub mod bench;
 #[path = "judge.rs"]
 pub mod judge;
-#[path = "physics/mod.rs"]
-pub mod physics;
+/// The grasp physics, now in the core (the planner's preview uses it too).
+pub use protograsp::physics;

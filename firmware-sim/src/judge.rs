@@ -11,9 +11,9 @@
 //!    opened) is not a collision until the hand has been clear once.
 //! 2. **Closing.** On `CloseHand` each finger closes on its own until its proximal or distal
 //!    box touches the object (or the table); the hand reports the largest finger closure
-//!    ([`super::physics::contact`]). The contact patches give contact points and normals.
+//!    ([`protograsp::physics::contact`]). The contact patches give contact points and normals.
 //! 3. **Lift.** When the arm has moved with the hand closed and come to rest, the statics
-//!    ([`super::physics::statics`]) decide, with every finger pressing with at most the
+//!    ([`protograsp::physics::statics`]) decide, with every finger pressing with at most the
 //!    commanded grip force, friction coefficient `mu`, and the load `m (g + a)` of a lift
 //!    accelerating upward at [`JudgeParams::lift_acceleration`]:
 //!
@@ -23,17 +23,19 @@
 //! | loose | the load is carried but without the margin (`1 <= lambda_full <` [`JudgeParams::firm_margin`]: contacts loaded beyond 1 / margin of their friction limit slip partially and creep), or only once the object has turned in the hand (`lambda_full < 1 <= lambda_force`) |
 //! | firm | `lambda_full >=` [`JudgeParams::firm_margin`] |
 
-use super::physics::contact::{
-    close_hand, hand_boxes, hand_joints, open_hand_collision, Closing, Collision, ObjectModel,
-    Stall,
-};
-use super::physics::statics::{analyse, Problem, Statics};
 use crate::host::ObjectSpec;
 use crate::sim::{GraspJudge, GraspTrial};
 use glam::DVec3;
 use protograsp::geometry::{Obb, Pose};
 use protograsp::kinematics::sdh::DEFAULT_OPENING;
 use protograsp::kinematics::{Chain, Sdh, FLANGE_TO_PALM};
+use protograsp::physics::contact::{
+    close_hand, hand_boxes, hand_joints, open_hand_collision, Closing, Collision, ObjectModel,
+    Stall,
+};
+use protograsp::physics::judge::StaticsJudge;
+pub use protograsp::physics::judge::{classify, JudgeParams};
+use protograsp::physics::statics::Statics;
 use protograsp::wire::{GraspOutcome, Preshape as WirePreshape, DOF};
 use protograsp::TriMesh;
 
@@ -42,34 +44,6 @@ pub fn preshape(p: WirePreshape) -> protograsp::grasp::Preshape {
     match p {
         WirePreshape::Parallel => protograsp::grasp::Preshape::Parallel,
         WirePreshape::Cylindric => protograsp::grasp::Preshape::Cylindric,
-    }
-}
-
-/// The judge's physical constants and thresholds.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JudgeParams {
-    /// Gravity, m/s^2 (9.81).
-    pub gravity: f64,
-    /// Upward acceleration at the start of the lift, m/s^2 (0.5: the lift reaches its
-    /// 0.1 m/s in 0.2 s).
-    pub lift_acceleration: f64,
-    /// Load factor a grasp must resist to be firm (1.5: contacts stay below two thirds of
-    /// their friction limit, where soft pads show no partial slip (Cattaneo-Mindlin); also
-    /// covers a 1.5 times harder start of the lift or a 33 % lower friction coefficient).
-    pub firm_margin: f64,
-    /// Smallest equilibrium squeeze, in grip-force units, for the contacts to count as
-    /// opposing (0.5: half a finger's force can be balanced internally).
-    pub min_squeeze: f64,
-}
-
-impl Default for JudgeParams {
-    fn default() -> Self {
-        JudgeParams {
-            gravity: 9.81,
-            lift_acceleration: 0.5,
-            firm_margin: 1.5,
-            min_squeeze: 0.5,
-        }
     }
 }
 
@@ -95,64 +69,10 @@ pub struct GraspReport {
     pub lift_height: f64,
 }
 
-/// Outcome of the statics and the contact count (module docs' table, without the approach).
-pub fn classify(fingers: usize, s: Option<&Statics>, p: &JudgeParams) -> (GraspOutcome, String) {
-    if fingers < 2 {
-        return (
-            GraspOutcome::Failure,
-            format!("fewer than two fingers touch the object ({fingers})"),
-        );
-    }
-    let Some(s) = s else {
-        return (GraspOutcome::Failure, "no statics".into());
-    };
-    if s.squeeze < p.min_squeeze {
-        return (
-            GraspOutcome::Failure,
-            format!(
-                "no opposing contacts: the fingers cannot squeeze the object in equilibrium (squeeze {:.2})",
-                s.squeeze
-            ),
-        );
-    }
-    if s.lambda_full >= p.firm_margin {
-        (
-            GraspOutcome::Firm,
-            format!("resists {:.2} times the lift load", s.lambda_full),
-        )
-    } else if s.lambda_full >= 1.0 {
-        (
-            GraspOutcome::Loose,
-            format!(
-                "resists the lift load only {:.2} times (margin {}): the contacts slip partially",
-                s.lambda_full, p.firm_margin
-            ),
-        )
-    } else if s.lambda_force >= 1.0 {
-        (
-            GraspOutcome::Loose,
-            format!(
-                "cannot resist the load's torque (load factor {:.2}): the object turns in the hand (force alone {:.2})",
-                s.lambda_full, s.lambda_force
-            ),
-        )
-    } else {
-        (
-            GraspOutcome::Failure,
-            format!(
-                "friction cannot carry the load (load factor {:.2}, {:.2} if it turned): the object slips out",
-                s.lambda_full, s.lambda_force
-            ),
-        )
-    }
-}
-
 /// The physics judge (module docs).
 #[derive(Debug, Clone)]
 pub struct PhysicsJudge {
-    object: ObjectModel,
-    params: JudgeParams,
-    sdh: Sdh,
+    statics: StaticsJudge,
     arm: Chain,
     open_boxes: Option<(f64, f64, [Obb; 10])>,
     seen_clear: bool,
@@ -178,20 +98,8 @@ impl PhysicsJudge {
 
     /// A judge for a prepared object model.
     pub fn with_object(object: ObjectModel, params: JudgeParams) -> Result<Self, String> {
-        for (name, v) in [
-            ("gravity", params.gravity),
-            ("lift acceleration", params.lift_acceleration),
-            ("firm margin", params.firm_margin),
-            ("minimum squeeze", params.min_squeeze),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("judge {name} must be finite and >= 0, got {v}"));
-            }
-        }
         Ok(PhysicsJudge {
-            object,
-            params,
-            sdh: Sdh::new().map_err(|e| e.to_string())?,
+            statics: StaticsJudge::new(object, params)?,
             arm: Chain::iiwa7().map_err(|e| e.to_string())?,
             open_boxes: None,
             seen_clear: false,
@@ -222,17 +130,17 @@ impl PhysicsJudge {
 
     /// The object model.
     pub fn object(&self) -> &ObjectModel {
-        &self.object
+        self.statics.object()
     }
 
     /// The parameters.
     pub fn params(&self) -> &JudgeParams {
-        &self.params
+        self.statics.params()
     }
 
     /// The hand model.
     pub fn sdh(&self) -> &Sdh {
-        &self.sdh
+        self.statics.sdh()
     }
 
     /// The report of the last judged grasp.
@@ -270,63 +178,28 @@ impl PhysicsJudge {
         preshape: protograsp::grasp::Preshape,
         opening: f64,
     ) -> Result<Closing, String> {
-        close_hand(&self.object, &self.sdh, wrist, preshape, opening)
-    }
-
-    /// The statics problem of a lift on `contacts` with grip force `force` per finger.
-    fn problem<'c>(
-        &self,
-        contacts: &'c [super::physics::statics::Contact],
-        force: f64,
-        friction: f64,
-    ) -> Problem<'c> {
-        let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
-        Problem {
-            contacts,
-            com: self.object.com,
-            friction,
-            finger_force: [force; 3],
-            load: DVec3::new(0.0, 0.0, load),
-            torque_scale: self.object.radius.max(0.01),
-        }
+        self.statics.close_at_opening(wrist, preshape, opening)
     }
 
     /// The statics of a closing with grip force `force` per finger, and the outcome they give.
     pub fn assess(&self, closing: &Closing, force: f64) -> (GraspOutcome, String, Option<Statics>) {
-        self.assess_with_friction(closing, force, self.object.friction)
+        self.statics.assess(closing, force)
     }
 
-    /// [`assess`](Self::assess) with friction coefficient `friction` instead of the object's
-    /// (what a grasp would need of a surface the planner has only seen).
+    /// [`assess`](Self::assess) with friction coefficient `friction` instead of the object's.
     pub fn assess_with_friction(
         &self,
         closing: &Closing,
         force: f64,
         friction: f64,
     ) -> (GraspOutcome, String, Option<Statics>) {
-        let n = closing.fingers_in_contact();
-        if n < 2 {
-            let (o, r) = classify(n, None, &self.params);
-            return (o, r, None);
-        }
-        let contacts = closing.contacts();
-        let p = self.problem(&contacts, force, friction);
-        match analyse(&p) {
-            Ok(s) => {
-                let (o, r) = classify(n, Some(&s), &self.params);
-                (o, r, Some(s))
-            }
-            Err(e) => (GraspOutcome::Failure, format!("statics: {e}"), None),
-        }
+        self.statics.assess_with_friction(closing, force, friction)
     }
 
-    /// The load factor (full balance) of a closing with every finger's normal force held at the
-    /// balanced squeeze instead of bounded by the grip force (for comparisons; see
-    /// [`super::physics::statics::fixed_normal_load_factor`]).
+    /// The load factor with every finger's normal force held at the balanced squeeze
+    /// ([`StaticsJudge::fixed_normal_lambda`]).
     pub fn fixed_normal_lambda(&self, closing: &Closing, force: f64, s: &Statics) -> f64 {
-        let contacts = closing.contacts();
-        let p = self.problem(&contacts, force, self.object.friction);
-        super::physics::statics::fixed_normal_load_factor(&p, s, true)
+        self.statics.fixed_normal_lambda(closing, force, s)
     }
 
     fn open_boxes(
@@ -341,7 +214,7 @@ impl PhysicsJudge {
             }
         }
         let b = hand_boxes(
-            &self.sdh,
+            self.statics.sdh(),
             &hand_joints(preshape, knuckle, [0.0; 3], opening),
         )
         .ok()?;
@@ -364,7 +237,7 @@ impl GraspJudge for PhysicsJudge {
         let p = preshape(preshape_w);
         let closing = self
             .wrist_pose(joints)
-            .and_then(|w| close_hand(&self.object, &self.sdh, &w, p, opening));
+            .and_then(|w| close_hand(self.statics.object(), self.statics.sdh(), &w, p, opening));
         match closing {
             Ok(c) => {
                 let any = c.fingers.iter().any(|f| f.stall != Stall::Nothing);
@@ -382,7 +255,7 @@ impl GraspJudge for PhysicsJudge {
     }
 
     fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
-        let load = self.object.mass * (self.params.gravity + self.params.lift_acceleration);
+        let load = self.statics.load();
         let lift_height = match (
             self.wrist_pose(&trial.grasp_joints),
             self.wrist_pose(&trial.lift_joints),
@@ -404,8 +277,8 @@ impl GraspJudge for PhysicsJudge {
             Some((q, c)) if *q == trial.grasp_joints && c.opening == trial.opening => Ok(c.clone()),
             _ => self.wrist_pose(&trial.grasp_joints).and_then(|w| {
                 close_hand(
-                    &self.object,
-                    &self.sdh,
+                    self.statics.object(),
+                    self.statics.sdh(),
                     &w,
                     preshape(trial.preshape),
                     trial.opening,
@@ -453,14 +326,14 @@ impl GraspJudge for PhysicsJudge {
         };
         let centre = wrist.transform_point(DVec3::new(0.0, 0.0, 0.11));
         let near_object =
-            (centre - self.object.centre).length() <= self.object.radius + HAND_RADIUS;
+            (centre - self.object().centre).length() <= self.object().radius + HAND_RADIUS;
         let near_table = centre.z <= HAND_RADIUS;
         if !near_object && !near_table {
             self.seen_clear = true;
             return;
         }
         if let Some(boxes) = self.open_boxes(preshape(preshape_w), knuckle, opening) {
-            let hit = open_hand_collision(&self.object, &boxes, &wrist);
+            let hit = open_hand_collision(self.statics.object(), &boxes, &wrist);
             // An overlap the hand starts in (the object was put there, or the hand has just
             // opened around it) is not a collision; entering one after being clear is.
             if hit.is_none() {

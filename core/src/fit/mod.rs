@@ -524,6 +524,16 @@ pub fn fit_snapshot(
     params: &FitParams,
     progress: &dyn Progress,
 ) -> Result<(FitReport, Scene)> {
+    let scene = prepare_snapshot(cloud, camera_pose)?;
+    let arm = Chain::iiwa7()?;
+    let report = fit(dict, &SnapshotView::new(&scene), &arm, params, progress)?;
+    Ok((report, scene))
+}
+
+/// The prepared scene of a snapshot as [`fit_snapshot`] prepares it: with `camera_pose`, or
+/// the cloud's viewpoint (when it describes a base frame with the table below), or the
+/// default placement rule.
+pub fn prepare_snapshot(cloud: &PointCloud, camera_pose: Option<Pose>) -> Result<Scene> {
     let params_prep = PrepareParams::default();
     let scene = match (camera_pose, cloud.viewpoint) {
         (Some(c), _) => prepare(cloud, Some(c), &params_prep)?,
@@ -536,9 +546,7 @@ pub fn fit_snapshot(
         },
         (None, None) => prepare(cloud, None, &params_prep)?,
     };
-    let arm = Chain::iiwa7()?;
-    let report = fit(dict, &SnapshotView::new(&scene), &arm, params, progress)?;
-    Ok((report, scene))
+    Ok(scene)
 }
 
 /// Result of [`align`].

@@ -11,7 +11,11 @@
 // Dense tableau code reads best with indices.
 #![allow(clippy::needless_range_loop)]
 
-use std::fmt;
+use alloc::format;
+use alloc::string::String;
+use alloc::vec;
+use alloc::vec::Vec;
+use core::fmt;
 
 /// Pivot tolerance: entries smaller than this are treated as zero.
 const EPS: f64 = 1e-10;
@@ -65,6 +69,7 @@ impl fmt::Display for LpError {
     }
 }
 
+#[cfg(feature = "std")]
 impl std::error::Error for LpError {}
 
 /// An optimal solution.

@@ -11,7 +11,7 @@
 //!   mesh's signed volume is negative (inward winding). A hand link *touches* the object when
 //!   at least [`CONTACT_SAMPLES`] samples lie inside its box (robust to one stray sample; the
 //!   same rule as the teaching tool), which is a penetration of about a millimetre.
-//! * Hand links are the boxes of [`protograsp::kinematics::sdh`] (bounds of the link meshes):
+//! * Hand links are the boxes of [`crate::kinematics::sdh`] (bounds of the link meshes):
 //!   the palm, and per finger the knuckle, proximal and distal links.
 //! * The table is the plane `z = 0` of the base frame; a box whose lowest corner is more than
 //!   [`TABLE_TOLERANCE`] below it is in the table.
@@ -22,7 +22,7 @@
 //! # Closing
 //!
 //! Each finger closes on its own along the SDH closing motion (joint-space line from the
-//! preshape opened by the commanded opening, [`protograsp::kinematics::Sdh::closing_joints_from`]), the object held in place:
+//! preshape opened by the commanded opening, [`crate::kinematics::Sdh::closing_joints_from`]), the object held in place:
 //! quasi-static, the object does not move until every finger has stalled. The closure `s`
 //! steps by 1 / [`CLOSING_STEPS`] until the finger's proximal or distal box touches the object
 //! or enters the table, then the first touching closure is refined by [`BISECTIONS`]
@@ -32,13 +32,17 @@
 //! principal tangent directions) sharing the patch's mean normal, oriented toward the link.
 
 use super::statics::Contact;
-use glam::DVec3;
-use protograsp::geometry::{Obb, Pose};
-use protograsp::kinematics::sdh::{
+use crate::geometry::{Obb, Pose};
+use crate::kinematics::sdh::{
     self, Preshape, Sdh, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX, PROXIMAL_MESH_BOX,
 };
-use protograsp::spatial::SpatialGrid;
-use protograsp::TriMesh;
+use crate::spatial::SpatialGrid;
+use crate::TriMesh;
+use alloc::format;
+use alloc::string::{String, ToString};
+use alloc::vec;
+use alloc::vec::Vec;
+use glam::DVec3;
 
 /// Surface samples per square metre of object surface.
 pub const SAMPLE_DENSITY: f64 = 400_000.0;
@@ -186,7 +190,7 @@ impl ObjectModel {
             return Err("object samples, normals and centre of mass must be finite".into());
         }
         let grid = SpatialGrid::build(&samples, GRID_CELL).map_err(|e| e.to_string())?;
-        let bounds = protograsp::geometry::Aabb::from_points(samples.iter());
+        let bounds = crate::geometry::Aabb::from_points(samples.iter());
         let centre = bounds.center();
         let radius = samples
             .iter()
@@ -466,7 +470,7 @@ pub fn close_hand(
     preshape: Preshape,
     opening: f64,
 ) -> Result<Closing, String> {
-    protograsp::kinematics::sdh::check_opening(opening).map_err(|e| e.to_string())?;
+    crate::kinematics::sdh::check_opening(opening).map_err(|e| e.to_string())?;
     let mut fingers: Vec<FingerClosing> = Vec::with_capacity(3);
     let mut stall_s = [1.0; 3];
     for k in 0..3 {

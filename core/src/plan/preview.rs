@@ -3,26 +3,26 @@
 //! The fit ranks poses by how well a prototype matches the visible surface, and its `R`
 //! checks the grasp pose against the points the camera saw. Neither knows the back of the
 //! object, the path the arm takes to get there, or whether the fingers will find opposing
-//! surfaces when they close. Before moving the robot the host therefore previews each
+//! surfaces when they close. Before moving the robot the planner therefore previews each
 //! candidate (every distinct feasible pose of every prototype, best fit score first, see
-//! [`protograsp::fit::FitReport::plans`]) on an estimate of the object built from the snapshot
+//! [`crate::fit::FitReport::plans`]) on an estimate of the object built from the snapshot
 //! alone:
 //!
 //! 1. **Perceived object** ([`Perceived::from_scene`]): the full-resolution depth pixels of the
 //!    segmented object, with normals estimated from the pixels themselves (6 mm
 //!    neighbourhoods), completed by mirror symmetry (Bohg et al., "Mind the gap", ICRA 2011)
 //!    through the vertical plane checked against the space the camera saw through
-//!    ([`protograsp::snapshot::complete::scene_completion`]: a thin object seen broadside stays
+//!    ([`crate::snapshot::complete::scene_completion`]: a thin object seen broadside stays
 //!    thin). Without a depth image, the prepared scene's points and normals. Centre of mass:
 //!    the centroid of the completed points. Mass and friction are the planner's priors
 //!    ([`Priors`]), not the object's.
-//! 2. **Motion**: [`plan_motion`] against the completed points, from the robot's joints. A
+//! 2. **Motion**: [`super::motion::plan_motion`] against the completed points, from the robot's joints. A
 //!    candidate whose motion cannot be planned, whose path is not clear, or whose lift is not
 //!    reachable is refused.
 //! 3. **Approach**: the open hand along the planned moves (joint-space interpolation, the way
 //!    the controller moves) must not touch the perceived object or the table.
 //! 4. **Closing and statics**: the fingers close on the perceived object and the same
-//!    friction-cone statics the simulator uses ([`firmware_sim::host::judge`]) classify the
+//!    friction-cone statics the simulator uses ([`crate::physics::judge`]) classify the
 //!    grasp as firm, loose or failure under the priors.
 //! 5. **Opening**: steps 2-4 run with the fingers opened 30 degrees (the demonstrations'
 //!    preshape), then 45, 60 and 75 ([`OPENINGS`]) until one previews firm; the best of them
@@ -39,27 +39,31 @@
 //! else the best-scoring one whose motion plans; else the best-scoring one. The preview sees
 //! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
-//! `grasp` and `evaluate` anneal [`CANDIDATE_CHAINS`] chains per prototype ([`candidate_params`])
+//! `grasp` and `evaluate` anneal [`super::choose::CANDIDATE_CHAINS`] chains per prototype ([`super::choose::candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
-//! When none of them previews as holding, [`choose_or_widen`] fits the dictionary again with
-//! its fingers at [`WIDE_OPENING`] (the fit then keeps those wider fingers out of the
+//! When none of them previews as holding, [`super::choose::choose_or_widen`] fits the dictionary again with
+//! its fingers at [`super::choose::WIDE_OPENING`] (the fit then keeps those wider fingers out of the
 //! snapshot, which finds poses around a large object that the standard fingers would go
 //! through) and chooses among those candidates the same way.
 
-use crate::robot_cmd::{plan_motion, ExecOptions, MotionPlan, SceneCheck};
-use firmware_sim::host::judge::{JudgeParams, PhysicsJudge};
-use firmware_sim::host::physics::contact::ObjectModel;
-use firmware_sim::host::physics::contact::{hand_boxes, hand_joints, open_hand_collision};
-use protograsp::fit::GraspPlan;
-use protograsp::geometry::{DQuat, DVec3, Pose};
-use protograsp::kinematics::{Chain, Sdh, FLANGE_TO_PALM};
-use protograsp::snapshot::Scene;
-use protograsp::spatial::SpatialGrid;
-use protograsp::wire::{GraspOutcome, DOF};
-use protograsp::{Error, ErrorKind};
+use super::motion::{plan_motion, MotionOptions, MotionPlan, SceneCheck};
+use super::Robot;
+use crate::fit::GraspPlan;
+use crate::geometry::{DQuat, DVec3, Pose};
+use crate::kinematics::FLANGE_TO_PALM;
+use crate::physics::contact::{hand_boxes, hand_joints, open_hand_collision, ObjectModel};
+use crate::physics::judge::{JudgeParams, StaticsJudge};
+use crate::snapshot::Scene;
+use crate::spatial::SpatialGrid;
+use crate::wire::{GraspOutcome, DOF};
+use crate::{Error, ErrorKind};
+use alloc::format;
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
 
 /// What the planner assumes of an object it has only seen.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Priors {
     /// Mass, kg (0.5: a full bottle; lighter objects only gain margin).
     pub mass: f64,
@@ -87,8 +91,8 @@ pub const UNSEEN_TOLERANCE: f64 = 0.01;
 pub const UNSEEN_STEP: f64 = 0.05;
 /// Normals of the perceived object's full-resolution pixels: 6 mm neighbourhoods (a few
 /// pixels at a metre).
-const PIXEL_NORMALS: protograsp::snapshot::normals::NormalParams =
-    protograsp::snapshot::normals::NormalParams {
+const PIXEL_NORMALS: crate::snapshot::normals::NormalParams =
+    crate::snapshot::normals::NormalParams {
         radius: 0.006,
         max_neighbours: 24,
     };
@@ -101,7 +105,7 @@ pub const MAX_PREVIEWS: usize = 48;
 /// the demonstrations, then wider (45, 60, 75) so the fingers can pass around an object larger
 /// than the training objects (the paper's Sec. IV-B: a kettle a can-sized prototype matched).
 pub const OPENINGS: [f64; 4] = [
-    protograsp::kinematics::sdh::DEFAULT_OPENING,
+    crate::kinematics::sdh::DEFAULT_OPENING,
     45.0 * core::f64::consts::PI / 180.0,
     60.0 * core::f64::consts::PI / 180.0,
     75.0 * core::f64::consts::PI / 180.0,
@@ -159,7 +163,7 @@ impl Perceived {
             // from 15 mm neighbourhoods of 5 mm voxels, which flatten curved surfaces such as
             // a drill's barrel near its top, and the statics turn on the contact normals
             // (BENCHMARKS.md: over seeds 0-2, 69 % mean success with these, 61 % with the voxels').
-            let n = protograsp::snapshot::normals::estimate_normals(
+            let n = crate::snapshot::normals::estimate_normals(
                 &pixels,
                 scene.camera_position(),
                 &PIXEL_NORMALS,
@@ -168,7 +172,7 @@ impl Perceived {
         } else {
             (seen, seen_n)
         };
-        let (m, mn) = protograsp::snapshot::complete::scene_completion(scene, &pts, &nrm);
+        let (m, mn) = crate::snapshot::complete::scene_completion(scene, &pts, &nrm);
         pts.extend(m);
         nrm.extend(mn);
         let com = pts.iter().sum::<DVec3>() / pts.len() as f64;
@@ -191,134 +195,8 @@ impl Perceived {
 }
 
 /// Chains per prototype whose polished best poses are the candidates of `grasp` and
-/// `evaluate` (twice the annealing default: more candidates to preview).
-pub const CANDIDATE_CHAINS: usize = 16;
-
-/// The fit settings of `grasp` and `evaluate`: [`CANDIDATE_CHAINS`] chains per prototype,
-/// every chain's best polished into a candidate.
-pub fn candidate_params(seed: u64) -> protograsp::fit::FitParams {
-    let mut p = protograsp::fit::FitParams {
-        seed,
-        polish_top: CANDIDATE_CHAINS,
-        ..Default::default()
-    };
-    p.anneal.chains = CANDIDATE_CHAINS;
-    p
-}
-
-/// The opening of the fallback fit ([`choose_or_widen`]), radians (60 degrees).
-pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
-
-/// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
-/// fit then keeps the fingers of that opening out of the snapshot and the table).
-pub fn opened_dictionary(
-    dict: &protograsp::dictionary::Dictionary,
-    opening: f64,
-) -> Result<protograsp::dictionary::Dictionary, Error> {
-    let sdh = Sdh::new()?;
-    let mut out = dict.clone();
-    for p in &mut out.prototypes {
-        let boxes = sdh.boxes_at(&sdh.opened_joints(p.preshape, opening))?;
-        p.finger_boxes = boxes
-            .into_iter()
-            .map(|(_, b)| b.transformed(&p.grasp.wrist_in_part))
-            .collect();
-    }
-    Ok(out)
-}
-
-/// The candidates of `grasp` and `evaluate`: the plans of the fit of `dict` to the snapshot
-/// ([`candidate_params`]), best score first, and the prepared scene.
-pub fn candidates(
-    dict: &protograsp::dictionary::Dictionary,
-    cloud: &protograsp::PointCloud,
-    camera: Option<Pose>,
-    seed: u64,
-    progress: &dyn protograsp::progress::Progress,
-) -> Result<(protograsp::fit::FitReport, Vec<GraspPlan>, Scene), Error> {
-    let (report, scene) =
-        protograsp::fit::fit_snapshot(dict, cloud, camera, &candidate_params(seed), progress)?;
-    let plans = report.plans()?;
-    Ok((report, plans, scene))
-}
-
-/// [`Previewer::choose`] among `plans` (the standard fit of `dict` to `scene`); when none
-/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
-/// choose among those too. The wide fit finds poses around objects larger than the training
-/// objects, where the standard fingers would go through the visible surface; it is the
-/// fallback, not the rule, because the demonstrations were made at the standard opening.
-/// Returns every preview (the standard ones first) and the index of the one to execute.
-#[allow(clippy::too_many_arguments)]
-pub fn choose_or_widen(
-    dict: &protograsp::dictionary::Dictionary,
-    scene: &Scene,
-    check: &SceneCheck,
-    plans: &[GraspPlan],
-    start: &[f64; DOF],
-    exec: &ExecOptions,
-    priors: &Priors,
-    progress: &dyn protograsp::progress::Progress,
-) -> Result<(Vec<Preview>, Option<usize>), Error> {
-    let pv = Previewer::new(scene, check, priors)?;
-    let (mut previews, pick) = pv.choose(plans, start, exec);
-    let holds = |pv: &[Preview], i: Option<usize>| {
-        i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
-    };
-    if holds(&previews, pick) {
-        return Ok((previews, pick));
-    }
-    let wide = protograsp::fit::fit(
-        &opened_dictionary(dict, WIDE_OPENING)?,
-        &protograsp::fit::SnapshotView::new(scene),
-        &Chain::iiwa7()?,
-        &candidate_params(exec.seed),
-        progress,
-    )?;
-    let (more, wide_pick) = pv.choose(&wide.plans()?, start, exec);
-    if !holds(&more, wide_pick) {
-        return Ok((previews, pick));
-    }
-    let n = previews.len();
-    previews.extend(more);
-    Ok((previews, wide_pick.map(|i| n + i)))
-}
-
-/// What to execute after [`choose_or_widen`]: the picked preview's plan with its hand joints at
-/// the preview's opening (what the robot is told), and that opening; without a pick, the
-/// best-scoring plan at the standard opening. `plans` must not be empty.
-pub fn executed_plan(
-    previews: &[Preview],
-    pick: Option<usize>,
-    plans: &[GraspPlan],
-) -> Result<(GraspPlan, f64), Error> {
-    let Some(p) = pick.and_then(|i| previews.get(i)) else {
-        let plan = plans
-            .first()
-            .ok_or_else(|| Error::new(ErrorKind::Empty, "no grasp planned"))?;
-        return Ok((plan.clone(), protograsp::kinematics::sdh::DEFAULT_OPENING));
-    };
-    let mut plan = p.plan.clone();
-    plan.hand_joints = Sdh::new()?
-        .opened_joints(plan.preshape, p.opening)
-        .into_iter()
-        .map(|(n, q)| (n.to_string(), q))
-        .collect();
-    Ok((plan, p.opening))
-}
-
-/// What the motion planner checks the open hand's path against, in the preview and in the
-/// execution alike (so the executed motion is the previewed one): the fit's obstacles, that
-/// is the object points and their mirrored backs ([`protograsp::fit::SnapshotView`]). The
-/// preview's sweep of the open hand then tests the planned moves against the dense perceived
-/// object.
-pub fn path_check(scene: &Scene) -> Result<SceneCheck, Error> {
-    use protograsp::fit::score::SceneView;
-    let view = protograsp::fit::SnapshotView::new(scene);
-    SceneCheck::new(view.obstacle_points(), (scene.table.n, scene.table.d))
-}
-
 /// What the preview expects of one candidate.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Preview {
     /// The candidate.
     pub plan: GraspPlan,
@@ -355,7 +233,7 @@ impl Preview {
         };
         (
             o,
-            -(self.unseen / UNSEEN_STEP).floor(),
+            -libm::floor(self.unseen / UNSEEN_STEP),
             self.lambda.unwrap_or(0.0),
             -self.friction_needed.unwrap_or(f64::INFINITY),
         )
@@ -367,16 +245,16 @@ pub struct Previewer<'a> {
     scene: &'a Scene,
     /// Per segmented object: its table frame and a judge of the perceived object (built once),
     /// or why there is none.
-    objects: Vec<Result<(Pose, PhysicsJudge), String>>,
+    objects: Vec<Result<(Pose, StaticsJudge), String>>,
     check: &'a SceneCheck,
-    arm: Chain,
-    sdh: Sdh,
+    robot: &'a Robot,
 }
 
 impl<'a> Previewer<'a> {
     /// A previewer of `scene` with `priors`, planning paths against `check`
     /// ([`path_check`]).
     pub fn new(
+        robot: &'a Robot,
         scene: &'a Scene,
         check: &'a SceneCheck,
         priors: &Priors,
@@ -384,7 +262,7 @@ impl<'a> Previewer<'a> {
         let objects = (0..scene.objects.len())
             .map(|k| {
                 let per = Perceived::from_scene(scene, k, priors).map_err(|e| e.to_string())?;
-                let judge = PhysicsJudge::with_object(per.model, JudgeParams::default())?;
+                let judge = StaticsJudge::new(per.model, JudgeParams::default())?;
                 Ok((per.to_table, judge))
             })
             .collect();
@@ -392,8 +270,7 @@ impl<'a> Previewer<'a> {
             scene,
             objects,
             check,
-            arm: Chain::iiwa7()?,
-            sdh: Sdh::new()?,
+            robot,
         })
     }
 
@@ -413,7 +290,7 @@ impl<'a> Previewer<'a> {
     }
 
     /// [`Preview::unseen`] of the palm-frame `boxes` at base-frame wrist pose `w`.
-    fn unseen(&self, boxes: &[protograsp::geometry::Obb], w: &Pose) -> f64 {
+    fn unseen(&self, boxes: &[crate::geometry::Obb], w: &Pose) -> f64 {
         const K: usize = 3;
         let (mut hidden, mut all) = (0usize, 0usize);
         for b in boxes {
@@ -429,7 +306,7 @@ impl<'a> Previewer<'a> {
                             continue;
                         }
                         all += 1;
-                        if let protograsp::snapshot::Visibility::Occluded(_) =
+                        if let crate::snapshot::Visibility::Occluded(_) =
                             self.scene.visibility_with_tolerance(x, UNSEEN_TOLERANCE)
                         {
                             hidden += 1;
@@ -448,8 +325,8 @@ impl<'a> Previewer<'a> {
     /// Preview `plan` from joints `start` at every opening of [`OPENINGS`] and keep the best
     /// ([`Preview::rank`]; ties keep the narrower opening). The narrowest opening that previews
     /// firm ends the search.
-    pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
-        let at = |opening: f64| self.preview_at(plan, start, &ExecOptions { opening, ..*exec });
+    pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
+        let at = |opening: f64| self.preview_at(plan, start, &MotionOptions { opening, ..*exec });
         let mut best = at(OPENINGS[0]);
         for &opening in &OPENINGS[1..] {
             if best.outcome == GraspOutcome::Firm {
@@ -464,7 +341,12 @@ impl<'a> Previewer<'a> {
     }
 
     /// Preview `plan` from joints `start` with the opening of `exec` (module docs, steps 2-4).
-    pub fn preview_at(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &ExecOptions) -> Preview {
+    pub fn preview_at(
+        &self,
+        plan: &GraspPlan,
+        start: &[f64; DOF],
+        exec: &MotionOptions,
+    ) -> Preview {
         let fail = |reason: String, motion: Option<MotionPlan>| Preview {
             plan: plan.clone(),
             outcome: GraspOutcome::Failure,
@@ -480,7 +362,7 @@ impl<'a> Previewer<'a> {
             Some(Err(e)) => return fail(format!("no perceived object: {e}"), None),
             None => return fail("no object in the scene".into(), None),
         };
-        let motion = match plan_motion(plan, Some(self.check), start, exec) {
+        let motion = match plan_motion(self.robot, plan, Some(self.check), start, exec) {
             Ok(m) => m,
             Err(e) => return fail(format!("motion: {e}"), None),
         };
@@ -494,7 +376,7 @@ impl<'a> Previewer<'a> {
         }
         // The open hand along the moves.
         let open = match hand_boxes(
-            &self.sdh,
+            &self.robot.hand,
             &hand_joints(
                 plan.preshape,
                 plan.preshape.knuckle(),
@@ -512,7 +394,7 @@ impl<'a> Previewer<'a> {
                 .zip(&m.q)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            let n = ((dq / 0.02).ceil() as usize).clamp(1, 200);
+            let n = (libm::ceil(dq / 0.02) as usize).clamp(1, 200);
             for s in 1..=n {
                 let f = s as f64 / n as f64;
                 let q: Vec<f64> = prev
@@ -520,7 +402,7 @@ impl<'a> Previewer<'a> {
                     .zip(&m.q)
                     .map(|(a, b)| a + f * (b - a))
                     .collect();
-                let Ok(fl) = self.arm.forward(&q) else {
+                let Ok(fl) = self.robot.arm.forward(&q) else {
                     return fail("forward kinematics failed on the path".into(), Some(motion));
                 };
                 let w = to_table.mul_pose(&fl.mul_pose(&FLANGE_TO_PALM));
@@ -535,7 +417,7 @@ impl<'a> Previewer<'a> {
             prev = m.q;
         }
         // Close and judge on the perceived object.
-        let wrist = match self.arm.forward(&motion.grasp) {
+        let wrist = match self.robot.arm.forward(&motion.grasp) {
             Ok(f) => to_table.mul_pose(&f.mul_pose(&FLANGE_TO_PALM)),
             Err(e) => return fail(format!("forward kinematics: {e}"), Some(motion)),
         };
@@ -619,66 +501,13 @@ impl<'a> Previewer<'a> {
     }
 }
 
-impl Previewer<'_> {
-    /// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
-    /// execute (module docs), or None when `plans` is empty. The perceived objects are the
-    /// ones [`Previewer::new`] built, so several lists of plans can be previewed on them.
-    pub fn choose(
-        &self,
-        plans: &[GraspPlan],
-        start: &[f64; DOF],
-        exec: &ExecOptions,
-    ) -> (Vec<Preview>, Option<usize>) {
-        let out: Vec<Preview> = plans
-            .iter()
-            .take(MAX_PREVIEWS)
-            .map(|p| self.preview(p, start, exec))
-            .collect();
-        let pick = pick(&out);
-        (out, pick)
-    }
-}
-
-/// The preview to execute among `out` (module docs).
-fn pick(out: &[Preview]) -> Option<usize> {
-    // Among the grasps that preview as holding: the least hand volume in unseen space (in
-    // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
-    // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
-    let key = |p: &Preview| (-(p.unseen / UNSEEN_STEP).floor(), p.lambda.unwrap_or(0.0));
-    let holding = out
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
-        .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
-            let k = key(p);
-            match b {
-                Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
-                _ => Some((i, k)),
-            }
-        })
-        .map(|(i, _)| i);
-    // Else the grasp that needs the least friction of the surface (then the best score).
-    let least_friction = out
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| p.friction_needed.map(|mu| (i, mu)))
-        .fold(None::<(usize, f64)>, |b, (i, mu)| match b {
-            Some((_, bm)) if bm <= mu => b,
-            _ => Some((i, mu)),
-        })
-        .map(|(i, _)| i);
-    holding
-        .or(least_friction)
-        .or_else(|| out.iter().position(|p| p.motion.is_some()))
-        .or(if out.is_empty() { None } else { Some(0) })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protograsp::render::{render, Camera, Placed, RenderOptions, Table};
-    use protograsp::snapshot::{prepare, PrepareParams};
-    use protograsp::TriMesh;
+    use crate::kinematics::Chain;
+    use crate::render::{render, Camera, Placed, RenderOptions, Table};
+    use crate::snapshot::{prepare, PrepareParams};
+    use crate::TriMesh;
 
     /// The prepared snapshot of `m` at `truth` on the table, by a Kinect 0.9 m above the base.
     fn snapshot(m: &TriMesh, truth: Pose) -> (Camera, Scene) {
@@ -800,16 +629,16 @@ mod tests {
     /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
     #[test]
     fn the_chosen_grasp_holds_on_the_true_object() {
-        use protograsp::dictionary::Dictionary;
-        use protograsp::fit::{fit, FitParams, SnapshotView};
-        use protograsp::progress::Silent;
+        use crate::dictionary::Dictionary;
+        use crate::fit::{fit, FitParams, SnapshotView};
+        use crate::progress::Silent;
         let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let dict = Dictionary::from_json(
             &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
         )
         .unwrap();
-        let m = protograsp::io::read_mesh_file(&root.join("data/meshes/ycb/tomato_soup_can.obj"))
-            .unwrap();
+        let m =
+            crate::io::read_mesh_file(&root.join("data/meshes/ycb/tomato_soup_can.obj")).unwrap();
         let lo = m.vertices.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
         let truth = Pose::new(DQuat::IDENTITY, DVec3::new(0.6, 0.05, -lo));
         let (_, scene) = snapshot(&m, truth);
@@ -825,10 +654,11 @@ mod tests {
         assert!(!plans.is_empty());
         assert_eq!(Some(&plans[0]), report.best.as_ref());
         assert!(plans.windows(2).all(|w| w[0].score >= w[1].score));
-        let start = crate::evaluate::ready_joints().unwrap();
-        let exec = ExecOptions::default();
-        let check = path_check(&scene).unwrap();
-        let (previews, pick) = Previewer::new(&scene, &check, &Priors::default())
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = super::super::ready_joints(&robot.arm).unwrap();
+        let exec = MotionOptions::default();
+        let check = super::super::path_check(&scene).unwrap();
+        let (previews, pick) = Previewer::new(&robot, &scene, &check, &Priors::default())
             .unwrap()
             .choose(&plans, &start, &exec);
         let i = pick.unwrap();
@@ -836,7 +666,11 @@ mod tests {
         assert_eq!(chosen.outcome, GraspOutcome::Firm, "{}", chosen.reason);
         let motion = chosen.motion.as_ref().unwrap();
         // The judge on the true can (349 g, friction 0.5).
-        let judge = PhysicsJudge::new(&m, &truth, 0.349, 0.5, JudgeParams::default()).unwrap();
+        let judge = StaticsJudge::new(
+            ObjectModel::new(&m, &truth, 0.349, 0.5).unwrap(),
+            JudgeParams::default(),
+        )
+        .unwrap();
         let wrist = arm
             .forward(&motion.grasp)
             .unwrap()

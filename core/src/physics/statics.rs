@@ -39,6 +39,9 @@
 //!   force), or from this one when some touching finger cannot take part.
 
 use super::lp::{Lp, LpError, Sense};
+use alloc::format;
+use alloc::vec;
+use alloc::vec::Vec;
 use glam::DVec3;
 
 /// Edges of the linearised friction cone.

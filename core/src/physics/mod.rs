@@ -1,5 +1,7 @@
-//! Grasp physics for the simulator (host build only): finger contacts on the object mesh,
-//! friction cones, the object's weight and the lift's inertia decide how a grasp ends. See
+//! Quasi-static grasp physics: finger contacts on an object model, friction cones, the
+//! object's weight and the lift's inertia decide how a grasp ends. The planner's preview
+//! ([`crate::plan`]) judges candidates with it on the perceived object; the simulator
+//! (`firmware-sim`) grades executed grasps with it on the true mesh. See
 //! `firmware-sim/PHYSICS.md` for the model, every threshold and its validation against an
 //! independent physics engine (pybullet).
 //!
@@ -7,9 +9,9 @@
 //! * [`statics`]: the grasp wrench linear programs (load factor with and without torque
 //!   balance, equilibrium squeeze).
 //! * [`contact`]: the object model, the hand's link boxes, collision and closing.
-//!
-//! The judge that ties them to the simulated robot is [`crate::host::judge::PhysicsJudge`].
+//! * [`judge`]: the outcome of a closing (firm, loose, failure) from its statics.
 
 pub mod contact;
+pub mod judge;
 pub mod lp;
 pub mod statics;

@@ -1,0 +1,199 @@
+//! Which candidate to execute: every candidate previewed ([`Previewer::choose`]), the pick
+//! among them ([`pick`]), the wider refit when none holds ([`choose_or_widen`]), and the plan
+//! the robot is told ([`executed_plan`]). See [`super::preview`] for what a preview checks and
+//! the rule of the pick.
+
+use super::motion::{MotionOptions, SceneCheck};
+use super::preview::{Preview, Previewer, Priors, MAX_PREVIEWS, UNSEEN_STEP};
+use super::Robot;
+use crate::fit::GraspPlan;
+use crate::kinematics::Sdh;
+use crate::snapshot::Scene;
+use crate::wire::{GraspOutcome, DOF};
+use crate::{Error, ErrorKind};
+use alloc::string::ToString;
+use alloc::vec::Vec;
+
+/// Chains per prototype whose polished best poses are the candidates of `grasp` and
+/// `evaluate` (twice the annealing default: more candidates to preview).
+pub const CANDIDATE_CHAINS: usize = 16;
+
+/// The fit settings of `grasp` and `evaluate`: [`CANDIDATE_CHAINS`] chains per prototype,
+/// every chain's best polished into a candidate.
+pub fn candidate_params(seed: u64) -> crate::fit::FitParams {
+    let mut p = crate::fit::FitParams {
+        seed,
+        polish_top: CANDIDATE_CHAINS,
+        ..Default::default()
+    };
+    p.anneal.chains = CANDIDATE_CHAINS;
+    p
+}
+
+/// The opening of the fallback fit ([`choose_or_widen`]), radians (60 degrees).
+pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
+
+/// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
+/// fit then keeps the fingers of that opening out of the snapshot and the table).
+pub fn opened_dictionary(
+    sdh: &Sdh,
+    dict: &crate::dictionary::Dictionary,
+    opening: f64,
+) -> Result<crate::dictionary::Dictionary, Error> {
+    let mut out = dict.clone();
+    for p in &mut out.prototypes {
+        let boxes = sdh.boxes_at(&sdh.opened_joints(p.preshape, opening))?;
+        p.finger_boxes = boxes
+            .into_iter()
+            .map(|(_, b)| b.transformed(&p.grasp.wrist_in_part))
+            .collect();
+    }
+    Ok(out)
+}
+
+/// [`Previewer::choose`] among `plans` (the standard fit of `dict` to `scene`); when none
+/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
+/// choose among those too. The wide fit finds poses around objects larger than the training
+/// objects, where the standard fingers would go through the visible surface; it is the
+/// fallback, not the rule, because the demonstrations were made at the standard opening.
+/// Returns every preview (the standard ones first, then the wide fit's when it ran), the index
+/// of the one to execute, and how many of the previews are the standard fit's.
+#[allow(clippy::too_many_arguments)]
+pub fn choose_or_widen(
+    robot: &Robot,
+    dict: &crate::dictionary::Dictionary,
+    scene: &Scene,
+    check: &SceneCheck,
+    plans: &[GraspPlan],
+    start: &[f64; DOF],
+    exec: &MotionOptions,
+    priors: &Priors,
+    progress: &dyn crate::progress::Progress,
+) -> Result<(Vec<Preview>, Option<usize>, usize), Error> {
+    let pv = Previewer::new(robot, scene, check, priors)?;
+    let (mut previews, pick) = pv.choose(plans, start, exec);
+    let n = previews.len();
+    let holds = |pv: &[Preview], i: Option<usize>| {
+        i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
+    };
+    if holds(&previews, pick) {
+        return Ok((previews, pick, n));
+    }
+    let wide = crate::fit::fit(
+        &opened_dictionary(&robot.hand, dict, WIDE_OPENING)?,
+        &crate::fit::SnapshotView::new(scene),
+        &robot.arm,
+        &candidate_params(exec.seed),
+        progress,
+    )?;
+    let (more, wide_pick) = pv.choose(&wide.plans()?, start, exec);
+    // The wide candidates are reported either way; they are chosen only when one holds.
+    let pick = if holds(&more, wide_pick) {
+        wide_pick.map(|i| n + i)
+    } else {
+        pick
+    };
+    previews.extend(more);
+    Ok((previews, pick, n))
+}
+
+/// What to execute after [`choose_or_widen`]: the picked preview's plan with its hand joints at
+/// the preview's opening (what the robot is told), and that opening; without a pick, the
+/// best-scoring plan at the standard opening. `plans` must not be empty.
+pub fn executed_plan(
+    sdh: &Sdh,
+    previews: &[Preview],
+    pick: Option<usize>,
+    plans: &[GraspPlan],
+) -> Result<(GraspPlan, f64), Error> {
+    let Some(p) = pick.and_then(|i| previews.get(i)) else {
+        let plan = plans
+            .first()
+            .ok_or_else(|| Error::new(ErrorKind::Empty, "no grasp planned"))?;
+        return Ok((plan.clone(), crate::kinematics::sdh::DEFAULT_OPENING));
+    };
+    let mut plan = p.plan.clone();
+    plan.hand_joints = sdh
+        .opened_joints(plan.preshape, p.opening)
+        .into_iter()
+        .map(|(n, q)| (n.to_string(), q))
+        .collect();
+    Ok((plan, p.opening))
+}
+
+/// What the motion planner checks the open hand's path against, in the preview and in the
+/// execution alike (so the executed motion is the previewed one): the fit's obstacles, that
+/// is the object points and their mirrored backs ([`crate::fit::SnapshotView`]). The
+/// preview's sweep of the open hand then tests the planned moves against the dense perceived
+/// object.
+pub fn path_check(scene: &Scene) -> Result<SceneCheck, Error> {
+    use crate::fit::score::SceneView;
+    let view = crate::fit::SnapshotView::new(scene);
+    SceneCheck::new(view.obstacle_points(), (scene.table.n, scene.table.d))
+}
+impl Previewer<'_> {
+    /// Previews of up to [`MAX_PREVIEWS`] of `plans` (best first) and the index of the one to
+    /// execute (module docs), or None when `plans` is empty. The perceived objects are the
+    /// ones [`Previewer::new`] built, so several lists of plans can be previewed on them.
+    pub fn choose(
+        &self,
+        plans: &[GraspPlan],
+        start: &[f64; DOF],
+        exec: &MotionOptions,
+    ) -> (Vec<Preview>, Option<usize>) {
+        let plans = &plans[..plans.len().min(MAX_PREVIEWS)];
+        // Candidates are independent: preview them in parallel with std, collected in order
+        // (the same previews on any thread count and without std).
+        #[cfg(feature = "std")]
+        let out: Vec<Preview> = {
+            use rayon::prelude::*;
+            plans
+                .par_iter()
+                .map(|p| self.preview(p, start, exec))
+                .collect()
+        };
+        #[cfg(not(feature = "std"))]
+        let out: Vec<Preview> = plans.iter().map(|p| self.preview(p, start, exec)).collect();
+        let pick = pick(&out);
+        (out, pick)
+    }
+}
+
+/// The preview to execute among `out` (module docs).
+pub fn pick(out: &[Preview]) -> Option<usize> {
+    // Among the grasps that preview as holding: the least hand volume in unseen space (in
+    // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
+    // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
+    let key = |p: &Preview| {
+        (
+            -libm::floor(p.unseen / UNSEEN_STEP),
+            p.lambda.unwrap_or(0.0),
+        )
+    };
+    let holding = out
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
+        .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
+            let k = key(p);
+            match b {
+                Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
+                _ => Some((i, k)),
+            }
+        })
+        .map(|(i, _)| i);
+    // Else the grasp that needs the least friction of the surface (then the best score).
+    let least_friction = out
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.friction_needed.map(|mu| (i, mu)))
+        .fold(None::<(usize, f64)>, |b, (i, mu)| match b {
+            Some((_, bm)) if bm <= mu => b,
+            _ => Some((i, mu)),
+        })
+        .map(|(i, _)| i);
+    holding
+        .or(least_friction)
+        .or_else(|| out.iter().position(|p| p.motion.is_some()))
+        .or(if out.is_empty() { None } else { Some(0) })
+}

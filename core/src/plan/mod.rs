@@ -1,0 +1,292 @@
+//! Planning a grasp as a library: which candidate to execute and the whole motion that
+//! executes it, from one prepared snapshot, in one call ([`plan`]). The CLI's robot commands,
+//! the browser and a robot-side host all call it and send only what it returns.
+//!
+//! * [`preview`]: each candidate of the fit previewed on the object as perceived from the
+//!   snapshot (motion, approach sweep, closing and friction-cone statics at several finger
+//!   openings).
+//! * [`choose`]: the pick among the previews, the wider refit when none holds, the plan the
+//!   robot is told.
+//! * [`motion`]: pre-grasp, hover, transfer, approach, closing and lift as joint targets; the
+//!   inverse kinematics along lines; the open hand's path checks; the robot's limits.
+//!
+//! Deterministic: the same scene, dictionary, start joints and seed give the same
+//! [`GraspChoice`] on every target, with or without `std`, on any number of threads
+//! (candidates are previewed in parallel and collected in order).
+//!
+//! # Example
+//!
+//! ```no_run
+//! use protograsp::plan::{plan, PlanOptions, Robot};
+//! use protograsp::progress::Silent;
+//! # fn main() -> protograsp::Result<()> {
+//! # let (cloud, camera, dict): (protograsp::PointCloud, Option<protograsp::Pose>, protograsp::dictionary::Dictionary) = todo!();
+//! let scene = protograsp::fit::prepare_snapshot(&cloud, camera)?;
+//! let robot = Robot::iiwa7_sdh()?;
+//! let start = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0]; // the robot's joints now
+//! let choice = plan(&scene, &dict, &robot, &start, &PlanOptions::default(), &Silent)?;
+//! match (&choice.verdict, &choice.motion) {
+//!     (protograsp::plan::Verdict::Grasp, Some(m)) => { /* send m.moves, close, lift */ }
+//!     _ => println!("no grasp: {:?}", choice.reasons),
+//! }
+//! println!("{}", serde_json::to_string(&choice).unwrap()); // what `grasp --json` prints
+//! # Ok(()) }
+//! ```
+
+pub mod choose;
+pub mod motion;
+pub mod preview;
+
+pub use choose::{candidate_params, choose_or_widen, executed_plan, path_check};
+pub use motion::{plan_motion, MotionOptions, MotionPlan, Move, SceneCheck};
+pub use preview::{Preview, Previewer, Priors};
+
+use crate::dictionary::Dictionary;
+use crate::fit::GraspPlan;
+use crate::kinematics::{Chain, Sdh};
+use crate::limits::Limits;
+use crate::progress::Progress;
+use crate::snapshot::Scene;
+use crate::wire::{GraspOutcome, DOF};
+use crate::Result;
+use alloc::format;
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
+
+/// The robot model the planner plans for: the arm's kinematic chain, the hand, and the limits
+/// the robot checks every command against (one table, [`crate::limits`], for both sides).
+#[derive(Debug, Clone)]
+pub struct Robot {
+    /// The arm (KUKA LBR iiwa 7 R800).
+    pub arm: Chain,
+    /// The hand (Schunk SDH).
+    pub hand: Sdh,
+    /// The limits every sent command must satisfy.
+    pub limits: Limits,
+}
+
+impl Robot {
+    /// The iiwa 7 with the SDH and the URDF limits ([`Limits::urdf`]).
+    pub fn iiwa7_sdh() -> Result<Robot> {
+        Ok(Robot {
+            arm: Chain::iiwa7()?,
+            hand: Sdh::new()?,
+            limits: Limits::urdf(),
+        })
+    }
+}
+
+/// The arm's joints at the ready pose the evaluation starts from: the hand pointing down
+/// with its palm 65 cm above the table at (0.4, 0), clear of every object (solved near
+/// `firmware-sim`'s `HOME`, whose fingers are 11 cm above the table at x = 0.6).
+pub fn ready_joints(arm: &Chain) -> Result<[f64; DOF]> {
+    use crate::geometry::{DMat3, DQuat, DVec3, Pose};
+    const HOME: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+    let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
+    let wrist = Pose::new(r, DVec3::new(0.4, 0.0, 0.65));
+    let flange = wrist.mul_pose(&crate::kinematics::FLANGE_TO_PALM.inverse());
+    let q = arm
+        .inverse(
+            &flange,
+            Some(&HOME),
+            &crate::kinematics::IkOptions::default(),
+        )?
+        .q;
+    let mut out = [0.0; DOF];
+    out.copy_from_slice(&q);
+    Ok(out)
+}
+
+/// Which candidate to execute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Selection {
+    /// The one the preview on the perceived object ranks first ([`preview`]).
+    #[default]
+    Preview,
+    /// The fit's best score (the paper's rule, for comparison): no preview.
+    BestScore,
+}
+
+/// Options of [`plan`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlanOptions {
+    /// Seed of the fit and of the inverse kinematics restarts (overrides `motion.seed`).
+    pub seed: u64,
+    /// How the motion is planned and executed (its `opening` is the preview's choice).
+    pub motion: MotionOptions,
+    /// What the planner assumes of the unseen object.
+    pub priors: Priors,
+    /// Which candidate to execute.
+    pub select: Selection,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            seed: 0,
+            motion: MotionOptions::default(),
+            priors: Priors::default(),
+            select: Selection::Preview,
+        }
+    }
+}
+
+/// Whether the robot should move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Execute [`GraspChoice::grasp`] with [`GraspChoice::motion`]: it previews as holding
+    /// (or was selected by [`Selection::BestScore`]).
+    Grasp,
+    /// No candidate can work: send nothing ([`GraspChoice::reasons`] say why).
+    NoGrasp,
+}
+
+/// Which fit a candidate came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FitKind {
+    /// The dictionary at its demonstrated finger opening.
+    Standard,
+    /// The refit with the fingers at [`choose::WIDE_OPENING`].
+    Wide,
+}
+
+/// One candidate the planner considered, and its verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// The fit it came from.
+    pub fit: FitKind,
+    /// The preview (its `reason` says why it was rejected, when it was).
+    pub preview: Preview,
+}
+
+/// What [`plan`] decided: the chosen grasp with its full motion, every candidate considered
+/// and why each was rejected; or a no-grasp verdict with the reasons.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspChoice {
+    /// Execute or not.
+    pub verdict: Verdict,
+    /// Why there is no grasp (empty with [`Verdict::Grasp`]).
+    pub reasons: Vec<String>,
+    /// Index of the chosen candidate in `candidates`: the best bet, also under
+    /// [`Verdict::NoGrasp`] when there were candidates.
+    pub chosen: Option<usize>,
+    /// What the preview expects of the chosen candidate.
+    pub expected: Option<GraspOutcome>,
+    /// The chosen grasp, its hand joints at the chosen finger opening (what the robot is told).
+    pub grasp: Option<GraspPlan>,
+    /// Its motion: every move, the closing's force and opening, the lift.
+    pub motion: Option<MotionPlan>,
+    /// Every candidate previewed, the standard fit's first.
+    pub candidates: Vec<Candidate>,
+    /// Plans the fit found (the preview sees at most [`preview::MAX_PREVIEWS`] of each fit).
+    pub planned: usize,
+}
+
+/// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
+/// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
+/// preview the candidates and choose one ([`choose_or_widen`], refitting wider when none
+/// holds), and return it with its motion ([`plan_motion`]; every command within
+/// `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring plan is executed
+/// without a preview.
+pub fn plan(
+    scene: &Scene,
+    dict: &Dictionary,
+    robot: &Robot,
+    start: &[f64; DOF],
+    opts: &PlanOptions,
+    progress: &dyn Progress,
+) -> Result<GraspChoice> {
+    let motion_opts = MotionOptions {
+        seed: opts.seed,
+        ..opts.motion
+    };
+    let report = crate::fit::fit(
+        dict,
+        &crate::fit::SnapshotView::new(scene),
+        &robot.arm,
+        &candidate_params(opts.seed),
+        progress,
+    )?;
+    let plans = report.plans()?;
+    let mut out = GraspChoice {
+        verdict: Verdict::NoGrasp,
+        reasons: Vec::new(),
+        chosen: None,
+        expected: None,
+        grasp: None,
+        motion: None,
+        candidates: Vec::new(),
+        planned: plans.len(),
+    };
+    if plans.is_empty() {
+        let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
+        out.reasons.push(format!("no grasp planned: {why}"));
+        return Ok(out);
+    }
+    if opts.select == Selection::BestScore {
+        let check = path_check(scene)?;
+        let best = plans[0].clone();
+        match plan_motion(robot, &best, Some(&check), start, &motion_opts) {
+            Ok(m) => {
+                out.verdict = Verdict::Grasp;
+                out.motion = Some(m);
+            }
+            Err(e) => out.reasons.push(e.to_string()),
+        }
+        out.grasp = Some(best);
+        return Ok(out);
+    }
+    let check = path_check(scene)?;
+    let (previews, pick, standard) = choose_or_widen(
+        robot,
+        dict,
+        scene,
+        &check,
+        &plans,
+        start,
+        &motion_opts,
+        &opts.priors,
+        progress,
+    )?;
+    let (grasp, _) = executed_plan(&robot.hand, &previews, pick, &plans)?;
+    out.chosen = pick;
+    out.grasp = Some(grasp);
+    if let Some(p) = pick.and_then(|i| previews.get(i)) {
+        out.expected = Some(p.outcome);
+        out.motion = p.motion.clone();
+        if p.outcome != GraspOutcome::Failure && p.motion.is_some() {
+            out.verdict = Verdict::Grasp;
+        } else {
+            out.reasons = previews
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    format!(
+                        "candidate {i} (prototype #{} {}, opened {:.0} deg): {}",
+                        p.plan.prototype,
+                        p.plan.preshape.name(),
+                        p.opening.to_degrees(),
+                        p.reason
+                    )
+                })
+                .collect();
+        }
+    }
+    out.candidates = previews
+        .into_iter()
+        .enumerate()
+        .map(|(i, preview)| Candidate {
+            fit: if i < standard {
+                FitKind::Standard
+            } else {
+                FitKind::Wide
+            },
+            preview,
+        })
+        .collect();
+    Ok(out)
+}
