@@ -31,6 +31,7 @@ pub use geometry::{Aabb, Pose};
 pub use mesh::TriMesh;
 pub mod kinematics;
 pub mod render;
+pub mod scene;
 pub mod snapshot;
 pub mod spatial;
 pub mod wire;
