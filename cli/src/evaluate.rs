@@ -127,6 +127,49 @@ pub struct SceneSpec {
     /// Free text.
     #[serde(default)]
     pub note: String,
+    /// Benchmark split (`dev`, `test`; generated scenes): defaults to the file's `split`,
+    /// else the file's name.
+    #[serde(default)]
+    pub split: Option<String>,
+    /// Object name for per-object rows (defaults to the mesh file's stem).
+    #[serde(default)]
+    pub object_name: Option<String>,
+    /// Other objects on the table (rendered into the snapshot; not graded).
+    #[serde(default)]
+    pub others: Vec<OtherObject>,
+    /// The generator's rendered snapshot (PCD, relative to the scene file), if written;
+    /// `evaluate` renders its own with the run's seed.
+    #[serde(default)]
+    pub snapshot: Option<String>,
+}
+
+/// Another object of a scene (clutter around the target).
+#[derive(Debug, Clone, Deserialize)]
+pub struct OtherObject {
+    /// Name.
+    #[serde(default)]
+    pub object_name: String,
+    /// Mesh, relative to the scene file.
+    pub object: String,
+    /// Uniform scale.
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    /// Pose: tx,ty,tz,qw,qx,qy,qz.
+    pub pose: [f64; 7],
+    /// Mass, kg.
+    #[serde(default)]
+    pub mass: f64,
+}
+
+impl SceneSpec {
+    /// The object's name for per-object rows.
+    pub fn object_label(&self) -> String {
+        self.object_name.clone().unwrap_or_else(|| {
+            Path::new(&self.object)
+                .file_stem()
+                .map_or_else(|| self.object.clone(), |s| s.to_string_lossy().into_owned())
+        })
+    }
 }
 
 /// A scene file.
@@ -134,6 +177,9 @@ pub struct SceneSpec {
 pub struct SceneFile {
     /// Format version (1).
     pub version: u32,
+    /// Split of every scene without its own.
+    #[serde(default)]
+    pub split: Option<String>,
     /// The scenes.
     pub scenes: Vec<SceneSpec>,
 }
@@ -164,6 +210,24 @@ pub fn read_scenes(path: &Path) -> Result<SceneFile, Error> {
         }
         pose7(&s.pose, &format!("scene {} pose", s.name))?;
         pose7(&s.camera_pose, &format!("scene {} camera_pose", s.name))?;
+        for o in &s.others {
+            if !(o.scale.is_finite() && o.scale > 0.0) {
+                return Err(Error::param(format!(
+                    "scene {}: scale of {} must be > 0",
+                    s.name, o.object
+                )));
+            }
+            pose7(&o.pose, &format!("scene {} pose of {}", s.name, o.object))?;
+        }
+    }
+    let mut f = f;
+    let stem = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    for s in &mut f.scenes {
+        if s.split.is_none() {
+            s.split = Some(f.split.clone().unwrap_or_else(|| stem.clone()));
+        }
     }
     Ok(f)
 }
@@ -198,6 +262,10 @@ pub struct SceneResult {
     pub spec: SceneSpec,
     /// Resolved object and collision mesh paths.
     pub paths: (PathBuf, Option<PathBuf>),
+    /// Split (see [`SceneSpec::split`]).
+    pub split: String,
+    /// Object name.
+    pub object: String,
 }
 
 /// Table I counts.
@@ -266,8 +334,10 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
 /// Options of [`run`].
 #[derive(Debug, Clone)]
 pub struct EvalOptions {
-    /// Scene file.
-    pub scenes: PathBuf,
+    /// Scene files (a split each, or scenes naming theirs).
+    pub scenes: Vec<PathBuf>,
+    /// Only scenes of these splits (all when empty).
+    pub splits: Vec<String>,
     /// Demo file to learn from (when no dictionary is given).
     pub demos: PathBuf,
     /// A dictionary to use instead of learning.
@@ -362,10 +432,12 @@ pub fn ready_joints() -> Result<[f64; 7], Error> {
 }
 
 /// One scene: render, plan, execute on a fresh simulated robot.
+#[allow(clippy::too_many_arguments)]
 fn run_scene(
     dict: &Dictionary,
     s: &SceneSpec,
     mesh: &TriMesh,
+    others: &[(TriMesh, Pose)],
     paths: (PathBuf, Option<PathBuf>),
     seed: u64,
     exec: &ExecOptions,
@@ -378,9 +450,12 @@ fn run_scene(
         seed,
         ..Default::default()
     };
+    let placed: Vec<Placed> = std::iter::once(Placed::new(mesh, pose))
+        .chain(others.iter().map(|(m, p)| Placed::new(m, *p)))
+        .collect();
     let img = render(
         &camera,
-        &[Placed::new(mesh, pose)],
+        &placed,
         &Table::rect(pose.t.x, pose.t.y, 1.2, 0.8),
         &opts,
     )?;
@@ -402,6 +477,8 @@ fn run_scene(
         at_plan,
         spec: s.clone(),
         paths: paths.clone(),
+        split: s.split.clone().unwrap_or_default(),
+        object: s.object_label(),
     };
     if plans.is_empty() {
         let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
@@ -521,8 +598,22 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
     if o.trials == 0 {
         return Err(Error::param("evaluate: trials must be at least 1"));
     }
-    let file = read_scenes(&o.scenes)?;
-    let base = o.scenes.parent().map(Path::to_path_buf).unwrap_or_default();
+    if o.scenes.is_empty() {
+        return Err(Error::param("evaluate: no scene file"));
+    }
+    let mut all: Vec<(SceneSpec, PathBuf)> = Vec::new();
+    for path in &o.scenes {
+        let file = read_scenes(path)?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        all.extend(
+            file.scenes
+                .into_iter()
+                .filter(|s| {
+                    o.splits.is_empty() || o.splits.iter().any(|x| Some(x) == s.split.as_ref())
+                })
+                .map(|s| (s, base.clone())),
+        );
+    }
     let t0 = Instant::now();
     let dict = match &o.dict {
         Some(p) => {
@@ -537,31 +628,42 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
     } else {
         t0.elapsed().as_secs_f64()
     };
-    let scenes: Vec<&SceneSpec> = file
-        .scenes
+    let scenes: Vec<&SceneSpec> = all
         .iter()
+        .map(|(s, _)| s)
         .take(o.limit.unwrap_or(usize::MAX))
         .collect();
     let mut results = Vec::new();
     let mut skipped = Vec::new();
     // The meshes are read once; every run grasps the same objects.
     let mut meshes = Vec::with_capacity(scenes.len());
-    for s in &scenes {
-        let path = resolve(&base, &s.object);
+    for (s, (_, base)) in scenes.iter().zip(&all) {
+        let path = resolve(base, &s.object);
         let collision = s
             .collision
             .as_ref()
-            .map(|c| resolve(&base, c))
+            .map(|c| resolve(base, c))
             .filter(|p| p.exists());
-        if !path.exists() && s.optional {
-            skipped.push((s.name.clone(), format!("{} not present", path.display())));
+        let missing = std::iter::once(path.clone())
+            .chain(s.others.iter().map(|x| resolve(base, &x.object)))
+            .find(|p| !p.exists());
+        if let (Some(m), true) = (missing, s.optional) {
+            skipped.push((s.name.clone(), format!("{} not present", m.display())));
             meshes.push(None);
             continue;
         }
         let mut mesh = protograsp::io::read_mesh_file(&path)
             .map_err(|e| e.context(format!("scene {}", s.name)))?;
         mesh.scale(s.scale);
-        meshes.push(Some((mesh, (path, collision))));
+        let mut others = Vec::new();
+        for x in &s.others {
+            let p = resolve(base, &x.object);
+            let mut m = protograsp::io::read_mesh_file(&p)
+                .map_err(|e| e.context(format!("scene {}", s.name)))?;
+            m.scale(x.scale);
+            others.push((m, pose7(&x.pose, "pose")?));
+        }
+        meshes.push(Some((mesh, others, (path, collision))));
     }
     progress.begin("grasping novel objects", o.trials * scenes.len() as u64);
     for trial in 0..o.trials {
@@ -569,14 +671,23 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
             if progress.cancelled() {
                 return Err(Error::cancelled());
             }
-            let Some((mesh, paths)) = m else {
+            let Some((mesh, others, paths)) = m else {
                 progress.advance(1);
                 continue;
             };
             let seed =
                 protograsp::rng::Rng::stream(o.seed.wrapping_add(trial), &[i as u64]).next_u64();
-            let mut r = run_scene(&dict, s, mesh, paths.clone(), seed, &o.exec, o.select)
-                .map_err(|e| e.context(format!("scene {}", s.name)))?;
+            let mut r = run_scene(
+                &dict,
+                s,
+                mesh,
+                others,
+                paths.clone(),
+                seed,
+                &o.exec,
+                o.select,
+            )
+            .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
             results.push(r);
             progress.advance(1);
@@ -601,6 +712,118 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
         table,
         learn_seconds,
     })
+}
+
+/// Table I counts of the results matching `keep`.
+pub fn table_of<'a>(results: impl IntoIterator<Item = &'a SceneResult>) -> Table1 {
+    let mut t = Table1::default();
+    let mut secs = 0.0;
+    for r in results {
+        match r.outcome {
+            GraspOutcome::Firm => t.firm += 1,
+            GraspOutcome::Loose => t.loose += 1,
+            GraspOutcome::Failure => t.failure += 1,
+        }
+        secs += r.seconds;
+    }
+    t.seconds_per_grasp = if t.n() == 0 { 0.0 } else { secs / t.n() as f64 };
+    t
+}
+
+/// One split's table and its per-object tables.
+pub type SplitTable = (String, Table1, Vec<(String, Table1)>);
+
+/// The splits of the results in order of appearance, each with its table and its per-object
+/// tables (objects sorted by name).
+pub fn split_tables(e: &Evaluation) -> Vec<SplitTable> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in &e.results {
+        if !names.contains(&r.split.as_str()) {
+            names.push(&r.split);
+        }
+    }
+    names
+        .into_iter()
+        .map(|sp| {
+            let rs: Vec<&SceneResult> = e.results.iter().filter(|r| r.split == sp).collect();
+            let objects: std::collections::BTreeSet<&str> =
+                rs.iter().map(|r| r.object.as_str()).collect();
+            let per = objects
+                .into_iter()
+                .map(|o| {
+                    (
+                        o.to_string(),
+                        table_of(rs.iter().copied().filter(|r| r.object == o)),
+                    )
+                })
+                .collect();
+            (sp.to_string(), table_of(rs.iter().copied()), per)
+        })
+        .collect()
+}
+
+fn table_json(t: &Table1) -> serde_json::Value {
+    let n = t.n();
+    let (lo, hi) = wilson(t.firm + t.loose, n);
+    let (flo, fhi) = wilson(t.firm, n);
+    serde_json::json!({
+        "grasps": n, "firm": t.firm, "loose": t.loose, "failure": t.failure,
+        "success": t.firm + t.loose,
+        "success_rate": if n == 0 { 0.0 } else { (t.firm + t.loose) as f64 / n as f64 },
+        "success_ci95": [lo, hi],
+        "firm_rate": if n == 0 { 0.0 } else { t.firm as f64 / n as f64 },
+        "firm_ci95": [flo, fhi],
+        "seconds_per_grasp": t.seconds_per_grasp,
+    })
+}
+
+/// The splits side by side: one column per split (success and firm with 95 % Wilson
+/// intervals), then per-object rows of each split.
+pub fn splits_text(e: &Evaluation) -> String {
+    let sp = split_tables(e);
+    let mut s = String::from("\nBy split (success, firm; 95% Wilson intervals)\n");
+    let cell = |t: &Table1| {
+        let n = t.n();
+        let (lo, hi) = wilson(t.firm + t.loose, n);
+        let (flo, fhi) = wilson(t.firm, n);
+        format!(
+            "{}/{} {:.0}% [{:.0}-{:.0}], firm {:.0}% [{:.0}-{:.0}]",
+            t.firm + t.loose,
+            n,
+            pct(t.firm + t.loose, n),
+            100.0 * lo,
+            100.0 * hi,
+            pct(t.firm, n),
+            100.0 * flo,
+            100.0 * fhi
+        )
+    };
+    s.push_str(&format!("{:10}", ""));
+    for (name, _, _) in &sp {
+        s.push_str(&format!(" | {name:40}"));
+    }
+    s.push_str(&format!("\n{:10}", "all"));
+    for (_, t, _) in &sp {
+        s.push_str(&format!(" | {:40}", cell(t)));
+    }
+    s.push_str(&format!("\n{:10}", "objects"));
+    for (_, _, per) in &sp {
+        s.push_str(&format!(" | {:40}", per.len()));
+    }
+    for (name, _, per) in &sp {
+        s.push_str(&format!("\n\nsplit {name}: per object\n"));
+        for (o, t) in per {
+            s.push_str(&format!(
+                "  {o:34} {}/{} firm {} loose {} failure {}\n",
+                t.firm + t.loose,
+                t.n(),
+                t.firm,
+                t.loose,
+                t.failure
+            ));
+        }
+    }
+    s
 }
 
 fn pct(k: usize, n: usize) -> f64 {
@@ -657,6 +880,10 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
                 "seconds": r.seconds,
                 "note": r.spec.note,
+                "split": r.split,
+                "object": r.object,
+                "others": r.spec.others.iter().map(|o| serde_json::json!({"object": o.object_name, "mass": o.mass})).collect::<Vec<_>>(),
+                "snapshot": r.spec.snapshot,
             })
         })
         .collect();
@@ -674,6 +901,11 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
             "seconds_per_grasp": t.seconds_per_grasp,
         },
         "causes": causes,
+        "splits": split_tables(e).iter().map(|(name, t, per)| serde_json::json!({
+            "split": name,
+            "table": table_json(t),
+            "objects": per.iter().map(|(o, t)| serde_json::json!({"object": o, "table": table_json(t)})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
         "scenes": scenes,
         "skipped": e.skipped.iter().map(|(n, w)| serde_json::json!({"name": n, "why": w})).collect::<Vec<_>>(),
         "learn_seconds": e.learn_seconds,
@@ -767,6 +999,7 @@ pub fn to_text(e: &Evaluation) -> String {
             s.push_str(&format!("\n  {k:3}  {c}"));
         }
     }
+    s.push_str(&splits_text(e));
     s
 }
 
@@ -917,7 +1150,8 @@ mod tests {
     fn small_evaluation_gives_a_well_formed_table() {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let o = EvalOptions {
-            scenes: root.join("data/scenes/novel.json"),
+            scenes: vec![root.join("data/scenes/novel.json")],
+            splits: Vec::new(),
             demos: root.join("data/demos.json"),
             dict: None,
             limit: Some(2),

@@ -9,6 +9,7 @@ mod evaluate;
 mod plot;
 mod progress;
 mod robot_cmd;
+mod scenes;
 mod select;
 mod serve;
 mod snap;
@@ -225,9 +226,15 @@ enum Cmd {
     },
     /// The paper's experiment in simulation: learn, then plan and execute grasps on novel objects; Table I.
     Evaluate {
-        /// Scene file (objects, poses, masses, friction, camera poses).
+        /// Scene files (objects, poses, masses, friction, camera poses), repeatable: e.g. the
+        /// shipped scenes and a generated benchmark's dev.json and test.json, reported side by
+        /// side per split.
         #[arg(long, default_value = "data/scenes/novel.json")]
-        scenes: PathBuf,
+        scenes: Vec<PathBuf>,
+        /// Only scenes of this split (repeatable; `both` or none: every split given). The
+        /// shipped scenes' split is `novel`.
+        #[arg(long)]
+        split: Vec<String>,
         /// Demos to learn the dictionary from.
         #[arg(long, default_value = "data/demos.json")]
         demos: PathBuf,
@@ -258,6 +265,11 @@ enum Cmd {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Benchmark scenes drawn from a pool of object meshes.
+    Scenes {
+        #[command(subcommand)]
+        cmd: ScenesCmd,
+    },
     /// Serve the browser viewer (www/) on 127.0.0.1.
     Serve {
         /// Port (0 picks a free one).
@@ -279,6 +291,58 @@ enum Cmd {
         #[arg(long)]
         only: Option<String>,
     },
+}
+
+#[derive(Subcommand)]
+enum ScenesCmd {
+    /// Draw scenes (objects at rest on the table where the arm reaches, cameras, masses,
+    /// frictions) and write DIR/<split>.json for `evaluate`, with PCD snapshots.
+    Generate {
+        /// Pool file (data/pools/default.json, data/pools/shared.json).
+        #[arg(long)]
+        pool: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Scenes per split.
+        #[arg(long, default_value_t = 20)]
+        count: usize,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Objects per scene, e.g. 1, 1..3 (the first is the target).
+        #[arg(long, default_value = "1")]
+        objects: String,
+        /// Splits to draw (dev, test; repeatable).
+        #[arg(long, default_values = ["dev", "test"])]
+        split: Vec<String>,
+        /// Do not write the PCD snapshots (evaluate renders its own).
+        #[arg(long)]
+        no_snapshots: bool,
+    },
+}
+
+fn parse_split(s: &str) -> Result<protograsp::scene::Split, Error> {
+    match s {
+        "dev" => Ok(protograsp::scene::Split::Dev),
+        "test" => Ok(protograsp::scene::Split::Test),
+        _ => Err(Error::param(format!(
+            "--split: {s} is not dev or test (training objects are never drawn)"
+        ))),
+    }
+}
+
+fn parse_range(s: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error::param(format!("--objects: {s} is not N or N..M with 1 <= N <= M"));
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (a, b.trim_start_matches('=')),
+        None => (s, s),
+    };
+    let a: usize = a.trim().parse().map_err(|_| bad())?;
+    let b: usize = b.trim().parse().map_err(|_| bad())?;
+    if a == 0 || b < a {
+        return Err(bad());
+    }
+    Ok((a, b))
 }
 
 fn main() -> ExitCode {
@@ -601,8 +665,35 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             };
             robot_cmd::grasp(&a, &mut std::io::stdout())
         }
+        Cmd::Scenes {
+            cmd:
+                ScenesCmd::Generate {
+                    pool,
+                    seed,
+                    count,
+                    out,
+                    objects,
+                    split,
+                    no_snapshots,
+                },
+        } => {
+            let o = scenes::GenerateOptions {
+                pool,
+                seed,
+                count,
+                out,
+                objects: parse_range(&objects)?,
+                splits: split
+                    .iter()
+                    .map(|s| parse_split(s))
+                    .collect::<Result<_, _>>()?,
+                snapshots: !no_snapshots,
+            };
+            scenes::command(&o, &mut std::io::stdout())
+        }
         Cmd::Evaluate {
             scenes,
+            split,
             demos,
             dict,
             limit,
@@ -621,6 +712,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             };
             let o = evaluate::EvalOptions {
                 scenes,
+                splits: split.into_iter().filter(|s| s != "both").collect(),
                 demos,
                 dict,
                 limit,

@@ -359,7 +359,7 @@ pub fn generate(
 ) -> Result<Vec<Scene>> {
     params.workspace.check()?;
     let (lo, hi) = params.objects;
-    if lo == 0 || hi < lo || !(params.gap >= 0.0) || params.tries == 0 {
+    if lo == 0 || hi < lo || params.gap.is_nan() || params.gap < 0.0 || params.tries == 0 {
         return Err(Error::param(format!(
             "GenParams: need 1 <= objects.0 <= objects.1, gap >= 0, tries > 0; got {params:?}"
         )));

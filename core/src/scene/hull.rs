@@ -73,7 +73,7 @@ impl ConvexHull {
         let n = (p[i1] - p[i0]).cross(p[i2] - p[i0]).normalize_or_zero();
         let i3 = far(&p, |q| libm::fabs((q - p[i0]).dot(n)));
         let flat = libm::fabs((p[i3] - p[i0]).dot(n));
-        if n == DVec3::ZERO || !(flat > 1e-6 * size) {
+        if n == DVec3::ZERO || flat.is_nan() || flat <= 1e-6 * size {
             return Err(Error::param(
                 "convex hull: the points are coplanar (or collinear); no volume to enclose",
             ));

@@ -132,7 +132,7 @@ impl Workspace {
         radius: f64,
     ) -> Result<Option<Approach>> {
         self.check()?;
-        if !self.contains(x, y) || !(top.is_finite() && radius.is_finite()) {
+        if !(self.contains(x, y) && top.is_finite() && radius.is_finite()) {
             return Ok(None);
         }
         let flange_of_palm = FLANGE_TO_PALM.inverse();

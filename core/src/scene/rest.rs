@@ -139,7 +139,7 @@ pub fn resting_faces(hull: &ConvexHull, com: DVec3, p: &RestParams) -> Result<Ve
         let c = [com.dot(u), com.dot(w)];
         let margin = inside_margin(&poly, c);
         let height = h - com.dot(n);
-        if !(height > 0.0) {
+        if height.is_nan() || height <= 0.0 {
             continue;
         }
         let tipping_angle = libm::atan2(margin, height);
