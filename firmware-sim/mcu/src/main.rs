@@ -75,7 +75,7 @@ mod board {
 
     /// QEMU's `netduinoplus2` (STM32F405): the emulator counts its general-purpose timers at
     /// a fixed 1 GHz of virtual time, whatever RCC says (RCC is not emulated); measured
-    /// against wall clock in firmware-sim/README.md.
+    /// against wall clock in firmware-sim/BENCHMARKS-wire.md.
     #[cfg(feature = "board-netduinoplus2")]
     pub const TIMER_HZ: u32 = 1_000_000_000;
     /// The core clock QEMU gives the machine (168 MHz), Hz.
