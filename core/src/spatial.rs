@@ -527,6 +527,12 @@ impl SpatialGrid {
         false
     }
 
+    /// Whether some point inside `b` (boundary included) satisfies `f(point)`; stops at the
+    /// first.
+    pub fn any_in_obb_where(&self, b: &Obb, mut f: impl FnMut(DVec3) -> bool) -> bool {
+        self.scan_obb(b, |j| f(self.points[j]))
+    }
+
     /// Call `f(index)` for every point inside `b` (boundary included), in cell order.
     pub fn for_each_in_obb(&self, b: &Obb, mut f: impl FnMut(usize)) {
         self.scan_obb(b, |j| {

@@ -1,7 +1,9 @@
 //! Reachability `R_T(B, S)` of Eq. 6, extended as SPEC section 4 asks: a pose is feasible only
 //! when no scene point lies inside the transformed finger, knuckle and palm boxes, no box
 //! passes below the table plane, and the arm's inverse kinematics reaches the wrist pose within
-//! joint limits. Checks run cheapest first (plane, points, reach test, IK).
+//! joint limits with every arm link (links 2-7, [`crate::kinematics::arm_shapes`]) clear of the
+//! table plane and the obstacle points. Checks run cheapest first (plane, points, reach test,
+//! IK, arm).
 
 use crate::geometry::{Obb, Pose};
 use crate::kinematics::{Chain, IkOptions, FLANGE_TO_PALM};
@@ -20,6 +22,9 @@ pub enum Refusal {
     Collision,
     /// No inverse kinematics solution within joint limits.
     Unreachable,
+    /// The arm's solution puts a link through the table or the obstacle points (or into
+    /// itself).
+    Arm,
 }
 
 /// Counts of refusals, for reports.
@@ -31,6 +36,9 @@ pub struct Refusals {
     pub collision: u64,
     /// Refused by IK.
     pub unreachable: u64,
+    /// Refused by the arm's links.
+    #[serde(default)]
+    pub arm: u64,
 }
 
 impl Refusals {
@@ -40,6 +48,7 @@ impl Refusals {
             Refusal::Table => self.table += 1,
             Refusal::Collision => self.collision += 1,
             Refusal::Unreachable => self.unreachable += 1,
+            Refusal::Arm => self.arm += 1,
         }
     }
     /// Sum of two counts.
@@ -48,6 +57,7 @@ impl Refusals {
             table: self.table + o.table,
             collision: self.collision + o.collision,
             unreachable: self.unreachable + o.unreachable,
+            arm: self.arm + o.arm,
         }
     }
 }
@@ -90,9 +100,21 @@ pub fn feasible(
     if !world.arm.may_reach(&flange) {
         return Err(Refusal::Unreachable);
     }
-    world
+    let q = world
         .arm
         .inverse(&flange, None, &world.ik)
         .map(|s| s.q)
-        .map_err(|_| Refusal::Unreachable)
+        .map_err(|_| Refusal::Unreachable)?;
+    // The arm itself: a grasp whose arm configuration puts the forearm through the table is
+    // no grasp.
+    match crate::kinematics::arm_shapes::arm_collision_at(
+        world.arm,
+        &q,
+        Some(world.obstacles),
+        Some(world.table),
+        None,
+    ) {
+        Ok(None) => Ok(q),
+        _ => Err(Refusal::Arm),
+    }
 }

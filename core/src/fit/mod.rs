@@ -324,6 +324,7 @@ pub fn fit(
             AtomicUsize::new(0),
             AtomicUsize::new(0),
             AtomicUsize::new(0),
+            AtomicUsize::new(0),
         ];
         let boxes: &[Obb] = &proto.finger_boxes;
         let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t) {
@@ -407,6 +408,7 @@ pub fn fit(
             table: refused[Refusal::Table as usize].load(Ordering::Relaxed) as u64,
             collision: refused[Refusal::Collision as usize].load(Ordering::Relaxed) as u64,
             unreachable: refused[Refusal::Unreachable as usize].load(Ordering::Relaxed) as u64,
+            arm: refused[Refusal::Arm as usize].load(Ordering::Relaxed) as u64,
         };
         out.evaluations = evals.load(Ordering::Relaxed) as u64;
         progress.advance(1);

@@ -8,6 +8,7 @@
 //! * [`sdh`]: the Schunk SDH hand: [`Preshape`]s, closing motion, finger and palm boxes, the
 //!   grasp region, and the flange-to-palm mounting [`FLANGE_TO_PALM`].
 
+pub mod arm_shapes;
 pub mod chain;
 pub mod ik;
 pub mod sdh;

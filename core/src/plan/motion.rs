@@ -7,6 +7,7 @@
 use super::Robot;
 use crate::fit::GraspPlan;
 use crate::geometry::DVec3;
+use crate::kinematics::arm_shapes::{arm_collision_at, ArmCapsule, ArmHit, ArmObstacle};
 use crate::kinematics::{Chain, IkOptions, FLANGE_TO_PALM};
 use crate::limits::Limits;
 use crate::wire::DOF;
@@ -127,6 +128,48 @@ impl SceneCheck {
     fn line_clear(&self, boxes: &[crate::geometry::Obb], a: &Pose, b: &Pose, margin: f64) -> bool {
         let n = (libm::ceil((b.t - a.t).length() / 0.005) as usize).clamp(1, 400);
         (0..=n).all(|k| self.clear(boxes, &lerp(a, b, k as f64 / n as f64), margin))
+    }
+
+    /// The first collision of the arm's links (and of the open hand `hand` with the arm,
+    /// [`crate::kinematics::arm_shapes`]) with the snapshot's obstacle points and table along
+    /// the joint-space moves from `start` through `path` (the way the controller moves, in
+    /// steps of at most 0.02 rad): the index of the waypoint being moved to, and the hit.
+    pub fn arm_path_hit(
+        &self,
+        arm: &Chain,
+        start: &[f64; DOF],
+        path: &[[f64; DOF]],
+        hand: Option<&ArmCapsule>,
+    ) -> Option<(usize, ArmHit)> {
+        let mut prev = *start;
+        for (k, q) in path.iter().enumerate() {
+            let dq = prev
+                .iter()
+                .zip(q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let n = (libm::ceil(dq / 0.02) as usize).clamp(1, 200);
+            for s in 1..=n {
+                let f = s as f64 / n as f64;
+                let x: Vec<f64> = prev.iter().zip(q).map(|(a, b)| a + f * (b - a)).collect();
+                match arm_collision_at(arm, &x, Some(&self.grid), Some(self.table), hand) {
+                    Ok(None) => {}
+                    Ok(Some(hit)) => return Some((k, hit)),
+                    // A configuration the chain refuses is no clear path.
+                    Err(_) => {
+                        return Some((
+                            k,
+                            ArmHit {
+                                link: "iiwa",
+                                with: ArmObstacle::Link("its joint limits"),
+                            },
+                        ))
+                    }
+                }
+            }
+            prev = *q;
+        }
+        None
     }
 
     /// Lowest point of `boxes` at `w` above the table plane.
@@ -660,5 +703,73 @@ mod tests {
         let mut m = motion();
         m.moves[0].q[6] = f64::NAN;
         assert!(m.check_limits(&lim).is_err());
+    }
+}
+
+#[cfg(test)]
+mod arm_tests {
+    use super::*;
+    use crate::kinematics::arm_shapes::{ArmObstacle, IIWA7_CAPSULES};
+
+    /// A path from the ready pose to firmware-sim's HOME: a box of points placed around an arm
+    /// link half-way along it is found, with the link's name (a link whose capsule truly
+    /// reaches into the box); the same path without the box is clear.
+    #[test]
+    fn an_arm_link_through_a_box_on_the_path_is_detected() {
+        let arm = Chain::iiwa7().unwrap();
+        let start = super::super::ready_joints(&arm).unwrap();
+        let home = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+        let table = (DVec3::Z, -0.5);
+        let clear = SceneCheck::new(&[DVec3::new(5.0, 5.0, 5.0)], table).unwrap();
+        assert_eq!(clear.arm_path_hit(&arm, &start, &[home], None), None);
+        // Link 4 (the elbow) half-way: a 6 cm box of points around its capsule's middle.
+        let mid: Vec<f64> = start
+            .iter()
+            .zip(&home)
+            .map(|(a, b)| 0.5 * (a + b))
+            .collect();
+        let links = arm.link_poses(&mid).unwrap();
+        let c = &IIWA7_CAPSULES[4];
+        let centre =
+            links[4].transform_point((DVec3::from_array(c.a) + DVec3::from_array(c.b)) * 0.5);
+        let mut pts = Vec::new();
+        for i in 0..7 {
+            for j in 0..7 {
+                for k in 0..7 {
+                    let f = |n: usize| (n as f64 / 6.0 - 0.5) * 0.06;
+                    pts.push(centre + DVec3::new(f(i), f(j), f(k)));
+                }
+            }
+        }
+        let boxed = SceneCheck::new(&pts, table).unwrap();
+        let (k, hit) = boxed.arm_path_hit(&arm, &start, &[home], None).unwrap();
+        assert_eq!(k, 0);
+        assert_eq!(hit.with, ArmObstacle::Points);
+        let i = IIWA7_CAPSULES
+            .iter()
+            .position(|c| c.link == hit.link)
+            .unwrap();
+        assert!(i >= 2, "{}", hit.link);
+        // Independent check: at some configuration on the path that link's capsule reaches
+        // within its radius (and the margin) of a box point.
+        let reaches = (0..=100).any(|s| {
+            let f = s as f64 / 100.0;
+            let q: Vec<f64> = start
+                .iter()
+                .zip(&home)
+                .map(|(a, b)| a + f * (b - a))
+                .collect();
+            let p = arm.link_poses(&q).unwrap()[i];
+            let c = &IIWA7_CAPSULES[i];
+            let (a, b) = (
+                p.transform_point(DVec3::from_array(c.a)),
+                p.transform_point(DVec3::from_array(c.b)),
+            );
+            pts.iter().any(|x| {
+                crate::kinematics::arm_shapes::segment_distance(*x, *x, a, b)
+                    <= c.radius + crate::kinematics::arm_shapes::ARM_POINT_MARGIN + 1e-9
+            })
+        });
+        assert!(reaches, "{} does not reach the box", hit.link);
     }
 }

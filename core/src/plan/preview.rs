@@ -49,7 +49,9 @@
 use super::motion::{plan_motion, MotionOptions, MotionPlan, SceneCheck};
 use super::Robot;
 use crate::fit::GraspPlan;
+use crate::geometry::Obb;
 use crate::geometry::{DQuat, DVec3, Pose};
+use crate::kinematics::arm_shapes::hand_capsule;
 use crate::kinematics::FLANGE_TO_PALM;
 use crate::physics::contact::{hand_boxes, hand_joints, open_hand_collision, ObjectModel};
 use crate::physics::judge::{JudgeParams, StaticsJudge};
@@ -415,6 +417,30 @@ impl<'a> Previewer<'a> {
                 }
             }
             prev = m.q;
+        }
+        // The arm's links along the moves and the lift (the open hand with them for the
+        // self-collision test).
+        let in_flange: Vec<Obb> = open
+            .iter()
+            .map(|b| b.transformed(&FLANGE_TO_PALM))
+            .collect();
+        let hand = hand_capsule(&in_flange);
+        let path: Vec<[f64; DOF]> = motion
+            .moves
+            .iter()
+            .map(|m| m.q)
+            .chain(motion.lift_path.iter().copied())
+            .collect();
+        if let Some((k, hit)) = self
+            .check
+            .arm_path_hit(&self.robot.arm, start, &path, Some(&hand))
+        {
+            let at = if k < motion.moves.len() {
+                format!("move {k}")
+            } else {
+                "the lift".into()
+            };
+            return fail(format!("arm: {hit} ({at})"), Some(motion));
         }
         // Close and judge on the perceived object.
         let wrist = match self.robot.arm.forward(&motion.grasp) {
