@@ -1,0 +1,162 @@
+//! The object as the engine simulates it: convex parts in the object frame, pose, mass,
+//! friction, and the centre of mass of the uniform solid.
+
+use protograsp::geometry::Pose;
+use protograsp::{Error, Result, TriMesh};
+use serde::{Deserialize, Serialize};
+use std::vec::Vec;
+
+/// The object to grasp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectSpec {
+    /// Convex parts (each the point set whose hull is one collider), object frame, metres.
+    pub parts: Vec<Vec<[f64; 3]>>,
+    /// Pose of the object frame in the robot base frame (the table is `z = 0`).
+    pub pose: Pose,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Coulomb friction coefficient against the finger pads.
+    pub friction: f64,
+    /// Centre of mass in the object frame (the uniform solid bounded by the visual mesh);
+    /// `None`: the centre of mass of the parts at uniform density.
+    #[serde(default)]
+    pub com: Option<[f64; 3]>,
+}
+
+impl ObjectSpec {
+    /// Check the numbers: positive finite mass, finite non-negative friction, at least one
+    /// part of four or more finite points.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.mass.is_finite() && self.mass > 0.0) {
+            return Err(Error::param(format!(
+                "object mass must be > 0 kg, got {}",
+                self.mass
+            )));
+        }
+        if !(self.friction.is_finite() && self.friction >= 0.0) {
+            return Err(Error::param(format!(
+                "object friction must be finite and >= 0, got {}",
+                self.friction
+            )));
+        }
+        if self.parts.is_empty() {
+            return Err(Error::param("object has no convex parts"));
+        }
+        for (i, p) in self.parts.iter().enumerate() {
+            if p.len() < 4 {
+                return Err(Error::param(format!(
+                    "object part {i} has {} points, need 4",
+                    p.len()
+                )));
+            }
+            if p.iter().flatten().any(|x| !x.is_finite()) {
+                return Err(Error::param(format!(
+                    "object part {i} has a non-finite point"
+                )));
+            }
+        }
+        if let Some(c) = self.com {
+            if c.iter().any(|x| !x.is_finite()) {
+                return Err(Error::param("object centre of mass is not finite"));
+            }
+        }
+        if !self.pose.is_finite() {
+            return Err(Error::param("object pose is not finite"));
+        }
+        Ok(())
+    }
+}
+
+/// Convex parts of a mesh: its connected components (the shipped `*_collision.obj` files are
+/// convex decompositions stored as disjoint hulls, one component each). A mesh of one
+/// component gives one part, its convex hull.
+pub fn convex_parts(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
+    let n = mesh.vertices.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for f in &mesh.faces {
+        let a = find(&mut parent, f[0] as usize);
+        for &v in &f[1..] {
+            let b = find(&mut parent, v as usize);
+            if a != b {
+                // Join under the smaller root so the labelling does not depend on face order.
+                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                parent[hi] = lo;
+            }
+        }
+    }
+    let mut parts: Vec<(usize, Vec<[f64; 3]>)> = Vec::new();
+    let used: Vec<bool> = {
+        let mut u = vec![false; n];
+        for f in &mesh.faces {
+            for &v in f {
+                u[v as usize] = true;
+            }
+        }
+        u
+    };
+    for i in 0..n {
+        if !used[i] {
+            continue;
+        }
+        let r = find(&mut parent, i);
+        let v = mesh.vertices[i];
+        match parts.iter_mut().find(|(k, _)| *k == r) {
+            Some((_, p)) => p.push([v.x, v.y, v.z]),
+            None => parts.push((r, vec![[v.x, v.y, v.z]])),
+        }
+    }
+    parts
+        .into_iter()
+        .map(|(_, p)| p)
+        .filter(|p| p.len() >= 4)
+        .collect()
+}
+
+/// The centre of mass of the uniform solid bounded by a closed mesh (signed tetrahedra from
+/// the origin); the vertex mean when it encloses no volume.
+pub fn solid_centroid(mesh: &TriMesh) -> [f64; 3] {
+    let mut vol = 0.0;
+    let mut c = glam::DVec3::ZERO;
+    for i in 0..mesh.faces.len() {
+        let [a, b, d] = mesh.triangle(i);
+        let v = a.dot(b.cross(d)) / 6.0;
+        vol += v;
+        c += v * (a + b + d) / 4.0;
+    }
+    if vol.abs() > 1e-12 {
+        (c / vol).to_array()
+    } else {
+        let n = mesh.vertices.len().max(1) as f64;
+        (mesh.vertices.iter().copied().sum::<glam::DVec3>() / n).to_array()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn parts_are_the_connected_components() {
+        let mut a = TriMesh::cuboid(DVec3::splat(0.01));
+        let b = TriMesh::cuboid(DVec3::splat(0.02));
+        let off = a.vertices.len() as u32;
+        a.vertices.extend(b.vertices.iter().map(|v| *v + DVec3::X));
+        a.faces
+            .extend(b.faces.iter().map(|f| [f[0] + off, f[1] + off, f[2] + off]));
+        let p = convex_parts(&a);
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[0].len(), p[1].len()), (8, 8));
+        assert!(p[1].iter().all(|v| (v[0] - 1.0).abs() <= 0.02 + 1e-12));
+        // A box's solid centroid is its centre.
+        let c = solid_centroid(&TriMesh::cuboid(DVec3::new(0.1, 0.2, 0.3)));
+        assert!(c.iter().all(|x| x.abs() < 1e-12), "{c:?}");
+    }
+}

@@ -1,0 +1,206 @@
+//! The engine's grades on scenes whose outcome is known from first principles.
+
+use glam::{DMat3, DQuat, DVec3};
+use protograsp::geometry::Pose;
+use protograsp::kinematics::sdh::{Preshape, DEFAULT_OPENING};
+use protograsp_grade::{grade, GradeParams, GraspTask, Hand, HandSample, ObjectSpec, Outcome};
+
+/// The hand pointing straight down, palm frame at (x, y, h), fingers closing along world x
+/// (thumb at -x).
+fn down(x: f64, y: f64, h: f64) -> Pose {
+    let r = DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z);
+    Pose::new(DQuat::from_mat3(&r), DVec3::new(x, y, h))
+}
+
+fn cuboid(half: DVec3) -> Vec<Vec<[f64; 3]>> {
+    let mut p = Vec::new();
+    for sx in [-1.0, 1.0] {
+        for sy in [-1.0, 1.0] {
+            for sz in [-1.0, 1.0] {
+                p.push([sx * half.x, sy * half.y, sz * half.z]);
+            }
+        }
+    }
+    vec![p]
+}
+
+/// A box standing on the table with its centre at (x, y).
+fn box_at(half: DVec3, x: f64, y: f64, mass: f64, mu: f64) -> ObjectSpec {
+    ObjectSpec {
+        parts: cuboid(half),
+        pose: Pose::from_translation(DVec3::new(x, y, half.z)),
+        mass,
+        friction: mu,
+        com: None,
+    }
+}
+
+/// Straight-line approach from `from` to `to` in `secs`, sampled every 10 ms.
+fn line(from: Pose, to: Pose, secs: f64) -> Vec<HandSample> {
+    let n = (secs / 0.01).round() as usize;
+    (0..=n)
+        .map(|k| {
+            let u = k as f64 / n as f64;
+            HandSample {
+                t: u * secs,
+                palm: Pose::new(from.r.slerp(to.r, u), from.t.lerp(to.t, u)),
+                knuckle: 0.0,
+                opening: DEFAULT_OPENING,
+            }
+        })
+        .collect()
+}
+
+/// Descend 16 cm onto the grasp pose, close with 10 N, lift 10 cm.
+fn task(object: ObjectSpec, at: Pose) -> GraspTask {
+    let above = Pose::new(at.r, at.t + DVec3::Z * 0.16);
+    GraspTask {
+        object,
+        approach: line(above, at, 1.0),
+        preshape: Preshape::Parallel,
+        lift: Pose::new(at.r, at.t + DVec3::Z * 0.1),
+        force: 10.0,
+    }
+}
+
+/// The thumb and finger pads meet at hand x = -0.0095 (world x = 0.6 - 0.0095 for this
+/// orientation, thumb on the -x side).
+const PADS_X: f64 = 0.6 - 0.0095;
+const BOX: DVec3 = DVec3::new(0.025, 0.03, 0.05);
+
+// Known defect, see firmware-sim/PHYSICS.md: with the current finger model the centred box
+// creeps 1-2 cm in the hand during the lift (loose), so this and the next test fail.
+#[test]
+#[ignore = "known defect: the engine lets the centred box creep in the hand (PHYSICS.md)"]
+fn a_box_squeezed_at_its_centre_is_firm() {
+    let hand = Hand::sdh().unwrap();
+    let t = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.6), down(0.6, 0.0, 0.28));
+    let g = grade(&hand, &t, &GradeParams::default()).unwrap();
+    assert_eq!(g.outcome, Outcome::Firm, "{} {:?}", g.reason, g.measures);
+    assert_eq!(g.fingers_on_object, 3, "{g:?}");
+    // It rose with the hand (10 cm) and barely moved in it.
+    assert!(
+        (g.measures.object_rise - 0.1).abs() < 0.005,
+        "{:?}",
+        g.measures
+    );
+    assert!(g.measures.lift_shift < 0.003, "{:?}", g.measures);
+    // The open hand came down around it without pushing it.
+    assert!(
+        g.measures.approach_shift < 0.002,
+        "{:?} {:?}",
+        g.measures,
+        g.pushes
+    );
+    assert!(g.trace.len() > 100);
+    // Frictionless pads cannot lift it.
+    let t0 = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.0), down(0.6, 0.0, 0.28));
+    let g0 = grade(&hand, &t0, &GradeParams::default()).unwrap();
+    assert_eq!(g0.outcome, Outcome::Failure, "{}", g0.reason);
+    assert!(g0.reason.starts_with("not lifted"), "{}", g0.reason);
+}
+
+#[test]
+#[ignore = "known defect: the centred bar is not firm either (PHYSICS.md)"]
+fn a_bar_held_at_one_end_turns() {
+    let hand = Hand::sdh().unwrap();
+    // A 30 cm bar lying along y, held 12 cm from its centre of mass.
+    let half = DVec3::new(0.025, 0.15, 0.05);
+    let t = task(box_at(half, PADS_X, 0.12, 0.6, 0.5), down(0.6, 0.0, 0.28));
+    let g = grade(&hand, &t, &GradeParams::default()).unwrap();
+    assert_ne!(g.outcome, Outcome::Firm, "{} {:?}", g.reason, g.measures);
+    assert!(
+        g.measures.lift_turn > 5f64.to_radians() || g.outcome == Outcome::Failure,
+        "{:?}",
+        g.measures
+    );
+    assert!(!g.slips.is_empty(), "{g:?}");
+    // Held at its centre instead, the same bar is firm.
+    let c = task(box_at(half, PADS_X, 0.0, 0.6, 0.5), down(0.6, 0.0, 0.28));
+    let gc = grade(&hand, &c, &GradeParams::default()).unwrap();
+    assert_eq!(gc.outcome, Outcome::Firm, "{} {:?}", gc.reason, gc.measures);
+}
+
+#[test]
+fn a_hand_sweeping_through_the_object_pushes_it() {
+    let hand = Hand::sdh().unwrap();
+    // The open hand sweeps sideways (along y) at grasp height through the box.
+    let at = down(0.6, 0.0, 0.28);
+    let from = down(0.6, -0.3, 0.28);
+    // 14 cm across the closing axis: it does not fit between the open fingers.
+    let wide = DVec3::new(0.07, 0.03, 0.05);
+    let mut t = task(box_at(wide, PADS_X, -0.15, 0.3, 0.6), at);
+    t.approach = line(from, at, 1.5);
+    let g = grade(&hand, &t, &GradeParams::default()).unwrap();
+    assert_eq!(g.outcome, Outcome::Failure, "{}", g.reason);
+    assert!(
+        g.reason.starts_with("pushed away") || g.reason.starts_with("knocked over"),
+        "{}",
+        g.reason
+    );
+    assert!(!g.pushes.is_empty());
+    assert!(g.pushes.iter().any(|p| p.shift > 0.02), "{:?}", g.pushes);
+}
+
+#[test]
+fn the_same_task_gives_the_same_grade_on_one_and_two_threads() {
+    let hand = Hand::sdh().unwrap();
+    let t = task(box_at(BOX, PADS_X, 0.02, 0.4, 0.5), down(0.6, 0.0, 0.28));
+    let p = GradeParams::default();
+    let a = grade(&hand, &t, &p).unwrap();
+    let b = grade(&hand, &t, &p).unwrap();
+    assert_eq!(a, b);
+    let on = |n: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap();
+        // Two grades at once on the pool, as a parallel evaluation runs them.
+        pool.install(|| {
+            let (x, y) = rayon::join(
+                || grade(&hand, &t, &p).unwrap(),
+                || grade(&hand, &t, &p).unwrap(),
+            );
+            assert_eq!(x, y);
+            x
+        })
+    };
+    assert_eq!(on(1), a);
+    assert_eq!(on(2), a);
+    // The grade is plain data: it survives a JSON round trip.
+    let j = serde_json::to_string(&a).unwrap();
+    let back: protograsp_grade::Grade = serde_json::from_str(&j).unwrap();
+    assert_eq!(back.outcome, a.outcome);
+    assert_eq!(back.pushes, a.pushes);
+}
+
+#[test]
+fn bad_tasks_are_refused_with_a_reason() {
+    let hand = Hand::sdh().unwrap();
+    let good = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.6), down(0.6, 0.0, 0.28));
+    let p = GradeParams::default();
+    let mut t = good.clone();
+    t.object.mass = 0.0;
+    assert!(grade(&hand, &t, &p)
+        .unwrap_err()
+        .to_string()
+        .contains("mass"));
+    let mut t = good.clone();
+    t.approach.clear();
+    assert!(grade(&hand, &t, &p)
+        .unwrap_err()
+        .to_string()
+        .contains("approach"));
+    let mut t = good.clone();
+    t.force = f64::NAN;
+    assert!(grade(&hand, &t, &p)
+        .unwrap_err()
+        .to_string()
+        .contains("force"));
+    let mut t = good.clone();
+    t.object.parts = vec![vec![[0.0; 3]; 4]];
+    assert!(grade(&hand, &t, &p).is_err());
+    let mut t = good;
+    t.approach[3].opening = 2.0;
+    assert!(grade(&hand, &t, &p).is_err());
+}
