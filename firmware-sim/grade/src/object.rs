@@ -101,10 +101,7 @@ pub fn convex_parts(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
         }
         u
     };
-    for i in 0..n {
-        if !used[i] {
-            continue;
-        }
+    for (i, _) in used.iter().enumerate().filter(|(_, u)| **u) {
         let r = find(&mut parent, i);
         let v = mesh.vertices[i];
         match parts.iter_mut().find(|(k, _)| *k == r) {

@@ -383,7 +383,7 @@ impl Scene {
             volume += f64::from(built.volume());
             hulls.push((c, built.mass_properties()));
         }
-        if !(volume > 0.0) {
+        if volume.is_nan() || volume <= 0.0 {
             return Err(Error::param("object parts enclose no volume"));
         }
         let density = o.mass / volume;
@@ -905,9 +905,8 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
                 Role::Knuckle => {}
             }
         }
-        for k in 0..sc.joints.len() {
+        for (k, &effort) in efforts.iter().enumerate() {
             let (_, role, name, _) = sc.joints[k].clone();
-            let effort = efforts[k];
             let mo = match role {
                 Role::Knuckle => motor(role, hand.knuckle_value(&name, knuckle), effort, 0.05),
                 Role::Proximal(_) if !closing => motor(role, -opening, effort, 0.05),
@@ -920,7 +919,7 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
                     } else {
                         tau_d
                     } * balance(task.preshape, role);
-                    let hold = *held.get_or_insert_with(|| (prox_angle, dist_angle));
+                    let hold = *held.get_or_insert((prox_angle, dist_angle));
                     let (q, pre) = if matches!(role, Role::Proximal(_)) {
                         (hold.0[f], HOLD_PRELOAD)
                     } else {
