@@ -504,6 +504,8 @@ pub fn run(opts: &Options) -> Result<(), String> {
 }
 
 pub mod bench;
+#[path = "engine.rs"]
+pub mod engine;
 #[path = "judge.rs"]
 pub mod judge;
 #[path = "physics/mod.rs"]

@@ -1,0 +1,352 @@
+//! Grading of the simulated grasps by a rigid-body engine ([`EngineJudge`], host build): the
+//! quasi-static [`PhysicsJudge`] still decides where the fingers stall (the hand state the
+//! controller reports) and is kept as the planner's fast preview, reported beside the grade;
+//! the grade itself comes from [`protograsp_grade`], which simulates the recorded approach,
+//! the closing under the grip force, the lift, the hold and the shake with rapier3d (see
+//! `firmware-sim/PHYSICS.md`).
+
+use crate::host::judge::{GraspReport, PhysicsJudge};
+use crate::host::physics::contact::{Collision, ObjectModel};
+use crate::sim::{GraspJudge, GraspTrial};
+use glam::DVec3;
+use protograsp::geometry::Pose;
+use protograsp::kinematics::Sdh;
+use protograsp::wire::{GraspOutcome, Preshape as WirePreshape, DOF};
+use protograsp::TriMesh;
+use protograsp_grade::simulate::NEAR;
+use protograsp_grade::{Grade, GradeParams, GraspTask, Hand, HandSample, ObjectSpec, Outcome};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Control period of the simulated robot, seconds (`Config::cycle_us`, 1 kHz): the time
+/// between two [`GraspJudge::observe`] calls.
+pub const CYCLE: f64 = 0.001;
+/// Every how many control cycles the approach is sampled for the engine (4 ms: the arm moves
+/// at most about 4 mm between samples, which the engine interpolates).
+pub const SAMPLE_EVERY: u64 = 4;
+
+/// Which judge grades the executed grasps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Grading {
+    /// The rigid-body engine (default).
+    Engine,
+    /// The quasi-static friction-cone judge (the planner's preview).
+    QuasiStatic,
+}
+
+/// What the engine judge saw of the last grasp.
+#[derive(Debug, Clone)]
+pub struct EngineReport {
+    /// The task the engine simulated.
+    pub task: GraspTask,
+    /// The engine's grade, or why it could not grade.
+    pub grade: Result<Grade, String>,
+    /// The quasi-static judge's outcome of the same grasp (reported beside the grade).
+    pub quasi_static: Option<GraspReport>,
+    /// Wall-clock seconds the engine took.
+    pub seconds: f64,
+}
+
+impl EngineReport {
+    /// The outcome that grades the grasp: the engine's; the quasi-static one only when the
+    /// engine failed to run.
+    pub fn outcome(&self) -> GraspOutcome {
+        match &self.grade {
+            Ok(g) => wire_outcome(g.outcome),
+            Err(_) => self
+                .quasi_static
+                .as_ref()
+                .map_or(GraspOutcome::Failure, |r| r.outcome),
+        }
+    }
+
+    /// The reason for [`outcome`](Self::outcome).
+    pub fn reason(&self) -> String {
+        match &self.grade {
+            Ok(g) => g.reason.clone(),
+            Err(e) => format!("engine error: {e}"),
+        }
+    }
+}
+
+/// The engine's outcome in the wire protocol's terms.
+pub fn wire_outcome(o: Outcome) -> GraspOutcome {
+    match o {
+        Outcome::Firm => GraspOutcome::Firm,
+        Outcome::Loose => GraspOutcome::Loose,
+        Outcome::Failure => GraspOutcome::Failure,
+    }
+}
+
+/// The object for the engine: the convex parts of the collision mesh when given (the shipped
+/// `*_collision.obj` convex decompositions), else the convex hull of the visual mesh; the
+/// centre of mass of the uniform solid bounded by the visual mesh.
+pub fn engine_object(
+    mesh: &TriMesh,
+    collision: Option<&TriMesh>,
+    pose: &Pose,
+    mass: f64,
+    friction: f64,
+) -> ObjectSpec {
+    let parts = match collision.map(protograsp_grade::convex_parts) {
+        Some(p) if !p.is_empty() => p,
+        _ => vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
+    };
+    ObjectSpec {
+        parts,
+        pose: *pose,
+        mass,
+        friction,
+        com: Some(protograsp_grade::object::solid_centroid(mesh)),
+    }
+}
+
+/// The simulator's judge with engine grading: [`PhysicsJudge`] for the finger stalls and the
+/// preview, the rigid-body engine for the grade.
+#[derive(Debug, Clone)]
+pub struct EngineJudge {
+    preview: PhysicsJudge,
+    object: ObjectSpec,
+    hand: Arc<Hand>,
+    params: GradeParams,
+    grading: Grading,
+    samples: Vec<HandSample>,
+    cycles: u64,
+    radius: f64,
+    report: Option<EngineReport>,
+}
+
+impl EngineJudge {
+    /// A judge grading by `grading`, with `preview` for the stalls and the quasi-static
+    /// outcome and `object` for the engine.
+    pub fn new(
+        preview: PhysicsJudge,
+        object: ObjectSpec,
+        params: GradeParams,
+        grading: Grading,
+    ) -> Result<EngineJudge, String> {
+        object.validate().map_err(|e| e.to_string())?;
+        let hand = Hand::sdh().map_err(|e| e.to_string())?;
+        let radius = object
+            .parts
+            .iter()
+            .flatten()
+            .map(|v| DVec3::from_array(*v).length())
+            .fold(0.0, f64::max);
+        Ok(EngineJudge {
+            preview,
+            object,
+            hand: Arc::new(hand),
+            params,
+            grading,
+            samples: Vec::new(),
+            cycles: 0,
+            radius,
+            report: None,
+        })
+    }
+
+    /// The quasi-static judge.
+    pub fn preview(&self) -> &PhysicsJudge {
+        &self.preview
+    }
+    /// The quasi-static judge's report of the last grasp.
+    pub fn last_report(&self) -> Option<&GraspReport> {
+        self.preview.last_report()
+    }
+    /// The engine's report of the last grasp.
+    pub fn last_engine(&self) -> Option<&EngineReport> {
+        self.report.as_ref()
+    }
+    /// The hand model of the quasi-static judge.
+    pub fn sdh(&self) -> &Sdh {
+        self.preview.sdh()
+    }
+    /// The quasi-static judge's object model.
+    pub fn object(&self) -> &ObjectModel {
+        self.preview.object()
+    }
+    /// The engine's object.
+    pub fn engine_object(&self) -> &ObjectSpec {
+        &self.object
+    }
+    /// The quasi-static judge's approach collision, if any.
+    pub fn collision(&self) -> Option<&Collision> {
+        self.preview.collision()
+    }
+    /// Which judge grades.
+    pub fn grading(&self) -> Grading {
+        self.grading
+    }
+
+    fn near(&self, palm: &Pose) -> bool {
+        let c = palm.transform_point(DVec3::new(0.0, 0.0, 0.11));
+        (c - self.object.pose.t).length() <= self.radius + NEAR || c.z <= NEAR
+    }
+
+    fn sample(&self, joints: &[f64; DOF], knuckle: f64, opening: f64) -> Option<HandSample> {
+        let palm = self.preview.wrist_pose(joints).ok()?;
+        Some(HandSample {
+            t: self.cycles as f64 * CYCLE,
+            palm,
+            knuckle,
+            opening,
+        })
+    }
+}
+
+impl GraspJudge for EngineJudge {
+    fn contact_closure(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape: WirePreshape,
+        opening: f64,
+    ) -> Option<f64> {
+        self.preview.contact_closure(joints, preshape, opening)
+    }
+
+    fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
+        let quasi = self.preview.judge(trial);
+        let preshape = crate::host::judge::preshape(trial.preshape);
+        let mut approach = self.samples.clone();
+        // The grasp pose itself ends the approach.
+        if let Some(s) = self.sample(&trial.grasp_joints, preshape.knuckle(), trial.opening) {
+            if approach.last().is_none_or(|l| l.palm != s.palm) {
+                approach.push(HandSample {
+                    t: approach
+                        .last()
+                        .map_or(0.0, |l| l.t + CYCLE * SAMPLE_EVERY as f64),
+                    ..s
+                });
+            }
+        }
+        let lift = self
+            .preview
+            .wrist_pose(&trial.lift_joints)
+            .unwrap_or(Pose::IDENTITY);
+        let task = GraspTask {
+            object: self.object.clone(),
+            approach,
+            preshape,
+            lift,
+            force: trial.force,
+        };
+        let t0 = Instant::now();
+        let grade =
+            protograsp_grade::grade(&self.hand, &task, &self.params).map_err(|e| e.to_string());
+        let report = EngineReport {
+            task,
+            grade,
+            quasi_static: self.preview.last_report().cloned(),
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        let outcome = match self.grading {
+            Grading::Engine => report.outcome(),
+            Grading::QuasiStatic => quasi,
+        };
+        self.report = Some(report);
+        outcome
+    }
+
+    fn observe(&mut self, joints: &[f64; DOF], preshape: WirePreshape, knuckle: f64, opening: f64) {
+        self.preview.observe(joints, preshape, knuckle, opening);
+        let due = self.cycles % SAMPLE_EVERY == 0;
+        self.cycles += 1;
+        if !due {
+            return;
+        }
+        if let Some(s) = self.sample(joints, knuckle, opening) {
+            // Far from the object and the table the hand cannot touch anything: keep only
+            // the latest far sample, where the engine's approach starts.
+            if !self.near(&s.palm) {
+                self.samples.clear();
+            }
+            self.samples.push(s);
+        }
+    }
+
+    fn released(&mut self) {
+        self.preview.released();
+        self.samples.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::host::judge::JudgeParams;
+    use crate::robot::Robot;
+    use crate::sim::{lift_ik, SimRobot};
+    use glam::{DMat3, DQuat};
+    use protograsp::kinematics::sdh::DEFAULT_OPENING;
+    use protograsp::kinematics::{Chain, IkOptions, FLANGE_TO_PALM};
+
+    fn joints_at(palm: &Pose, near: Option<&[f64]>) -> [f64; DOF] {
+        let arm = Chain::iiwa7().unwrap();
+        let flange = palm.mul_pose(&FLANGE_TO_PALM.inverse());
+        let q = arm.inverse(&flange, near, &IkOptions::default()).unwrap().q;
+        let mut out = [0.0; DOF];
+        out.copy_from_slice(&q);
+        out
+    }
+
+    /// Through the simulated robot: approach from 16 cm above a 14 cm wide box the open hand
+    /// cannot pass around, close, lift. Both judges see a failure; the engine's report holds
+    /// the recorded approach, the quasi-static report is kept beside it.
+    fn run(grading: Grading) -> (Option<GraspOutcome>, EngineReport) {
+        let half = DVec3::new(0.07, 0.03, 0.05);
+        let pose = Pose::from_translation(DVec3::new(0.6 - 0.0095, 0.0, half.z));
+        let mesh = TriMesh::cuboid(half);
+        let preview = PhysicsJudge::new(&mesh, &pose, 0.3, 0.6, JudgeParams::default()).unwrap();
+        let object = engine_object(&mesh, None, &pose, 0.3, 0.6);
+        let judge = EngineJudge::new(preview, object, GradeParams::default(), grading).unwrap();
+        let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
+        let q_pre = joints_at(&Pose::new(r, DVec3::new(0.6, 0.0, 0.44)), None);
+        let q = joints_at(&Pose::new(r, DVec3::new(0.6, 0.0, 0.28)), Some(&q_pre));
+        let mut robot = SimRobot::with_judge(q_pre, Some(judge));
+        robot.set_preshape(WirePreshape::Parallel, DEFAULT_OPENING);
+        for k in 1..=400 {
+            let s = k as f64 / 400.0;
+            let mut t = [0.0; DOF];
+            for i in 0..DOF {
+                t[i] = q_pre[i] + s * (q[i] - q_pre[i]);
+            }
+            robot.set_joint_targets(&t);
+            robot.cycle(0.001);
+        }
+        robot.close_hand(10.0);
+        for _ in 0..1500 {
+            robot.cycle(0.001);
+        }
+        robot.set_joint_targets(&lift_ik(&q, 0.1).unwrap());
+        for _ in 0..2000 {
+            robot.cycle(0.001);
+        }
+        let rep = robot.judge().unwrap().last_engine().cloned().unwrap();
+        (robot.grasp_outcome(), rep)
+    }
+
+    #[test]
+    fn the_engine_grades_and_the_quasi_static_judge_is_reported_beside() {
+        let (o, rep) = run(Grading::Engine);
+        let g = rep.grade.as_ref().unwrap();
+        assert_eq!(o, Some(wire_outcome(g.outcome)));
+        assert_eq!(g.outcome, Outcome::Failure, "{}", g.reason);
+        let qs = rep.quasi_static.as_ref().unwrap();
+        assert_eq!(qs.outcome, GraspOutcome::Failure);
+        assert!(
+            qs.reason.starts_with("collision on approach"),
+            "{}",
+            qs.reason
+        );
+        // The approach was recorded down to the grasp pose, 4 ms apart.
+        assert!(rep.task.approach.len() > 50, "{}", rep.task.approach.len());
+        let last = rep.task.approach.last().unwrap();
+        assert!((last.palm.t.z - 0.28).abs() < 1e-3, "{:?}", last.palm);
+        assert!((rep.task.lift.t.z - 0.38).abs() < 1e-3);
+        // Graded by the quasi-static judge instead: its outcome, the engine's still reported.
+        let (o, rep2) = run(Grading::QuasiStatic);
+        assert_eq!(o, Some(GraspOutcome::Failure));
+        assert_eq!(rep2.grade.as_ref().unwrap().outcome, g.outcome);
+    }
+}
