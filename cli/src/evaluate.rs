@@ -11,6 +11,7 @@
 use crate::robot_cmd::{execute, outcome_name, ExecOptions};
 use crate::select::Priors;
 use firmware_sim::controller::{Config, Controller};
+use firmware_sim::host::engine::{engine_object, EngineJudge, EngineReport, Grading};
 use firmware_sim::host::judge::{GraspReport, JudgeParams, PhysicsJudge};
 use firmware_sim::host::physics::contact::{
     box_name, hand_boxes, hand_joints, open_hand_collision, Collision, Stall, FINGER_NAMES,
@@ -32,7 +33,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The simulated robot's controller type.
-pub type SimCtl = Controller<SimRobot<PhysicsJudge>>;
+pub type SimCtl = Controller<SimRobot<EngineJudge>>;
 
 /// An in-memory link to an in-process controller on a virtual clock: every write (one request
 /// frame) advances the controller's time by `step` and runs the control cycles due, then
@@ -194,6 +195,9 @@ pub struct SceneResult {
     /// Whether the open hand at the planned grasp pose itself meets the true object or the
     /// table (the snapshot showed only one side): diagnostics.
     pub at_plan: Option<Collision>,
+    /// The rigid-body engine's grade of the executed grasp (protograsp-grade), reported
+    /// beside the quasi-static judge's outcome.
+    pub engine: Option<EngineReport>,
     /// Mesh paths, scale, pose, mass, friction (for the physics dump).
     pub spec: SceneSpec,
     /// Resolved object and collision mesh paths.
@@ -400,6 +404,7 @@ fn run_scene(
         seconds: t,
         report,
         at_plan,
+        engine: None,
         spec: s.clone(),
         paths: paths.clone(),
     };
@@ -453,8 +458,25 @@ fn run_scene(
             plan
         }
     };
-    let judge = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
+    let preview = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
+    // The engine collides with the shipped convex decomposition when there is one.
+    let collision = match &paths.1 {
+        Some(p) => {
+            let mut c = protograsp::io::read_mesh_file(p)?;
+            c.scale(s.scale);
+            Some(c)
+        }
+        None => None,
+    };
+    let object = engine_object(mesh, collision.as_ref(), &pose, s.mass, s.friction);
+    let judge = EngineJudge::new(
+        preview,
+        object,
+        protograsp_grade::GradeParams::default(),
+        Grading::QuasiStatic,
+    )
+    .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
     let ctl = Controller::new(
         SimRobot::with_judge(ready_joints()?, Some(judge)),
         Config::default(),
@@ -474,6 +496,7 @@ fn run_scene(
     let result = execute(&mut client, &robot, &plan, Some(&check), &exec);
     let judge = client.link_mut().controller().robot().judge();
     let judge_report = judge.and_then(|j| j.last_report()).cloned();
+    let engine = judge.and_then(|j| j.last_engine()).cloned();
     // Diagnostics: does the open hand at the planned pose itself meet the true object?
     let at_plan = judge.and_then(|j| {
         let p = plan.preshape;
@@ -485,7 +508,7 @@ fn run_scene(
         open_hand_collision(j.object(), &b, &plan.wrist_pose)
     });
     let t = t0.elapsed().as_secs_f64();
-    Ok(match result {
+    let mut out = match result {
         Ok(ex) => {
             let outcome = ex.outcome.unwrap_or(GraspOutcome::Failure);
             let reason = judge_report.as_ref().map_or_else(
@@ -513,7 +536,9 @@ fn run_scene(
             preview_log,
             t,
         ),
-    })
+    };
+    out.engine = engine;
+    Ok(out)
 }
 
 /// Run the evaluation.
@@ -656,10 +681,13 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "squeeze": st.map(|s| s.squeeze),
                 "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
                 "seconds": r.seconds,
+                "engine": r.engine.as_ref().map(engine_json),
                 "note": r.spec.note,
             })
         })
         .collect();
+    let ([ef, el, ex, en], esecs) = engine_counts(e);
+    let engine_table = serde_json::json!({"firm": ef, "loose": el, "failure": ex, "not_graded": en, "seconds_per_grasp": esecs});
     serde_json::json!({
         "table": {
             "grasps": n,
@@ -673,11 +701,55 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
             "firm_ci95": [flo, fhi],
             "seconds_per_grasp": t.seconds_per_grasp,
         },
+        "engine": engine_table,
         "causes": causes,
         "scenes": scenes,
         "skipped": e.skipped.iter().map(|(n, w)| serde_json::json!({"name": n, "why": w})).collect::<Vec<_>>(),
         "learn_seconds": e.learn_seconds,
     })
+}
+
+/// The engine's grade of one grasp for `--json`: outcome, reason, measures, pushes and
+/// slips (the trace is left out: it is in the engine's own output).
+fn engine_json(e: &EngineReport) -> serde_json::Value {
+    match &e.grade {
+        Ok(g) => serde_json::json!({
+            "outcome": g.outcome.name(),
+            "reason": g.reason,
+            "measures": g.measures,
+            "pushes": g.pushes,
+            "slips": g.slips,
+            "fingers_on_object": g.fingers_on_object,
+            "palm_on_object": g.palm_on_object,
+            "seconds": e.seconds,
+        }),
+        Err(err) => serde_json::json!({"error": err, "seconds": e.seconds}),
+    }
+}
+
+/// Engine outcomes over the results: (firm, loose, failure, not graded), and mean seconds.
+pub fn engine_counts(e: &Evaluation) -> ([usize; 4], f64) {
+    let mut c = [0usize; 4];
+    let mut secs = Vec::new();
+    for r in &e.results {
+        match r.engine.as_ref().map(|x| (&x.grade, x.seconds)) {
+            Some((Ok(g), s)) => {
+                secs.push(s);
+                c[match g.outcome {
+                    protograsp_grade::Outcome::Firm => 0,
+                    protograsp_grade::Outcome::Loose => 1,
+                    protograsp_grade::Outcome::Failure => 2,
+                }] += 1;
+            }
+            _ => c[3] += 1,
+        }
+    }
+    let mean = if secs.is_empty() {
+        0.0
+    } else {
+        secs.iter().sum::<f64>() / secs.len() as f64
+    };
+    (c, mean)
 }
 
 /// The evaluation as the paper's Table I, with per-scene rows and failure causes.
@@ -734,6 +806,10 @@ pub fn to_text(e: &Evaluation) -> String {
     s.push_str(&format!(
         "Grasps {n}, {:.2} s per grasp (plan + execution)",
         t.seconds_per_grasp
+    ));
+    let ([ef, el, ex, en], esecs) = engine_counts(e);
+    s.push_str(&format!(
+        "\nRigid-body engine (rapier, reported beside): firm {ef}, loose {el}, failure {ex}, not graded {en}, {esecs:.2} s per graded grasp"
     ));
     if trials > 1 {
         s.push_str("\nSuccess by run (seed + run):");
