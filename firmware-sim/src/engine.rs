@@ -250,7 +250,7 @@ impl GraspJudge for EngineJudge {
 
     fn observe(&mut self, joints: &[f64; DOF], preshape: WirePreshape, knuckle: f64, opening: f64) {
         self.preview.observe(joints, preshape, knuckle, opening);
-        let due = self.cycles % SAMPLE_EVERY == 0;
+        let due = self.cycles.is_multiple_of(SAMPLE_EVERY);
         self.cycles += 1;
         if !due {
             return;
