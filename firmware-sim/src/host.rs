@@ -506,6 +506,8 @@ pub fn run(opts: &Options) -> Result<(), String> {
 }
 
 pub mod bench;
+#[path = "engine.rs"]
+pub mod engine;
 #[path = "judge.rs"]
 pub mod judge;
 /// The grasp physics, now in the core (the planner's preview uses it too).
