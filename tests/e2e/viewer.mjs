@@ -133,6 +133,10 @@ try {
       check(c && scores(c) === scores(r) && JSON.stringify(c.best) === JSON.stringify(r.best), 'the page fits exactly as `protograsp fit --json`', c ? '' : out.stderr.slice(0, 200));
     } else console.log('note: no protograsp binary with `fit`: the comparison with the CLI is skipped');
     const t = await page.evaluate(() => window.protograsp.timings);
+    // First paint: the browser's first-contentful-paint entry (the page and its panel), the
+    // main thread's wasm ready, and the first frame with the snapshot drawn.
+    metrics.firstContentfulPaintMs = await page.evaluate(() => Math.round(performance.getEntriesByName('first-contentful-paint')[0]?.startTime ?? NaN));
+    metrics.wasmReadyMs = t.wasmReady;
     Object.assign(metrics, { firstRenderMs: t.firstRender, fitSeconds: t.fit, fitWasmSeconds: t.fitWasm, longTasksWhileFitting: t.fitLongTasks, pageLoadToDoneMs: Date.now() - t0 });
   } else {
     console.log('note: this build has no fit_snapshot; checking the Dictionary view instead');

@@ -226,3 +226,46 @@ impl Mesh {
         self.mesh.faces.len()
     }
 }
+
+impl Geometry {
+    /// The geometry as the worker posts it: a plain object of typed arrays (copied out of wasm
+    /// memory) and the list of their buffers to transfer.
+    pub(crate) fn to_js(&self) -> (js_sys::Object, js_sys::Array) {
+        use crate::worker::set;
+        use js_sys::{Array, Float32Array, Float64Array, Object, Uint8Array};
+        let o = Object::new();
+        let transfer = Array::new();
+        let f32s = |k: &str, v: &[f32]| {
+            let a = Float32Array::from(v);
+            transfer.push(&a.buffer());
+            set(&o, k, &a);
+        };
+        f32s("positions", &self.positions);
+        f32s("triangles", &self.triangles);
+        f32s("triangleNormals", &self.triangle_normals);
+        match &self.colors {
+            Some(c) => {
+                let a = Uint8Array::from(c.as_slice());
+                transfer.push(&a.buffer());
+                set(&o, "colors", &a);
+            }
+            None => set(&o, "colors", &JsValue::NULL),
+        }
+        set(&o, "kind", &self.kind.into());
+        set(&o, "count", &((self.positions.len() / 3) as f64).into());
+        set(&o, "total", &(self.total as f64).into());
+        set(&o, "width", &(self.width as f64).into());
+        set(&o, "height", &(self.height as f64).into());
+        let vp = match self.viewpoint {
+            Some(p) => Array::from(&Float64Array::from(&pose7(&p)[..])).into(),
+            None => JsValue::NULL,
+        };
+        set(&o, "viewpoint", &vp);
+        set(
+            &o,
+            "bounds",
+            &Array::from(&Float64Array::from(&self.bounds[..])),
+        );
+        (o, transfer)
+    }
+}

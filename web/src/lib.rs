@@ -8,6 +8,8 @@
 //! * the robot: `armInfo`, `armLinkPoses`, `armIk`, `handLinkPoses`, `handBoxes`,
 //!   `robotVisuals`;
 //! * fitting: [`fit::fit`] once the core has `fit::fit_snapshot` (see `fitAvailable`);
+//! * the page's Web Worker: [`worker::start_worker`] runs its whole message protocol in Rust
+//!   (`web-sys`: `postMessage`, `FileReaderSync`, `performance.now()`);
 //! * the similarity measures of the first cut: [`similarity`], [`dissimilarity_js`].
 //!
 //! Errors come back as JavaScript `Error`s carrying the core's message (`"kind: message"`);
@@ -21,6 +23,7 @@ pub mod geometry;
 pub mod progress;
 pub mod robot;
 pub mod teach;
+pub mod worker;
 
 pub use dict::Dict;
 pub use geometry::{load_geometry, Geometry, Mesh};
@@ -42,7 +45,7 @@ pub(crate) fn err(e: protograsp::Error) -> JsError {
 #[wasm_bindgen]
 extern "C" {
     #[wasm_bindgen(js_namespace = console, js_name = error)]
-    fn console_error(s: &str);
+    pub(crate) fn console_error(s: &str);
 }
 
 /// Route Rust panics (bugs, never input) to the console before the trap.

@@ -98,12 +98,9 @@ function sizeCheck(n, name) {
   if (n > MAX_BYTES) throw new Error(`${name}: ${(n / 1e6).toFixed(0)} MB is more than the ${MAX_BYTES / 1e6} MB the viewer reads`);
 }
 
-async function readFile(file) {
-  sizeCheck(file.size, file.name);
-  return new Uint8Array(await file.arrayBuffer());
-}
-
-async function fetchBytes(url) {
+/// A fetched file as a Blob: the worker reads it (web/src/worker.rs, FileReaderSync), so the
+/// bytes never pass through this thread. A Content-Length over the limit is refused early.
+async function fetchFile(url) {
   let r;
   try {
     r = await fetch(url);
@@ -111,11 +108,8 @@ async function fetchBytes(url) {
     throw new Error(`${url}: cannot fetch (${e.message})`);
   }
   if (!r.ok) throw new Error(`${url}: HTTP ${r.status} ${r.statusText}`);
-  const len = Number(r.headers.get('content-length') || 0);
-  sizeCheck(len, url);
-  const b = new Uint8Array(await r.arrayBuffer());
-  sizeCheck(b.length, url);
-  return b;
+  sizeCheck(Number(r.headers.get('content-length') || 0), url);
+  return r.blob();
 }
 
 const baseName = (url) => decodeURIComponent(String(url).split(/[?#]/)[0].split('/').pop() || 'file');
@@ -133,6 +127,7 @@ function download(name, data, type) {
 
 setState('loading');
 await init();
+app.timings.wasmReady = Math.round(performance.now()); // ms since navigation start
 const viewer = new Viewer($('view'));
 app.viewer = viewer;
 const worker = new WasmWorker();
@@ -366,10 +361,10 @@ function selectFit(p) {
 $('fit').onclick = () => task('fitting', 'fitting…', fit, (r) => (r ? 'done' : 'idle'));
 
 async function openCloudFile(file) {
-  await task('loading', `reading ${file.name}`, async () => loadCloud(await readFile(file), file.name));
+  await task('loading', `reading ${file.name}`, async () => loadCloud(file, file.name));
 }
 async function openDictFile(file) {
-  await task('loading', `reading ${file.name}`, async () => loadDict(await readFile(file), file.name));
+  await task('loading', `reading ${file.name}`, async () => loadDict(file, file.name));
 }
 $('cloud-file').onchange = (e) => e.target.files[0] && openCloudFile(e.target.files[0]);
 for (const x of SAMPLES) {
@@ -382,7 +377,7 @@ $('sample').onchange = (e) => {
   const x = SAMPLES.find((s) => s.url === e.target.value);
   if (!x) return;
   $('camera-pose').value = x.camera ? x.camera.join(' ') : '';
-  task('loading', `loading ${x.label}`, async () => loadCloud(await fetchBytes(x.url), baseName(x.url)));
+  task('loading', `loading ${x.label}`, async () => loadCloud(await fetchFile(x.url), baseName(x.url)));
 };
 $('dict-file').onchange = (e) => e.target.files[0] && openDictFile(e.target.files[0]);
 
@@ -513,8 +508,7 @@ const teach = {
 
   async loadShipped() {
     if (this.shipped) return this.shipped;
-    const b = await fetchBytes('assets/demos.json');
-    this.shipped = JSON.parse(new TextDecoder().decode(b));
+    this.shipped = JSON.parse(await (await fetchFile('assets/demos.json')).text());
     return this.shipped;
   },
 
@@ -522,7 +516,7 @@ const teach = {
     const o = this.objects.get(object);
     if (o?.bytes) return o;
     const file = `assets/${object.replace(/\.obj$/i, '.ply')}`;
-    const bytes = await fetchBytes(file);
+    const bytes = await fetchFile(file);
     return { object, file: baseName(file), bytes };
   },
 
@@ -567,7 +561,7 @@ const teach = {
 
   async openFile(file) {
     await task('loading', `reading ${file.name}`, async () => {
-      const bytes = await readFile(file);
+      const bytes = file;
       const g = await worker.call('loadMesh', { name: file.name, bytes });
       const b = g.bounds;
       const pose = [0.6 - (b[0] + b[3]) / 2, -(b[1] + b[4]) / 2, -b[2], 1, 0, 0, 0];
@@ -791,7 +785,7 @@ async function start() {
   const sample = SAMPLES.find((x) => cloudUrl.endsWith(x.url));
   if (!q.get('camera') && sample?.camera) $('camera-pose').value = sample.camera.join(' ');
   const ok = await task('loading', 'loading snapshot and dictionary', async () => {
-    const [c, d] = await Promise.all([fetchBytes(cloudUrl), fetchBytes(dictUrl)]);
+    const [c, d] = await Promise.all([fetchFile(cloudUrl), fetchFile(dictUrl)]);
     await Promise.all([loadCloud(c, baseName(cloudUrl)), loadDict(d, baseName(dictUrl))]);
     return true;
   });
