@@ -22,7 +22,7 @@ pub fn fit_available() -> bool {
     AVAILABLE
 }
 
-fn snapshot(bytes: &[u8], name: &str) -> Result<PointCloud, Error> {
+pub(crate) fn snapshot(bytes: &[u8], name: &str) -> Result<PointCloud, Error> {
     match parse(bytes, name)? {
         File::Cloud(c) => Ok(c),
         File::Mesh(_) => Err(Error::new(
@@ -32,7 +32,7 @@ fn snapshot(bytes: &[u8], name: &str) -> Result<PointCloud, Error> {
     }
 }
 
-fn camera(pose: Option<Vec<f64>>) -> Result<Option<Pose>, Error> {
+pub(crate) fn camera(pose: Option<Vec<f64>>) -> Result<Option<Pose>, Error> {
     pose.map(|p| pose_from(&p).map_err(|e| e.context("camera pose")))
         .transpose()
 }

@@ -8,6 +8,8 @@
 //! * the robot: `armInfo`, `armLinkPoses`, `armIk`, `handLinkPoses`, `handBoxes`,
 //!   `robotVisuals`;
 //! * fitting: [`fit::fit`] once the core has `fit::fit_snapshot` (see `fitAvailable`);
+//! * planning as the robot executes: [`plan::plan_grasp`] (`planGrasp`, the `choice` JSON of
+//!   `protograsp grasp --json`);
 //! * the page's Web Worker: [`worker::start_worker`] runs its whole message protocol in Rust
 //!   (`web-sys`: `postMessage`, `FileReaderSync`, `performance.now()`);
 //! * the similarity measures of the first cut: [`similarity`], [`dissimilarity_js`].
@@ -20,6 +22,7 @@
 pub mod dict;
 pub mod fit;
 pub mod geometry;
+pub mod plan;
 pub mod progress;
 pub mod robot;
 pub mod teach;

@@ -302,3 +302,40 @@ fn fit_reports_in_the_cli_json_form() {
     assert_eq!(pts.len() / 3, labels.len());
     assert_eq!(view["objects"].as_array().unwrap().len(), 1);
 }
+
+/// The plan of the shipped mug snapshot (seed 0, default start), as the native build makes it:
+/// `tests/data/mug_plan.json`, which the browser test (`tests/wasm.rs`) compares its own plan
+/// with byte for byte. `PROTOGRASP_BLESS=1` rewrites the file after a deliberate change.
+#[test]
+fn the_native_plan_of_the_mug_is_the_recorded_one() {
+    let json = crate::plan::plan_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        &Silent,
+    )
+    .unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mug_plan.json");
+    if std::env::var("PROTOGRASP_BLESS").as_deref() == Ok("1") {
+        std::fs::write(&path, &json).unwrap();
+    }
+    let choice: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(choice["verdict"], "grasp", "{}", choice["reasons"]);
+    assert!(choice["motion"]["moves"]
+        .as_array()
+        .is_some_and(|m| !m.is_empty()));
+    assert!(!choice["candidates"].as_array().unwrap().is_empty());
+    let recorded = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        recorded == json,
+        "the native plan differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
+        path.display()
+    );
+    // Wrong start joints are refused with a message.
+    let e = crate::plan::plan_impl(MUG, "mug.pcd", DICT, None, 0, Some(vec![0.0; 6]), &Silent)
+        .unwrap_err();
+    assert!(e.to_string().contains("start joints"), "{e}");
+}

@@ -31,8 +31,9 @@ use wasm_bindgen::JsCast;
 use web_sys::{Blob, DedicatedWorkerGlobalScope, FileReaderSync, MessageEvent};
 
 /// The operations the worker answers besides `init`.
-pub const OPS: [&str; 11] = [
+pub const OPS: [&str; 12] = [
     "about",
+    "plan",
     "loadGeometry",
     "loadDict",
     "dictPostcard",
@@ -262,6 +263,27 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
             let r = parse_json(&v.to_string())?;
             set(r.unchecked_ref(), "seconds", &seconds_since(t0).into());
             r
+        }
+        "plan" => {
+            let name = string(args, "name")?;
+            let bytes = bytes_arg(args, "bytes", &name)?;
+            let dict = bytes_arg(args, "dict", "dictionary")?;
+            let t0 = now_ms();
+            let json = crate::plan::plan_impl(
+                &bytes,
+                &name,
+                &dict,
+                pose_arg(args, "cameraPose")?,
+                uint(args, "seed")?,
+                pose_arg(args, "start")?,
+                progress,
+            )?;
+            let o = Object::new();
+            set(&o, "choice", &parse_json(&json)?);
+            // The exact text, for byte-for-byte comparison with `protograsp grasp --json`.
+            set(&o, "choiceJson", &json.into());
+            set(&o, "seconds", &seconds_since(t0).into());
+            o.into()
         }
         "loadMesh" => {
             let name = string(args, "name")?;

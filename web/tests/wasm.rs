@@ -133,3 +133,21 @@ fn fit_in_the_browser() {
     assert_eq!(best["joints"].as_array().unwrap().len(), 7);
     assert!(best["wrist_pose"]["quaternion_wxyz"].is_array());
 }
+
+/// The browser plans the rendered mug exactly as the native build does (the JSON text the
+/// native test records in `tests/data/mug_plan.json`, byte for byte).
+#[wasm_bindgen_test]
+fn plan_in_the_browser_equals_the_native_plan() {
+    let native = include_str!("data/mug_plan.json");
+    let json = protograsp_web::plan::plan_grasp(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        None,
+    )
+    .unwrap();
+    assert!(json == native, "browser plan differs from the native one");
+}

@@ -1,0 +1,96 @@
+//! Planning in the browser: `protograsp::plan::plan` on a snapshot, the same call and options
+//! as `protograsp grasp` (its `--json` prints the same `choice` text byte for byte).
+
+use crate::dict::Dict;
+use crate::err;
+use crate::fit::{camera, snapshot};
+use crate::progress::Guard;
+use protograsp::plan::{plan, PlanOptions, Robot};
+use protograsp::progress::Progress;
+use protograsp::wire::DOF;
+use protograsp::Error;
+use wasm_bindgen::prelude::*;
+
+/// The joints the plan starts from when the page is not told the robot's: the simulator's
+/// start pose (`firmware_sim::host::HOME`), which `protograsp grasp` reads from a fresh
+/// simulator.
+pub const START: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+
+fn start_joints(q: Option<Vec<f64>>) -> Result<[f64; DOF], Error> {
+    match q {
+        None => Ok(START),
+        Some(v) => {
+            let a: [f64; DOF] = v.as_slice().try_into().map_err(|_| {
+                Error::param(format!(
+                    "start joints: expected {DOF} numbers, got {}",
+                    v.len()
+                ))
+            })?;
+            if a.iter().any(|x| !x.is_finite()) {
+                return Err(Error::param("start joints: not finite"));
+            }
+            Ok(a)
+        }
+    }
+}
+
+/// The `serde_json` text of the [`protograsp::plan::GraspChoice`] for a snapshot (PCD/PLY
+/// bytes named `name`), a dictionary (JSON or postcard) and a camera pose, with the default
+/// [`PlanOptions`] at `seed`, starting from `start` (default [`START`]).
+pub fn plan_impl(
+    cloud_bytes: &[u8],
+    name: &str,
+    dict_bytes: &[u8],
+    camera_pose: Option<Vec<f64>>,
+    seed: u64,
+    start: Option<Vec<f64>>,
+    progress: &dyn Progress,
+) -> Result<String, Error> {
+    let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
+    let cloud = snapshot(cloud_bytes, name)?;
+    let scene = protograsp::fit::prepare_snapshot(&cloud, camera(camera_pose)?)
+        .map_err(|e| e.context(name))?;
+    let robot = Robot::iiwa7_sdh()?;
+    let opts = PlanOptions {
+        seed,
+        ..PlanOptions::default()
+    };
+    let choice = plan(
+        &scene,
+        &dict,
+        &robot,
+        &start_joints(start)?,
+        &opts,
+        progress,
+    )
+    .map_err(|e| e.context(name))?;
+    serde_json::to_string(&choice).map_err(|e| Error::format(e.to_string()))
+}
+
+/// Plan a grasp as the robot will execute it (`protograsp::plan::plan`: fit, preview of every
+/// candidate, choice, motion): returns the `GraspChoice` JSON, the text `protograsp grasp
+/// --json` prints under `"choice"` for the same files, camera pose and seed. `start`: the
+/// arm's joints now (null: [`START`]). `progress(stage, done, total)` cancels by returning
+/// true.
+#[wasm_bindgen(js_name = planGrasp)]
+pub fn plan_grasp(
+    cloud_bytes: &[u8],
+    name: &str,
+    dict: &[u8],
+    camera_pose: Option<Vec<f64>>,
+    seed: u64,
+    start: Option<Vec<f64>>,
+    progress: Option<js_sys::Function>,
+) -> Result<String, JsError> {
+    let g = Guard::new(progress);
+    plan_impl(
+        cloud_bytes,
+        name,
+        dict,
+        camera_pose,
+        seed,
+        start,
+        g.progress(),
+    )
+    .map_err(err)
+}
