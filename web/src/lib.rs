@@ -8,6 +8,10 @@
 //! * the robot: `armInfo`, `armLinkPoses`, `armIk`, `handLinkPoses`, `handBoxes`,
 //!   `robotVisuals`;
 //! * fitting: [`fit::fit`] once the core has `fit::fit_snapshot` (see `fitAvailable`);
+//! * planning as the robot executes: [`plan::plan_grasp`] (`planGrasp`, the `choice` JSON of
+//!   `protograsp grasp --json`);
+//! * the page's Web Worker: [`worker::start_worker`] runs its whole message protocol in Rust
+//!   (`web-sys`: `postMessage`, `FileReaderSync`, `performance.now()`);
 //! * the similarity measures of the first cut: [`similarity`], [`dissimilarity_js`].
 //!
 //! Errors come back as JavaScript `Error`s carrying the core's message (`"kind: message"`);
@@ -18,9 +22,11 @@
 pub mod dict;
 pub mod fit;
 pub mod geometry;
+pub mod plan;
 pub mod progress;
 pub mod robot;
 pub mod teach;
+pub mod worker;
 
 pub use dict::Dict;
 pub use geometry::{load_geometry, Geometry, Mesh};
@@ -42,7 +48,7 @@ pub(crate) fn err(e: protograsp::Error) -> JsError {
 #[wasm_bindgen]
 extern "C" {
     #[wasm_bindgen(js_namespace = console, js_name = error)]
-    fn console_error(s: &str);
+    pub(crate) fn console_error(s: &str);
 }
 
 /// Route Rust panics (bugs, never input) to the console before the trap.
