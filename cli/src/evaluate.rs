@@ -448,7 +448,11 @@ fn run_scene(
         &opts,
     )?;
     let cloud = img.cloud_camera();
-    let scene = protograsp::fit::prepare_snapshot(&cloud, Some(camera.pose), &protograsp::snapshot::PrepareParams::default())?;
+    let scene = protograsp::fit::prepare_snapshot(
+        &cloud,
+        Some(camera.pose),
+        &protograsp::snapshot::PrepareParams::default(),
+    )?;
     let robot_model = protograsp::plan::Robot::iiwa7_sdh()?;
     let exec = ExecOptions {
         poll: Duration::ZERO,
@@ -1257,8 +1261,12 @@ mod tests {
             &RenderOptions::default(),
         )
         .unwrap();
-        let scene =
-            protograsp::fit::prepare_snapshot(&img.cloud_camera(), Some(camera.pose), &protograsp::snapshot::PrepareParams::default()).unwrap();
+        let scene = protograsp::fit::prepare_snapshot(
+            &img.cloud_camera(),
+            Some(camera.pose),
+            &protograsp::snapshot::PrepareParams::default(),
+        )
+        .unwrap();
         let dict = Dictionary::from_json(
             &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
         )
@@ -1295,8 +1303,15 @@ mod tests {
         let (grasp, motion) = crate::robot_cmd::executable(&one).unwrap();
         motion.check_limits(&robot.limits).unwrap();
         let pose = pose7(&s.pose, "pose").unwrap();
-        let judge =
+        let preview =
             PhysicsJudge::new(&mesh, &pose, s.mass, s.friction, JudgeParams::default()).unwrap();
+        let judge = EngineJudge::new(
+            preview,
+            engine_object(&mesh, None, &pose, s.mass, s.friction),
+            protograsp_grade::GradeParams::default(),
+            Grading::QuasiStatic,
+        )
+        .unwrap();
         let ctl = Controller::new(SimRobot::with_judge(start, Some(judge)), Config::default());
         let link = Recorder {
             inner: MemLink::new(ctl, Duration::from_millis(5)),

@@ -727,8 +727,12 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         .camera_pose
         .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
         .transpose()?;
-    let scene = protograsp::fit::prepare_snapshot(&cloud, camera, &protograsp::snapshot::PrepareParams::default())
-        .map_err(|e| e.context(a.snapshot.display()))?;
+    let scene = protograsp::fit::prepare_snapshot(
+        &cloud,
+        camera,
+        &protograsp::snapshot::PrepareParams::default(),
+    )
+    .map_err(|e| e.context(a.snapshot.display()))?;
     let mut c = connect(&addr, &a.conn)?;
     let start = c
         .state()

@@ -48,8 +48,9 @@ pub fn plan_impl(
 ) -> Result<String, Error> {
     let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
     let cloud = snapshot(cloud_bytes, name)?;
-    let scene = protograsp::fit::prepare_snapshot(&cloud, camera(camera_pose)?)
-        .map_err(|e| e.context(name))?;
+    let scene =
+        protograsp::fit::prepare_snapshot(&cloud, camera(camera_pose)?, &Default::default())
+            .map_err(|e| e.context(name))?;
     let robot = Robot::iiwa7_sdh()?;
     let opts = PlanOptions {
         seed,
