@@ -356,6 +356,10 @@ pub struct EvalOptions {
     pub exec: ExecOptions,
     /// Which planned grasp is executed.
     pub select: Selection,
+    /// Also grade every grasp with the rigid-body engine (`protograsp-grade`) and report its
+    /// verdict beside the quasi-static one (seconds per grasp; not yet the grade, see
+    /// firmware-sim/PHYSICS.md).
+    pub engine: bool,
     /// No progress bar.
     pub quiet: bool,
 }
@@ -430,6 +434,7 @@ fn run_scene(
     seed: u64,
     exec: &ExecOptions,
     select: Selection,
+    engine: bool,
 ) -> Result<SceneResult, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let camera = Camera::new(Intrinsics::KINECT, pose7(&s.camera_pose, "camera_pose")?);
@@ -543,7 +548,11 @@ fn run_scene(
         preview,
         object,
         protograsp_grade::GradeParams::default(),
-        Grading::QuasiStatic,
+        if engine {
+            Grading::QuasiStatic
+        } else {
+            Grading::QuasiStaticOnly
+        },
     )
     .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
     let ctl = Controller::new(
@@ -705,6 +714,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 seed,
                 &o.exec,
                 o.select,
+                o.engine,
             )
             .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
@@ -1309,7 +1319,7 @@ mod tests {
             preview,
             engine_object(&mesh, None, &pose, s.mass, s.friction),
             protograsp_grade::GradeParams::default(),
-            Grading::QuasiStatic,
+            Grading::QuasiStaticOnly,
         )
         .unwrap();
         let ctl = Controller::new(SimRobot::with_judge(start, Some(judge)), Config::default());
@@ -1382,6 +1392,7 @@ mod tests {
             trials: 1,
             exec: ExecOptions::default(),
             select: Selection::Preview,
+            engine: false,
             quiet: true,
         };
         let e = run(&o, &Silent).unwrap();

@@ -259,6 +259,10 @@ enum Cmd {
         /// first, or the fit's best score (the paper's rule, for comparison).
         #[arg(long, value_enum, default_value = "preview")]
         select: evaluate::Selection,
+        /// Also simulate every executed grasp with the rigid-body engine (rapier) and report
+        /// its verdict beside the quasi-static grade (slow; not yet the grade).
+        #[arg(long)]
+        engine: bool,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -701,6 +705,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             force,
             dump_physics,
             select,
+            engine,
             json,
             quiet,
         } => {
@@ -719,6 +724,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 trials,
                 exec,
                 select,
+                engine,
                 quiet,
             };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())

@@ -30,8 +30,12 @@ pub const SAMPLE_EVERY: u64 = 4;
 pub enum Grading {
     /// The rigid-body engine (default).
     Engine,
-    /// The quasi-static friction-cone judge (the planner's preview).
+    /// The quasi-static friction-cone judge (the planner's preview), the engine's verdict
+    /// reported beside it.
     QuasiStatic,
+    /// The quasi-static judge alone: the engine is not run (it costs seconds per grasp and is
+    /// not yet a valid grade, see PHYSICS.md), so no engine report.
+    QuasiStaticOnly,
 }
 
 /// What the engine judge saw of the last grasp.
@@ -207,6 +211,10 @@ impl GraspJudge for EngineJudge {
 
     fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
         let quasi = self.preview.judge(trial);
+        if self.grading == Grading::QuasiStaticOnly {
+            self.report = None;
+            return quasi;
+        }
         let preshape = crate::host::judge::preshape(trial.preshape);
         let mut approach = self.samples.clone();
         // The grasp pose itself ends the approach.
@@ -242,7 +250,7 @@ impl GraspJudge for EngineJudge {
         };
         let outcome = match self.grading {
             Grading::Engine => report.outcome(),
-            Grading::QuasiStatic => quasi,
+            Grading::QuasiStatic | Grading::QuasiStaticOnly => quasi,
         };
         self.report = Some(report);
         outcome
