@@ -865,10 +865,6 @@ fn pct(k: usize, n: usize) -> f64 {
 
 /// The evaluation as JSON.
 pub fn to_json(e: &Evaluation) -> serde_json::Value {
-    let t = &e.table;
-    let n = t.n();
-    let (lo, hi) = wilson(t.firm + t.loose, n);
-    let (flo, fhi) = wilson(t.firm, n);
     let mut causes: BTreeMap<String, usize> = BTreeMap::new();
     for r in &e.results {
         if r.outcome != GraspOutcome::Firm {
@@ -920,18 +916,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
     let ([ef, el, ex, en], esecs) = engine_counts(e);
     let engine_table = serde_json::json!({"firm": ef, "loose": el, "failure": ex, "not_graded": en, "seconds_per_grasp": esecs});
     serde_json::json!({
-        "table": {
-            "grasps": n,
-            "firm": t.firm,
-            "loose": t.loose,
-            "failure": t.failure,
-            "success": t.firm + t.loose,
-            "success_rate": if n == 0 { 0.0 } else { (t.firm + t.loose) as f64 / n as f64 },
-            "success_ci95": [lo, hi],
-            "firm_rate": if n == 0 { 0.0 } else { t.firm as f64 / n as f64 },
-            "firm_ci95": [flo, fhi],
-            "seconds_per_grasp": t.seconds_per_grasp,
-        },
+        "table": table_json(&e.table),
         "engine": engine_table,
         "causes": causes,
         "splits": split_tables(e).iter().map(|(name, t, per)| serde_json::json!({
