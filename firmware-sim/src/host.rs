@@ -6,7 +6,6 @@ use crate::sim::SimRobot;
 use crate::Port;
 use judge::PhysicsJudge;
 use protograsp::wire::client::Link;
-use protograsp::wire::DOF;
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::os::fd::{AsFd, OwnedFd};
@@ -16,7 +15,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 /// The simulated arm's starting joints: elbow bent, flange pointing down over the table.
-pub const HOME: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+pub use protograsp::kinematics::HOME;
 
 /// Most TCP connections served at once; more are closed right after `accept`.
 pub const MAX_CONNECTIONS: usize = 64;

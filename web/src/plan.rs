@@ -12,9 +12,9 @@ use protograsp::Error;
 use wasm_bindgen::prelude::*;
 
 /// The joints the plan starts from when the page is not told the robot's: the simulator's
-/// start pose (`firmware_sim::host::HOME`), which `protograsp grasp` reads from a fresh
+/// start pose (`protograsp::kinematics::HOME`), which `protograsp grasp` reads from a fresh
 /// simulator.
-pub const START: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+pub const START: [f64; DOF] = protograsp::kinematics::HOME;
 
 fn start_joints(q: Option<Vec<f64>>) -> Result<[f64; DOF], Error> {
     match q {

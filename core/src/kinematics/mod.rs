@@ -18,3 +18,8 @@ pub use chain::{Chain, ChainJoint, JointKind};
 pub use ik::{IkOptions, IkSolution};
 pub use sdh::{Preshape, Sdh, FLANGE_TO_PALM};
 pub use urdf::Urdf;
+
+/// The iiwa 7's home joints (radians): elbow bent, flange pointing down over the table. The
+/// simulator and the firmware image start here, and the planner starts from here when it is
+/// not told the robot's joints.
+pub const HOME: [f64; 7] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];

@@ -79,17 +79,16 @@ impl Robot {
 
 /// The arm's joints at the ready pose the evaluation starts from: the hand pointing down
 /// with its palm 65 cm above the table at (0.4, 0), clear of every object (solved near
-/// `firmware-sim`'s `HOME`, whose fingers are 11 cm above the table at x = 0.6).
+/// [`crate::kinematics::HOME`], whose fingers are 11 cm above the table at x = 0.6).
 pub fn ready_joints(arm: &Chain) -> Result<[f64; DOF]> {
     use crate::geometry::{DMat3, DQuat, DVec3, Pose};
-    const HOME: [f64; DOF] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
     let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
     let wrist = Pose::new(r, DVec3::new(0.4, 0.0, 0.65));
     let flange = wrist.mul_pose(&crate::kinematics::FLANGE_TO_PALM.inverse());
     let q = arm
         .inverse(
             &flange,
-            Some(&HOME),
+            Some(&crate::kinematics::HOME),
             &crate::kinematics::IkOptions::default(),
         )?
         .q;

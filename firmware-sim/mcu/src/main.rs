@@ -227,8 +227,8 @@ fn init_wakeups() {
     }
 }
 
-/// The arm's joints at boot: elbow bent, flange pointing down (firmware-sim's `HOME`).
-const HOME: [f64; 7] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+/// The arm's joints at boot: elbow bent, flange pointing down.
+use protograsp::kinematics::HOME;
 
 /// The robot behind the controller: here the kinematic model; a hardware image puts its
 /// driver type here.
