@@ -44,8 +44,9 @@ pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
         }
         Some("learn") => learning(quick, demos),
         Some("fit") => fitting(quick, demos),
+        Some("plan") => planning(quick, demos),
         Some(o) => Err(Error::param(format!(
-            "--only must be learn or fit, got {o:?}"
+            "--only must be learn, fit or plan, got {o:?}"
         ))),
     }
 }
@@ -368,5 +369,82 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
             t1 / t
         );
     }
+    Ok(())
+}
+
+/// The planning call (fit, preview, choice, motion) on the generated dev scenes shipped in
+/// `data/` (the split the planner may be tuned on), with the planner's search budget beside
+/// the previous one ([`protograsp::plan::Search::THOROUGH`]) on the same scenes: seconds per
+/// plan and whether both come to the same verdict and expectation.
+fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
+    use protograsp::plan::{plan, PlanOptions, Robot, Search};
+    let file = Path::new("data/scenes/generated/default/dev.json");
+    let scenes = crate::evaluate::read_scenes(file)?;
+    let base = file.parent().unwrap_or(Path::new("."));
+    let bar = Bar::new(true);
+    let (dict, _) = learn_file(demos, &LearnParams::default(), &bar)?;
+    let robot = Robot::iiwa7_sdh()?;
+    let start = crate::evaluate::ready_joints()?;
+    let n = if quick { 6 } else { scenes.scenes.len() };
+    println!(
+        "\n## plan ({} scenes of {}, {} threads): seconds per plan, default search vs the previous (thorough) one",
+        n,
+        file.display(),
+        rayon::current_num_threads()
+    );
+    println!("| scene | default s | thorough s | ratio | default: verdict, expected | thorough: verdict, expected |");
+    println!("|---|---|---|---|---|---|");
+    let (mut td, mut tt) = (Vec::new(), Vec::new());
+    for s in scenes.scenes.iter().take(n) {
+        let Ok((mesh, others, _)) = crate::evaluate::scene_meshes(s, base)? else {
+            continue;
+        };
+        let scene =
+            crate::evaluate::render_scene(s, &mesh, &others, crate::evaluate::scene_seed(s, 0))?;
+        let run = |search: Search| -> Result<(f64, String), Error> {
+            let opts = PlanOptions {
+                search,
+                ..PlanOptions::default()
+            };
+            let t0 = Instant::now();
+            let c = plan(
+                &scene,
+                &dict,
+                &robot,
+                &start,
+                &opts,
+                &protograsp::progress::Silent,
+            )?;
+            let t = t0.elapsed().as_secs_f64();
+            let v = serde_json::to_value(c.verdict).unwrap_or_default();
+            let e = serde_json::to_value(c.expected).unwrap_or_default();
+            Ok((
+                t,
+                format!(
+                    "{} {}",
+                    v.as_str().unwrap_or("?"),
+                    e.as_str().unwrap_or("-")
+                ),
+            ))
+        };
+        let (a, va) = run(Search::DEFAULT)?;
+        let (b, vb) = run(Search::THOROUGH)?;
+        println!(
+            "| {} | {a:.2} | {b:.2} | {:.2} | {va} | {vb} |",
+            s.name,
+            a / b
+        );
+        td.push(a);
+        tt.push(b);
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let (a, b) = (med(&mut td), med(&mut tt));
+    println!(
+        "median: default {a:.2} s, thorough {b:.2} s, ratio {:.2}",
+        a / b
+    );
     Ok(())
 }

@@ -140,6 +140,11 @@ pub struct SceneSpec {
     /// `evaluate` renders its own with the run's seed.
     #[serde(default)]
     pub snapshot: Option<String>,
+    /// The generator's seed of this scene: a run's render and fit seed derives from it (and
+    /// the run's seed), so a scene is graded the same whichever files, splits or limits it is
+    /// evaluated with. Without it (hand-written scenes), from the scene's name.
+    #[serde(default)]
+    pub render_seed: Option<u64>,
 }
 
 /// Another object of a scene (clutter around the target).
@@ -231,6 +236,39 @@ pub fn read_scenes(path: &Path) -> Result<SceneFile, Error> {
     Ok(f)
 }
 
+/// A scene's meshes: the target, the others at their poses, and the target's mesh and
+/// collision-mesh paths.
+pub type SceneMeshes = (TriMesh, Vec<(TriMesh, Pose)>, (PathBuf, Option<PathBuf>));
+
+/// Read the meshes of scene `s` (paths relative to `base`), scaled; `Ok(Err(why))` when an
+/// optional scene's mesh is not present (skipped).
+pub fn scene_meshes(s: &SceneSpec, base: &Path) -> Result<Result<SceneMeshes, String>, Error> {
+    let path = resolve(base, &s.object);
+    let collision = s
+        .collision
+        .as_ref()
+        .map(|c| resolve(base, c))
+        .filter(|p| p.exists());
+    let missing = std::iter::once(path.clone())
+        .chain(s.others.iter().map(|x| resolve(base, &x.object)))
+        .find(|p| !p.exists());
+    if let (Some(m), true) = (missing, s.optional) {
+        return Ok(Err(format!("{} not present", m.display())));
+    }
+    let mut mesh = protograsp::io::read_mesh_file(&path)
+        .map_err(|e| e.context(format!("scene {}", s.name)))?;
+    mesh.scale(s.scale);
+    let mut others = Vec::new();
+    for x in &s.others {
+        let p = resolve(base, &x.object);
+        let mut m = protograsp::io::read_mesh_file(&p)
+            .map_err(|e| e.context(format!("scene {}", s.name)))?;
+        m.scale(x.scale);
+        others.push((m, pose7(&x.pose, "pose")?));
+    }
+    Ok(Ok((mesh, others, (path, collision))))
+}
+
 /// The result of one scene.
 #[derive(Debug, Clone)]
 pub struct SceneResult {
@@ -252,6 +290,8 @@ pub struct SceneResult {
     pub log: Vec<String>,
     /// Seconds for planning and executing.
     pub seconds: f64,
+    /// Seconds of the planning call alone (fit, preview, choice, motion).
+    pub plan_seconds: f64,
     /// The judge's report.
     pub report: Option<GraspReport>,
     /// Whether the open hand at the planned grasp pose itself meets the true object or the
@@ -323,8 +363,10 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
         "object turns in the hand"
     } else if r.contains("only") && outcome == GraspOutcome::Loose {
         "below the firm margin"
-    } else if r.starts_with("no grasp") {
+    } else if r.starts_with("no grasp planned") {
         "no feasible grasp planned"
+    } else if r.starts_with("no_grasp") {
+        "declined: the preview expects every candidate to fail"
     } else if outcome == GraspOutcome::Firm {
         "firm"
     } else {
@@ -412,6 +454,18 @@ fn learn(demos: &Path, seed: u64, progress: &dyn Progress) -> Result<Dictionary,
     Ok(protograsp::learn::learn(&set.demos, &refs, &boxes, &params, progress)?.0)
 }
 
+/// The render and fit seed of scene `s` in the run seeded `run_seed`: from the scene's own
+/// `render_seed` (generated scenes) or its name, never from its position in the list.
+pub fn scene_seed(s: &SceneSpec, run_seed: u64) -> u64 {
+    let key = s.render_seed.unwrap_or_else(|| {
+        // FNV-1a of the name: stable across builds and platforms.
+        s.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    });
+    protograsp::rng::Rng::stream(run_seed, &[key]).next_u64()
+}
+
 fn resolve(base: &Path, p: &str) -> PathBuf {
     base.join(p)
 }
@@ -423,22 +477,16 @@ pub fn ready_joints() -> Result<[f64; 7], Error> {
     protograsp::plan::ready_joints(&protograsp::kinematics::Chain::iiwa7()?)
 }
 
-/// One scene: render, plan, execute on a fresh simulated robot.
-#[allow(clippy::too_many_arguments)]
-fn run_scene(
-    dict: &Dictionary,
+/// Render scene `s` (its object `mesh` at its pose, the `others` around it, the Kinect at its
+/// camera pose, sensor noise seeded by `seed`) and prepare the snapshot as `grasp` does.
+pub fn render_scene(
     s: &SceneSpec,
     mesh: &TriMesh,
     others: &[(TriMesh, Pose)],
-    paths: (PathBuf, Option<PathBuf>),
     seed: u64,
-    exec: &ExecOptions,
-    select: Selection,
-    engine: bool,
-) -> Result<SceneResult, Error> {
+) -> Result<protograsp::snapshot::Scene, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let camera = Camera::new(Intrinsics::KINECT, pose7(&s.camera_pose, "camera_pose")?);
-    let t0 = Instant::now();
     let opts = RenderOptions {
         seed,
         ..Default::default()
@@ -458,7 +506,27 @@ fn run_scene(
         Some(camera.pose),
         &protograsp::snapshot::PrepareParams::default(),
     )?;
+    Ok(scene)
+}
+
+/// One scene: render, plan, execute on a fresh simulated robot.
+#[allow(clippy::too_many_arguments)]
+fn run_scene(
+    dict: &Dictionary,
+    s: &SceneSpec,
+    mesh: &TriMesh,
+    others: &[(TriMesh, Pose)],
+    paths: (PathBuf, Option<PathBuf>),
+    seed: u64,
+    exec: &ExecOptions,
+    select: Selection,
+    engine: bool,
+) -> Result<SceneResult, Error> {
+    let pose = pose7(&s.pose, "pose")?;
+    let t0 = Instant::now();
+    let scene = render_scene(s, mesh, others, seed)?;
     let robot_model = protograsp::plan::Robot::iiwa7_sdh()?;
+    let t_plan = Instant::now();
     let exec = ExecOptions {
         poll: Duration::ZERO,
         seed,
@@ -479,6 +547,7 @@ fn run_scene(
         ),
         &Silent,
     )?;
+    let plan_seconds = t_plan.elapsed().as_secs_f64();
     let mk = |outcome, reason: String, plan, approach, report, at_plan, log, t: f64| SceneResult {
         name: s.name.clone(),
         trial: 0,
@@ -489,6 +558,7 @@ fn run_scene(
         approach,
         log,
         seconds: t,
+        plan_seconds,
         report,
         at_plan,
         engine: None,
@@ -497,6 +567,25 @@ fn run_scene(
         split: s.split.clone().unwrap_or_default(),
         object: s.object_label(),
     };
+    // A predicted failure is not executed (the planner's verdict): the robot is not moved.
+    if choice.verdict == protograsp::plan::Verdict::NoGrasp && choice.grasp.is_some() {
+        let best = choice
+            .chosen
+            .and_then(|i| choice.candidates.get(i))
+            .map_or_else(String::new, |c| {
+                format!(" (best bet: {})", c.preview.reason)
+            });
+        return Ok(mk(
+            GraspOutcome::Failure,
+            format!("no_grasp: every candidate previews as failing{best}"),
+            choice.grasp.clone(),
+            None,
+            None,
+            None,
+            Vec::new(),
+            t0.elapsed().as_secs_f64(),
+        ));
+    }
     let Some(plan) = choice.grasp.clone() else {
         return Ok(mk(
             GraspOutcome::Failure,
@@ -666,36 +755,17 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
     // The meshes are read once; every run grasps the same objects.
     let mut meshes = Vec::with_capacity(scenes.len());
     for (s, (_, base)) in scenes.iter().zip(&all) {
-        let path = resolve(base, &s.object);
-        let collision = s
-            .collision
-            .as_ref()
-            .map(|c| resolve(base, c))
-            .filter(|p| p.exists());
-        let missing = std::iter::once(path.clone())
-            .chain(s.others.iter().map(|x| resolve(base, &x.object)))
-            .find(|p| !p.exists());
-        if let (Some(m), true) = (missing, s.optional) {
-            skipped.push((s.name.clone(), format!("{} not present", m.display())));
-            meshes.push(None);
-            continue;
+        match scene_meshes(s, base)? {
+            Ok(m) => meshes.push(Some(m)),
+            Err(why) => {
+                skipped.push((s.name.clone(), why));
+                meshes.push(None);
+            }
         }
-        let mut mesh = protograsp::io::read_mesh_file(&path)
-            .map_err(|e| e.context(format!("scene {}", s.name)))?;
-        mesh.scale(s.scale);
-        let mut others = Vec::new();
-        for x in &s.others {
-            let p = resolve(base, &x.object);
-            let mut m = protograsp::io::read_mesh_file(&p)
-                .map_err(|e| e.context(format!("scene {}", s.name)))?;
-            m.scale(x.scale);
-            others.push((m, pose7(&x.pose, "pose")?));
-        }
-        meshes.push(Some((mesh, others, (path, collision))));
     }
     progress.begin("grasping novel objects", o.trials * scenes.len() as u64);
     for trial in 0..o.trials {
-        for (i, (s, m)) in scenes.iter().zip(&meshes).enumerate() {
+        for (s, m) in scenes.iter().zip(&meshes) {
             if progress.cancelled() {
                 return Err(Error::cancelled());
             }
@@ -703,8 +773,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 progress.advance(1);
                 continue;
             };
-            let seed =
-                protograsp::rng::Rng::stream(o.seed.wrapping_add(trial), &[i as u64]).next_u64();
+            let seed = scene_seed(s, o.seed.wrapping_add(trial));
             let mut r = run_scene(
                 &dict,
                 s,
@@ -904,6 +973,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "squeeze": st.map(|s| s.squeeze),
                 "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
                 "seconds": r.seconds,
+                "plan_seconds": r.plan_seconds,
                 "engine": r.engine.as_ref().map(engine_json),
                 "note": r.spec.note,
                 "split": r.split,
@@ -946,6 +1016,20 @@ fn engine_json(e: &EngineReport) -> serde_json::Value {
         }),
         Err(err) => serde_json::json!({"error": err, "seconds": e.seconds}),
     }
+}
+
+/// Median and largest seconds of the planning call over the results.
+fn plan_time_summary(e: &Evaluation) -> String {
+    let mut t: Vec<f64> = e.results.iter().map(|r| r.plan_seconds).collect();
+    if t.is_empty() {
+        return "no plans".into();
+    }
+    t.sort_by(f64::total_cmp);
+    format!(
+        "median {:.2} s, max {:.2} s per plan",
+        t[t.len() / 2],
+        t[t.len() - 1]
+    )
 }
 
 /// Engine outcomes over the results: (firm, loose, failure, not graded), and mean seconds.
@@ -1025,8 +1109,9 @@ pub fn to_text(e: &Evaluation) -> String {
         pct(t.failure, n)
     ));
     s.push_str(&format!(
-        "Grasps {n}, {:.2} s per grasp (plan + execution)",
-        t.seconds_per_grasp
+        "Grasps {n}, {:.2} s per grasp (plan + execution); planning: {}",
+        t.seconds_per_grasp,
+        plan_time_summary(e)
     ));
     let ([ef, el, ex, en], esecs) = engine_counts(e);
     s.push_str(&format!(
@@ -1295,7 +1380,17 @@ mod tests {
             serde_json::to_string(&two).unwrap()
         );
         assert_eq!(one.verdict, Verdict::Grasp, "{:?}", one.reasons);
-        let (grasp, motion) = crate::robot_cmd::executable(&one).unwrap();
+        let (grasp, motion) = one.executable().unwrap();
+        // The same choice under a no-grasp verdict gives nothing to send.
+        let mut declined = one.clone();
+        declined.verdict = Verdict::NoGrasp;
+        declined.reasons = vec!["every candidate previews as failing".into()];
+        let e = declined.executable().unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("every candidate previews as failing"),
+            "{e}"
+        );
         motion.check_limits(&robot.limits).unwrap();
         let pose = pose7(&s.pose, "pose").unwrap();
         let preview =

@@ -290,7 +290,7 @@ enum Cmd {
         /// Demo file for the end-to-end learn figure.
         #[arg(long, default_value = "data/demos.json")]
         demos: PathBuf,
-        /// Only `learn` or `fit` figures.
+        /// Only `learn`, `fit` or `plan` figures.
         #[arg(long)]
         only: Option<String>,
     },

@@ -8,7 +8,7 @@
 //! reported with the limit they name (joint, value, bound).
 
 use protograsp::fit::GraspPlan;
-use protograsp::plan::{GraspChoice, MotionOptions, MotionPlan, Verdict};
+use protograsp::plan::{GraspChoice, MotionOptions, MotionPlan};
 use protograsp::wire::client::{Client, ClientConfig, ClientError, Link};
 use protograsp::wire::{
     ErrorCode, Field, GraspOutcome, HandMotion, Mode, Preshape, RobotState, DOF,
@@ -750,7 +750,26 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     .map_err(|e| e.context(a.snapshot.display()))?;
     bar.finish();
     let plan_s = t0.elapsed().as_secs_f64();
-    let (plan, motion) = executable(&choice)?;
+    let (plan, motion) = match choice.executable() {
+        Ok(x) => x,
+        // The planner expects every candidate to fail: the robot is not moved, and the
+        // verdict with its reasons is the result.
+        Err(e) => {
+            let text = if a.json {
+                with_choice(
+                    &choice,
+                    serde_json::json!({
+                        "outcome": "no_grasp",
+                        "reasons": choice.reasons,
+                        "seconds": {"plan": plan_s},
+                    }),
+                )?
+            } else {
+                format!("outcome: no_grasp (the robot was not moved)\n{e}")
+            };
+            return writeln!(out, "{text}").map_err(|e| Error::new(ErrorKind::Io, e.to_string()));
+        }
+    };
     let t1 = Instant::now();
     let ex = execute(&mut c, a.robot, plan, motion, &a.exec)?;
     let exec_s = t1.elapsed().as_secs_f64();
@@ -803,25 +822,7 @@ pub fn plan_options(
         motion: exec.motion(),
         priors: protograsp::plan::Priors::default(),
         select,
-    }
-}
-
-/// The plan and motion to send, or why nothing is sent.
-pub fn executable(choice: &GraspChoice) -> Result<(&GraspPlan, &MotionPlan), Error> {
-    let _ = Verdict::Grasp;
-    match (&choice.grasp, &choice.motion) {
-        (Some(p), Some(m)) => Ok((p, m)),
-        _ => Err(Error::new(
-            ErrorKind::Empty,
-            format!(
-                "no grasp planned ({}); the robot was not moved",
-                if choice.reasons.is_empty() {
-                    "no motion".to_string()
-                } else {
-                    choice.reasons.join("; ")
-                }
-            ),
-        )),
+        search: protograsp::plan::Search::DEFAULT,
     }
 }
 

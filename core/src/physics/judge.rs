@@ -200,6 +200,31 @@ impl StaticsJudge {
         }
     }
 
+    /// The outcome and reason of [`StaticsJudge::assess_with_friction`] and the load factor
+    /// `lambda_full` when it was needed, from only the linear programs the classification
+    /// needs ([`crate::physics::statics::analyse_for_outcome`]): the planner's preview.
+    pub fn assess_outcome(
+        &self,
+        closing: &Closing,
+        force: f64,
+        friction: f64,
+    ) -> (GraspOutcome, String, Option<f64>) {
+        let n = closing.fingers_in_contact();
+        if n < 2 {
+            let (o, r) = classify(n, None, &self.params);
+            return (o, r, None);
+        }
+        let contacts = closing.contacts();
+        let p = self.problem(&contacts, force, friction);
+        match crate::physics::statics::analyse_for_outcome(&p, self.params.min_squeeze) {
+            Ok(s) => {
+                let (o, r) = classify(n, Some(&s), &self.params);
+                (o, r, Some(s.lambda_full).filter(|l| !l.is_nan()))
+            }
+            Err(e) => (GraspOutcome::Failure, format!("statics: {e}"), None),
+        }
+    }
+
     /// The load factor (full balance) of a closing with every finger's normal force held at the
     /// balanced squeeze instead of bounded by the grip force (for comparisons; see
     /// [`fixed_normal_load_factor`]).

@@ -285,6 +285,48 @@ pub fn analyse(p: &Problem<'_>) -> Result<Statics, LpError> {
     })
 }
 
+/// [`analyse`] computed only as far as a classification by squeeze, then `lambda_full`, then
+/// `lambda_force` needs ([`crate::physics::judge::classify`]): the planner's preview runs it
+/// on thousands of closings. `squeeze` is always computed; with `squeeze < min_squeeze` both
+/// load factors are NaN (not computed); with `lambda_full >= 1`, `lambda_force` is NaN (it
+/// is at least `lambda_full`). `squeeze_forces` come from the squeeze program itself (no
+/// balanced-squeeze program). Where a value is computed it equals [`analyse`]'s.
+pub fn analyse_for_outcome(p: &Problem<'_>, min_squeeze: f64) -> Result<Statics, LpError> {
+    let e = edges(p);
+    if e.is_empty() {
+        return Ok(Statics {
+            lambda_full: 0.0,
+            lambda_force: 0.0,
+            squeeze: 0.0,
+            squeeze_forces: [0.0; 3],
+        });
+    }
+    let w = p.load.length();
+    let fmax = p.finger_force.iter().copied().fold(0.0f64, f64::max);
+    if !(w.is_finite() && fmax.is_finite() && fmax > 0.0) {
+        return Err(LpError::Malformed(format!(
+            "load {w} N and grip force {fmax} N must be finite, force > 0"
+        )));
+    }
+    let unit = if w > 1e-9 { w } else { fmax };
+    let dir = if w > 1e-9 { p.load / w } else { DVec3::ZERO };
+    let sq = build(p, &e, DVec3::ZERO, fmax, true, false, None, None).solve()?;
+    let mut out = Statics {
+        lambda_full: f64::NAN,
+        lambda_force: f64::NAN,
+        squeeze: sq.value,
+        squeeze_forces: finger_sums(&e, &sq.x, fmax),
+    };
+    if sq.value < min_squeeze {
+        return Ok(out);
+    }
+    out.lambda_full = load_factor(p, &e, dir, unit, true, None)?;
+    if out.lambda_full < 1.0 {
+        out.lambda_force = load_factor(p, &e, dir, unit, false, None)?;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -312,6 +354,59 @@ mod tests {
             torque_scale: 0.05,
         })
         .unwrap()
+    }
+
+    /// The lazy analysis classifies every pinch as the full one does, and every value it
+    /// computes is the full one's.
+    #[test]
+    fn the_outcome_analysis_classifies_as_the_full_one() {
+        use crate::physics::judge::{classify, JudgeParams};
+        let jp = JudgeParams::default();
+        let mut outcomes = [0usize; 3];
+        for &mu in &[0.0, 0.2, 0.5, 0.9] {
+            for &mass in &[0.1, 0.5, 1.5] {
+                for &offset in &[0.0, 0.03, 0.1] {
+                    for tilt in [0.0, 0.6, 1.2] {
+                        // The second contact's normal turned away by `tilt` (1.2 rad: no
+                        // opposition within small cones).
+                        let c = [
+                            Contact {
+                                finger: 0,
+                                point: DVec3::new(0.03, 0.0, 0.0),
+                                normal: -DVec3::X,
+                            },
+                            Contact {
+                                finger: 2,
+                                point: DVec3::new(-0.03, 0.0, 0.0),
+                                normal: DVec3::new(libm::cos(tilt), 0.0, libm::sin(tilt)),
+                            },
+                        ];
+                        let p = Problem {
+                            contacts: &c,
+                            com: DVec3::new(0.0, offset, 0.0),
+                            friction: mu,
+                            finger_force: [10.0; 3],
+                            load: DVec3::new(0.0, 0.0, mass * 10.0),
+                            torque_scale: 0.05,
+                        };
+                        let full = analyse(&p).unwrap();
+                        let lazy = analyse_for_outcome(&p, jp.min_squeeze).unwrap();
+                        let (a, b) = (classify(2, Some(&full), &jp), classify(2, Some(&lazy), &jp));
+                        assert_eq!(a, b, "mu {mu} mass {mass} offset {offset} tilt {tilt}");
+                        outcomes[a.0 as usize] += 1;
+                        assert_eq!(full.squeeze, lazy.squeeze);
+                        for (f, l) in [
+                            (full.lambda_full, lazy.lambda_full),
+                            (full.lambda_force, lazy.lambda_force),
+                        ] {
+                            assert!(l.is_nan() || f == l, "{f} vs {l}");
+                        }
+                    }
+                }
+            }
+        }
+        // The grid covers every outcome, so the equality above is not vacuous.
+        assert!(outcomes.iter().all(|&n| n > 0), "{outcomes:?}");
     }
 
     #[test]

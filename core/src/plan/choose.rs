@@ -13,20 +13,55 @@ use crate::wire::{GraspOutcome, DOF};
 use crate::{Error, ErrorKind};
 use alloc::string::ToString;
 use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
 
-/// Chains per prototype whose polished best poses are the candidates of `grasp` and
-/// `evaluate` (twice the annealing default: more candidates to preview).
-pub const CANDIDATE_CHAINS: usize = 16;
+/// How hard the planner's fit searches: chains per prototype (every chain's best is polished
+/// into a candidate), annealing steps per chain, polish steps per candidate. The default
+/// ([`Search::DEFAULT`]) is the planner's; [`Search::THOROUGH`] is the previous default, about
+/// three times the work, kept as the baseline of `protograsp bench --only plan` (BENCHMARKS.md: the
+/// same success on the dev scenes at half the time).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Search {
+    /// Chains per prototype, each polished into a candidate.
+    pub chains: usize,
+    /// Annealing steps per chain.
+    pub steps: usize,
+    /// Polish steps per candidate.
+    pub polish_steps: usize,
+}
 
-/// The fit settings of `grasp` and `evaluate`: [`CANDIDATE_CHAINS`] chains per prototype,
-/// every chain's best polished into a candidate.
-pub fn candidate_params(seed: u64) -> crate::fit::FitParams {
+impl Search {
+    /// The planner's default: 8 chains of 600 steps, 50 polish steps.
+    pub const DEFAULT: Search = Search {
+        chains: 8,
+        steps: 600,
+        polish_steps: 50,
+    };
+    /// The previous default: 16 chains of 1500 steps, 150 polish steps.
+    pub const THOROUGH: Search = Search {
+        chains: 16,
+        steps: 1500,
+        polish_steps: 150,
+    };
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Search::DEFAULT
+    }
+}
+
+/// The fit settings of the planner for `seed` and `search`: every chain's best polished into
+/// a candidate.
+pub fn candidate_params(seed: u64, search: &Search) -> crate::fit::FitParams {
     let mut p = crate::fit::FitParams {
         seed,
-        polish_top: CANDIDATE_CHAINS,
+        polish_top: search.chains,
+        polish_steps: search.polish_steps,
         ..Default::default()
     };
-    p.anneal.chains = CANDIDATE_CHAINS;
+    p.anneal.chains = search.chains;
+    p.anneal.steps = search.steps;
     p
 }
 
@@ -68,6 +103,7 @@ pub fn choose_or_widen(
     start: &[f64; DOF],
     exec: &MotionOptions,
     priors: &Priors,
+    search: &Search,
     progress: &dyn crate::progress::Progress,
 ) -> Result<(Vec<Preview>, Option<usize>, usize), Error> {
     let pv = Previewer::new(robot, scene, check, priors)?;
@@ -83,16 +119,19 @@ pub fn choose_or_widen(
         &opened_dictionary(&robot.hand, dict, WIDE_OPENING)?,
         &crate::fit::SnapshotView::new(scene),
         &robot.arm,
-        &candidate_params(exec.seed),
+        &candidate_params(exec.seed, search),
         progress,
     )?;
     let (more, wide_pick) = pv.choose(&wide.plans()?, start, exec);
     // The wide candidates are reported either way; they are chosen only when one holds.
-    let pick = if holds(&more, wide_pick) {
-        wide_pick.map(|i| n + i)
-    } else {
-        pick
-    };
+    if holds(&more, wide_pick) {
+        previews.extend(more);
+        return Ok((previews, wide_pick.map(|i| n + i), n));
+    }
+    // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
+    // least friction of the surface, found now (it costs a statics run per friction step).
+    pv.fill_friction_needed(&mut previews, exec.force);
+    let pick = self::pick(&previews);
     previews.extend(more);
     Ok((previews, pick, n))
 }

@@ -39,7 +39,7 @@
 //! else the best-scoring one whose motion plans; else the best-scoring one. The preview sees
 //! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
-//! `grasp` and `evaluate` anneal [`super::choose::CANDIDATE_CHAINS`] chains per prototype ([`super::choose::candidate_params`])
+//! `grasp` and `evaluate` anneal [`super::choose::Search::chains`] chains per prototype ([`super::choose::candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
 //! When none of them previews as holding, [`super::choose::choose_or_widen`] fits the dictionary again with
 //! its fingers at [`super::choose::WIDE_OPENING`] (the fit then keeps those wider fingers out of the
@@ -196,7 +196,6 @@ impl Perceived {
     }
 }
 
-/// Chains per prototype whose polished best poses are the candidates of `grasp` and
 /// What the preview expects of one candidate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Preview {
@@ -221,6 +220,10 @@ pub struct Preview {
     /// The finger opening this preview is for, radians (one of [`OPENINGS`]): the execution
     /// sets it with the preshape.
     pub opening: f64,
+    /// Whether the preview got as far as closing the fingers (motion, approach and arm
+    /// clear): only such failures are asked for the friction they would need.
+    #[serde(skip)]
+    pub(crate) closed: bool,
 }
 
 impl Preview {
@@ -358,6 +361,7 @@ impl<'a> Previewer<'a> {
             unseen: 1.0,
             friction_needed: None,
             opening: exec.opening,
+            closed: false,
         };
         let (to_table, judge) = match self.object_of(plan).map(|k| &self.objects[k]) {
             Some(Ok((t, j))) => (t, j),
@@ -449,70 +453,16 @@ impl<'a> Previewer<'a> {
         };
         // The grasp must hold at the planned wrist pose and at the pose off by the snapshot's
         // uncertainty (ROBUST_OFFSET along the palm's x and y): the worst of the five counts.
-        let mut closings = Vec::with_capacity(5);
-        for off in [
-            DVec3::ZERO,
-            DVec3::X * ROBUST_OFFSET,
-            -DVec3::X * ROBUST_OFFSET,
-            DVec3::Y * ROBUST_OFFSET,
-            -DVec3::Y * ROBUST_OFFSET,
-        ] {
-            let w = Pose::new(wrist.r, wrist.t + wrist.transform_vector(off));
-            match judge.close_at_opening(&w, plan.preshape, exec.opening) {
-                Ok(c) => closings.push((off != DVec3::ZERO, c)),
-                Err(e) => return fail(format!("closing: {e}"), Some(motion)),
-            }
-        }
-        let worst = |friction: f64| -> (GraspOutcome, String, Option<f64>) {
-            let rank = |o: GraspOutcome, l: Option<f64>| {
-                let o = match o {
-                    GraspOutcome::Firm => 2,
-                    GraspOutcome::Loose => 1,
-                    _ => 0,
-                };
-                (o, l.unwrap_or(0.0))
-            };
-            let mut worst: Option<(GraspOutcome, String, Option<f64>)> = None;
-            for (off, closing) in &closings {
-                let (outcome, reason, statics) =
-                    judge.assess_with_friction(closing, exec.force, friction);
-                let lambda = statics.map(|s| s.lambda_full);
-                let worse = worst.as_ref().is_none_or(|(wo, _, wl)| {
-                    let (a, b) = (rank(outcome, lambda), rank(*wo, *wl));
-                    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
-                });
-                if worse {
-                    let reason = if *off {
-                        format!(
-                            "{reason} (with the wrist {:.0} mm off)",
-                            ROBUST_OFFSET * 1e3
-                        )
-                    } else {
-                        reason
-                    };
-                    worst = Some((outcome, reason, lambda));
-                }
-                if outcome == GraspOutcome::Failure {
-                    break;
-                }
-            }
-            worst.unwrap_or((GraspOutcome::Failure, "no closing".into(), None))
-        };
+        // Closings are made as they are needed: the first failure decides.
+        let mut closings = Closings::new(judge, &wrist, plan.preshape, exec.opening);
         let prior = judge.object().friction;
-        let (outcome, reason, lambda) = worst(prior);
-        // What the grasp would need of the surface when the prior friction does not hold it
-        // (and the fingers do close on the object).
-        let friction_needed = if outcome != GraspOutcome::Failure {
-            Some(prior)
-        } else if closings.iter().all(|(_, c)| c.fingers_in_contact() >= 2) {
-            FRICTION_STEPS
-                .iter()
-                .copied()
-                .filter(|&mu| mu > prior)
-                .find(|&mu| worst(mu).0 != GraspOutcome::Failure)
-        } else {
-            None
+        let (outcome, reason, lambda) = match closings.worst(exec.force, prior) {
+            Ok(w) => w,
+            Err(e) => return fail(format!("closing: {e}"), Some(motion)),
         };
+        // What the grasp needs of the surface: the prior when it holds; else it is found only
+        // when no candidate holds ([`Previewer::fill_friction_needed`]).
+        let friction_needed = (outcome != GraspOutcome::Failure).then_some(prior);
         let unseen = self.unseen(&open, &to_table.inverse().mul_pose(&wrist));
         Preview {
             plan: plan.clone(),
@@ -523,6 +473,156 @@ impl<'a> Previewer<'a> {
             unseen,
             friction_needed,
             opening: exec.opening,
+            closed: true,
+        }
+    }
+}
+
+/// The closings of one grasp at the planned wrist pose and at the four poses off by
+/// [`ROBUST_OFFSET`], made on demand and kept.
+struct Closings<'j> {
+    judge: &'j StaticsJudge,
+    wrist: Pose,
+    preshape: crate::kinematics::Preshape,
+    opening: f64,
+    made: Vec<crate::physics::contact::Closing>,
+}
+
+/// The wrist offsets the preview closes at, palm frame: the planned pose first.
+const OFFSETS: [DVec3; 5] = [
+    DVec3::ZERO,
+    DVec3::new(ROBUST_OFFSET, 0.0, 0.0),
+    DVec3::new(-ROBUST_OFFSET, 0.0, 0.0),
+    DVec3::new(0.0, ROBUST_OFFSET, 0.0),
+    DVec3::new(0.0, -ROBUST_OFFSET, 0.0),
+];
+
+impl<'j> Closings<'j> {
+    fn new(
+        judge: &'j StaticsJudge,
+        wrist: &Pose,
+        preshape: crate::kinematics::Preshape,
+        opening: f64,
+    ) -> Self {
+        Closings {
+            judge,
+            wrist: *wrist,
+            preshape,
+            opening,
+            made: Vec::with_capacity(OFFSETS.len()),
+        }
+    }
+
+    /// The closing at offset `k` of [`OFFSETS`].
+    fn get(&mut self, k: usize) -> Result<&crate::physics::contact::Closing, String> {
+        while self.made.len() <= k {
+            let off = OFFSETS[self.made.len()];
+            let w = Pose::new(
+                self.wrist.r,
+                self.wrist.t + self.wrist.transform_vector(off),
+            );
+            let c = self
+                .judge
+                .close_at_opening(&w, self.preshape, self.opening)?;
+            self.made.push(c);
+        }
+        Ok(&self.made[k])
+    }
+
+    /// The worst outcome over the offsets at grip `force` and `friction` (a failure ends the
+    /// search), its reason and load factor.
+    fn worst(
+        &mut self,
+        force: f64,
+        friction: f64,
+    ) -> Result<(GraspOutcome, String, Option<f64>), String> {
+        let rank = |o: GraspOutcome, l: Option<f64>| {
+            let o = match o {
+                GraspOutcome::Firm => 2,
+                GraspOutcome::Loose => 1,
+                _ => 0,
+            };
+            (o, l.unwrap_or(0.0))
+        };
+        let mut worst: Option<(GraspOutcome, String, Option<f64>)> = None;
+        for k in 0..OFFSETS.len() {
+            let judge = self.judge;
+            let (outcome, reason, lambda) = judge.assess_outcome(self.get(k)?, force, friction);
+            let worse = worst.as_ref().is_none_or(|(wo, _, wl)| {
+                let (a, b) = (rank(outcome, lambda), rank(*wo, *wl));
+                a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+            });
+            if worse {
+                let reason = if k > 0 {
+                    format!(
+                        "{reason} (with the wrist {:.0} mm off)",
+                        ROBUST_OFFSET * 1e3
+                    )
+                } else {
+                    reason
+                };
+                worst = Some((outcome, reason, lambda));
+            }
+            if outcome == GraspOutcome::Failure {
+                break;
+            }
+        }
+        Ok(worst.unwrap_or((GraspOutcome::Failure, "no closing".into(), None)))
+    }
+
+    /// The least friction of [`FRICTION_STEPS`] above `prior` at which the worst closing
+    /// holds, when every closing has two fingers on the object.
+    fn friction_needed(&mut self, force: f64, prior: f64) -> Option<f64> {
+        for k in 0..OFFSETS.len() {
+            if self.get(k).ok()?.fingers_in_contact() < 2 {
+                return None;
+            }
+        }
+        FRICTION_STEPS
+            .iter()
+            .copied()
+            .filter(|&mu| mu > prior)
+            .find(|&mu| {
+                self.worst(force, mu)
+                    .is_ok_and(|w| w.0 != GraspOutcome::Failure)
+            })
+    }
+}
+
+impl Previewer<'_> {
+    /// Fill [`Preview::friction_needed`] of the failed previews whose motion was planned (at
+    /// their own opening): the fallback of the pick when no candidate holds at the prior
+    /// friction. Parallel with std, the same result on any thread count.
+    pub fn fill_friction_needed(&self, previews: &mut [Preview], force: f64) {
+        let need = |p: &Preview| -> Option<f64> {
+            if p.outcome != GraspOutcome::Failure || p.friction_needed.is_some() || !p.closed {
+                return p.friction_needed;
+            }
+            let m = p.motion.as_ref()?;
+            let (to_table, judge) = match self.object_of(&p.plan).map(|k| &self.objects[k]) {
+                Some(Ok((t, j))) => (t, j),
+                _ => return None,
+            };
+            let wrist = to_table.mul_pose(
+                &self
+                    .robot
+                    .arm
+                    .forward(&m.grasp)
+                    .ok()?
+                    .mul_pose(&FLANGE_TO_PALM),
+            );
+            Closings::new(judge, &wrist, p.plan.preshape, p.opening)
+                .friction_needed(force, judge.object().friction)
+        };
+        #[cfg(feature = "std")]
+        let found: Vec<Option<f64>> = {
+            use rayon::prelude::*;
+            previews.par_iter().map(need).collect()
+        };
+        #[cfg(not(feature = "std"))]
+        let found: Vec<Option<f64>> = previews.iter().map(need).collect();
+        for (p, f) in previews.iter_mut().zip(found) {
+            p.friction_needed = f;
         }
     }
 }
