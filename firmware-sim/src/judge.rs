@@ -27,6 +27,7 @@ use crate::host::ObjectSpec;
 use crate::sim::{GraspJudge, GraspTrial};
 use glam::DVec3;
 use protograsp::geometry::{Obb, Pose};
+use protograsp::kinematics::arm_shapes::{arm_collision, ArmHit, ArmObstacle};
 use protograsp::kinematics::sdh::DEFAULT_OPENING;
 use protograsp::kinematics::{Chain, Sdh, FLANGE_TO_PALM};
 use protograsp::physics::contact::{
@@ -77,6 +78,9 @@ pub struct PhysicsJudge {
     open_boxes: Option<(f64, f64, [Obb; 10])>,
     seen_clear: bool,
     collision: Option<Collision>,
+    /// The first collision of an arm link (iiwa links 2-7 against the object, the table and
+    /// each other) seen while the hand was open.
+    arm_hit: Option<ArmHit>,
     closing: Option<([f64; DOF], Closing)>,
     error: Option<String>,
     report: Option<GraspReport>,
@@ -104,6 +108,7 @@ impl PhysicsJudge {
             open_boxes: None,
             seen_clear: false,
             collision: None,
+            arm_hit: None,
             closing: None,
             error: None,
             report: None,
@@ -285,7 +290,19 @@ impl GraspJudge for PhysicsJudge {
                 )
             }),
         };
-        if let Some(c) = &self.collision {
+        if let Some(h) = &self.arm_hit {
+            report.reason = format!(
+                "arm collision: {} hit {}",
+                h.link,
+                match h.with {
+                    ArmObstacle::Table => "the table",
+                    ArmObstacle::Points => "the object",
+                    ArmObstacle::Link(l) => l,
+                    ArmObstacle::Hand => "the hand",
+                }
+            );
+            report.closing = closing.ok();
+        } else if let Some(c) = &self.collision {
             report.reason = format!(
                 "collision on approach: {} hit the {}",
                 c.link,
@@ -318,8 +335,21 @@ impl GraspJudge for PhysicsJudge {
         knuckle: f64,
         opening: f64,
     ) {
-        if self.collision.is_some() {
+        if self.collision.is_some() || self.arm_hit.is_some() {
             return;
+        }
+        // The arm's links (capsules enclosing the iiwa's collision meshes) against the true
+        // object, the table top z = 0 and each other: a collision is a failure naming the link.
+        if let Ok(links) = self.arm.link_poses(joints) {
+            self.arm_hit = arm_collision(
+                &links,
+                Some(self.statics.object().grid()),
+                Some((DVec3::Z, 0.0)),
+                None,
+            );
+            if self.arm_hit.is_some() {
+                return;
+            }
         }
         let Ok(wrist) = self.wrist_pose(joints) else {
             return;
@@ -347,6 +377,7 @@ impl GraspJudge for PhysicsJudge {
     fn released(&mut self) {
         self.seen_clear = false;
         self.collision = None;
+        self.arm_hit = None;
         self.closing = None;
         self.error = None;
     }
@@ -552,6 +583,42 @@ mod tests {
                 )
             });
         (r.grasp_outcome(), rep)
+    }
+
+    /// The arm bent down until link 6's frame is below the table top (forward kinematics):
+    /// the simulator reports an arm collision naming an iiwa link and the table, and no
+    /// collision at the evaluation's ready pose.
+    #[test]
+    fn an_arm_link_through_the_table_is_a_failure_naming_the_link() {
+        let arm = Chain::iiwa7().unwrap();
+        let low = [0.0, 2.0, 0.0, -1.2, 0.0, 0.0, 0.0];
+        let links = arm.link_poses(&low).unwrap();
+        assert!(links[6].t.z < 0.0, "link 6 at {:?}", links[6].t);
+        let mut j = judge_for(BOX, 0.0, 0.3, 0.6);
+        j.observe(&low, WirePreshape::Parallel, 0.0, DEFAULT_OPENING);
+        let hit = j.arm_hit.expect("an arm collision");
+        assert!(hit.link.starts_with("iiwa_link_"), "{hit:?}");
+        assert_eq!(hit.with, ArmObstacle::Table);
+        let trial = GraspTrial {
+            grasp_joints: low,
+            lift_joints: low,
+            preshape: WirePreshape::Parallel,
+            opening: DEFAULT_OPENING,
+            force: 20.0,
+            closure: 0.0,
+        };
+        assert_eq!(j.judge(&trial), GraspOutcome::Failure);
+        let r = j.last_report().unwrap();
+        assert!(
+            r.reason.starts_with("arm collision: iiwa_link_") && r.reason.ends_with("the table"),
+            "{}",
+            r.reason
+        );
+        // The ready pose of the evaluation is clear.
+        let mut j = judge_for(BOX, 0.0, 0.3, 0.6);
+        let ready = protograsp::plan::ready_joints(&arm).unwrap();
+        j.observe(&ready, WirePreshape::Parallel, 0.0, DEFAULT_OPENING);
+        assert!(j.arm_hit.is_none(), "{:?}", j.arm_hit);
     }
 
     #[test]

@@ -208,6 +208,12 @@ impl ObjectModel {
         })
     }
 
+    /// The surface samples' spatial grid (for collision queries of other shapes, such as the
+    /// arm's links).
+    pub fn grid(&self) -> &SpatialGrid {
+        &self.grid
+    }
+
     /// Samples inside box `b` (at least `min` of them), stopping early.
     pub fn touches(&self, b: &Obb, min: usize) -> bool {
         if (b.pose.t - self.centre).length() > self.radius + b.half.length() {
