@@ -532,19 +532,26 @@ fn run_scene(
         seed,
         ..*exec
     };
+    // The scene names its target: the planner is told where it is (the centre of its
+    // bounds, as a user points at the object to pick); it segments and fits on its own.
+    let b = mesh.bounds();
+    let centre = pose.transform_point(0.5 * (b.min + b.max));
     let choice = protograsp::plan::plan(
         &scene,
         dict,
         &robot_model,
         &ready_joints()?,
-        &crate::robot_cmd::plan_options(
-            &exec,
-            seed,
-            match select {
-                Selection::Preview => protograsp::plan::Selection::Preview,
-                Selection::BestScore => protograsp::plan::Selection::BestScore,
-            },
-        ),
+        &protograsp::plan::PlanOptions {
+            target: Some(centre.to_array()),
+            ..crate::robot_cmd::plan_options(
+                &exec,
+                seed,
+                match select {
+                    Selection::Preview => protograsp::plan::Selection::Preview,
+                    Selection::BestScore => protograsp::plan::Selection::BestScore,
+                },
+            )
+        },
         &Silent,
     )?;
     let plan_seconds = t_plan.elapsed().as_secs_f64();

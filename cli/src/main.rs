@@ -216,6 +216,10 @@ enum Cmd {
         /// Lift height, metres.
         #[arg(long, default_value_t = 0.10)]
         lift: f64,
+        /// The object to grasp when the snapshot shows several: a point x,y,z on or near it
+        /// in the robot base frame, metres (the nearest segmented object is the target).
+        #[arg(long, allow_hyphen_values = true)]
+        target: Option<String>,
         #[command(flatten)]
         conn: robot_cmd::ConnArgs,
         #[arg(long)]
@@ -644,6 +648,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             force,
             pregrasp,
             lift,
+            target,
             conn,
             json,
             quiet,
@@ -659,6 +664,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 snapshot: &snapshot,
                 dict: &dict,
                 camera_pose: camera_pose.as_deref(),
+                target: target.as_deref(),
                 robot: &robot,
                 seed,
                 json,

@@ -700,6 +700,8 @@ pub struct GraspArgs<'a> {
     pub dict: &'a std::path::Path,
     /// Camera pose.
     pub camera_pose: Option<&'a str>,
+    /// The object to grasp: a point `x,y,z` near it, base frame.
+    pub target: Option<&'a str>,
     /// Robot address.
     pub robot: &'a str,
     /// Seed.
@@ -744,7 +746,10 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
         &dict,
         &robot,
         &start.joints,
-        &plan_options(&a.exec, a.seed, protograsp::plan::Selection::Preview),
+        &protograsp::plan::PlanOptions {
+            target: a.target.map(parse_point).transpose()?,
+            ..plan_options(&a.exec, a.seed, protograsp::plan::Selection::Preview)
+        },
         &bar,
     )
     .map_err(|e| e.context(a.snapshot.display()))?;
@@ -811,6 +816,21 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     writeln!(out, "{text}").map_err(|e| Error::new(ErrorKind::Io, e.to_string()))
 }
 
+/// A point `x,y,z` (metres) of `--target`.
+fn parse_point(s: &str) -> Result<[f64; 3], Error> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| Error::param(format!("--target {s:?}: {e}")))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => Err(Error::param(format!(
+            "--target {s:?}: expected three finite numbers x,y,z"
+        ))),
+    }
+}
+
 /// The planner's options from the CLI's execution settings.
 pub fn plan_options(
     exec: &ExecOptions,
@@ -823,6 +843,7 @@ pub fn plan_options(
         priors: protograsp::plan::Priors::default(),
         select,
         search: protograsp::plan::Search::DEFAULT,
+        target: None,
     }
 }
 

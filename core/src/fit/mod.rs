@@ -459,11 +459,33 @@ pub struct SnapshotView<'a> {
 impl<'a> SnapshotView<'a> {
     /// The view of a prepared scene.
     pub fn new(scene: &'a Scene) -> Self {
-        let idx: Vec<usize> = (0..scene.points.len())
+        Self::build(scene, None)
+    }
+
+    /// The view of a prepared scene for grasping its segmented object `k` only: the surface
+    /// field and the global proposals are that object's points, so every chain searches it;
+    /// every object (and its completed back) stays an obstacle of `R`. An index out of range
+    /// gives a view without object points (the fit then reports that nothing is there).
+    pub fn of_object(scene: &'a Scene, k: usize) -> Self {
+        Self::build(scene, Some(k))
+    }
+
+    fn build(scene: &'a Scene, only: Option<usize>) -> Self {
+        let idx: Vec<usize> = match only {
+            None => (0..scene.points.len())
+                .filter(|&i| scene.labels.get(i).is_some_and(|&l| l >= LABEL_OBJECT0))
+                .collect(),
+            Some(k) => scene
+                .objects
+                .get(k)
+                .map_or_else(Vec::new, |o| o.indices.clone()),
+        };
+        let all: Vec<DVec3> = (0..scene.points.len())
             .filter(|&i| scene.labels.get(i).is_some_and(|&l| l >= LABEL_OBJECT0))
+            .map(|i| scene.points[i])
             .collect();
         let objects: Vec<DVec3> = idx.iter().map(|&i| scene.points[i]).collect();
-        let mut obstacles = objects.clone();
+        let mut obstacles = all;
         for o in &scene.objects {
             let p: Vec<DVec3> = o.indices.iter().map(|&i| scene.points[i]).collect();
             let n: Vec<DVec3> = o.indices.iter().map(|&i| scene.normals[i]).collect();

@@ -87,9 +87,9 @@ pub fn opened_dictionary(
 }
 
 /// [`Previewer::choose`] among `plans` (the standard fit of `dict` to `scene`); when none
-/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`] ([`opened_dictionary`]) and
-/// choose among those too. The wide fit finds poses around objects larger than the training
-/// objects, where the standard fingers would go through the visible surface; it is the
+/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`]
+/// ([`opened_dictionary`]) and choose among those too (only those on object `target` when
+/// given). The wide fit finds poses around objects larger than the training objects, where the standard fingers would go through the visible surface; it is the
 /// fallback, not the rule, because the demonstrations were made at the standard opening.
 /// Returns every preview (the standard ones first, then the wide fit's when it ran), the index
 /// of the one to execute, and how many of the previews are the standard fit's.
@@ -104,6 +104,7 @@ pub fn choose_or_widen(
     exec: &MotionOptions,
     priors: &Priors,
     search: &Search,
+    target: Option<usize>,
     progress: &dyn crate::progress::Progress,
 ) -> Result<(Vec<Preview>, Option<usize>, usize), Error> {
     let pv = Previewer::new(robot, scene, check, priors)?;
@@ -115,14 +116,23 @@ pub fn choose_or_widen(
     if holds(&previews, pick) {
         return Ok((previews, pick, n));
     }
+    let view = match target {
+        Some(k) => crate::fit::SnapshotView::of_object(scene, k),
+        None => crate::fit::SnapshotView::new(scene),
+    };
     let wide = crate::fit::fit(
         &opened_dictionary(&robot.hand, dict, WIDE_OPENING)?,
-        &crate::fit::SnapshotView::new(scene),
+        &view,
         &robot.arm,
         &candidate_params(exec.seed, search),
         progress,
     )?;
-    let (more, wide_pick) = pv.choose(&wide.plans()?, start, exec);
+    let wide_plans: Vec<GraspPlan> = wide
+        .plans()?
+        .into_iter()
+        .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
+        .collect();
+    let (more, wide_pick) = pv.choose(&wide_plans, start, exec);
     // The wide candidates are reported either way; they are chosen only when one holds.
     if holds(&more, wide_pick) {
         previews.extend(more);

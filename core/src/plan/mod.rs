@@ -122,6 +122,11 @@ pub struct PlanOptions {
     /// How hard the fit searches for candidates.
     #[serde(default)]
     pub search: Search,
+    /// The object to grasp when the snapshot shows several: a point on or near it, base frame
+    /// (what a user points at; `evaluate` gives the target's centre). Only candidates on the
+    /// segmented object nearest it are considered; the others stay obstacles. None: any.
+    #[serde(default)]
+    pub target: Option<[f64; 3]>,
 }
 
 impl Default for PlanOptions {
@@ -132,6 +137,7 @@ impl Default for PlanOptions {
             priors: Priors::default(),
             select: Selection::Preview,
             search: Search::DEFAULT,
+            target: None,
         }
     }
 }
@@ -238,14 +244,39 @@ pub fn plan(
         seed: opts.seed,
         ..opts.motion
     };
+    let target = match opts.target {
+        Some(t) => {
+            let x = crate::geometry::DVec3::from_array(t);
+            if !x.is_finite() {
+                return Err(crate::Error::param(format!(
+                    "target must be a finite point, got {t:?}"
+                )));
+            }
+            Some(scene.object_nearest(x))
+        }
+        None => None,
+    };
+    // With a target, every chain searches the target object (the others stay obstacles).
+    let view = match target {
+        Some(Some(k)) => crate::fit::SnapshotView::of_object(scene, k),
+        _ => crate::fit::SnapshotView::new(scene),
+    };
     let report = crate::fit::fit(
         dict,
-        &crate::fit::SnapshotView::new(scene),
+        &view,
         &robot.arm,
         &candidate_params(opts.seed, &opts.search),
         progress,
     )?;
-    let plans = report.plans()?;
+    let all = report.plans()?;
+    let n_all = all.len();
+    let plans: Vec<GraspPlan> = match target {
+        Some(k) => all
+            .into_iter()
+            .filter(|p| k.is_some() && scene.object_nearest(p.part_pose.t) == k)
+            .collect(),
+        None => all,
+    };
     let mut out = GraspChoice {
         verdict: Verdict::NoGrasp,
         reasons: Vec::new(),
@@ -257,7 +288,13 @@ pub fn plan(
         planned: plans.len(),
     };
     if plans.is_empty() {
-        let why = report.reason.unwrap_or_else(|| "no feasible grasp".into());
+        let why = match target {
+            Some(None) => "no object segmented near the target".to_string(),
+            Some(Some(k)) if n_all > 0 => {
+                format!("none of the {n_all} planned grasps is on the target (object {k})")
+            }
+            _ => report.reason.unwrap_or_else(|| "no feasible grasp".into()),
+        };
         out.reasons.push(format!("no grasp planned: {why}"));
         return Ok(out);
     }
@@ -285,6 +322,7 @@ pub fn plan(
         &motion_opts,
         &opts.priors,
         &opts.search,
+        target.flatten(),
         progress,
     )?;
     let (grasp, _) = executed_plan(&robot.hand, &previews, pick, &plans)?;

@@ -281,17 +281,7 @@ impl<'a> Previewer<'a> {
 
     /// The object the plan grasps: the one with the scene point nearest the part frame.
     fn object_of(&self, plan: &GraspPlan) -> Option<usize> {
-        let x = plan.part_pose.t;
-        let mut best: Option<(f64, usize)> = None;
-        for (k, o) in self.scene.objects.iter().enumerate() {
-            for &i in &o.indices {
-                let d = (self.scene.points[i] - x).length_squared();
-                if best.is_none_or(|(b, _)| d < b) {
-                    best = Some((d, k));
-                }
-            }
-        }
-        best.map(|(_, k)| k)
+        self.scene.object_nearest(plan.part_pose.t)
     }
 
     /// [`Preview::unseen`] of the palm-frame `boxes` at base-frame wrist pose `w`.

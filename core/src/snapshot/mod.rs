@@ -363,6 +363,21 @@ pub struct CameraPlacement {
 }
 
 impl Scene {
+    /// The segmented object with the scene point nearest `x` (base frame), or None without
+    /// objects: which object a grasp (its part frame) or a pointed-at target belongs to.
+    pub fn object_nearest(&self, x: DVec3) -> Option<usize> {
+        let mut best: Option<(f64, usize)> = None;
+        for (k, o) in self.objects.iter().enumerate() {
+            for &i in &o.indices {
+                let d = (self.points[i] - x).length_squared();
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, k));
+                }
+            }
+        }
+        best.map(|(_, k)| k)
+    }
+
     /// The camera's placement over the table (see [`CameraPlacement`]).
     pub fn camera_placement(&self) -> CameraPlacement {
         let axis = self.camera_pose.transform_vector(DVec3::Z);
