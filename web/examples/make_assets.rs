@@ -6,6 +6,9 @@
 //!
 //! * `data/meshes/ycb/*.obj` -> `www/assets/meshes/ycb/*.ply` (binary PLY, f64 vertices: the
 //!   same numbers, a third of the bytes), for the Teach view and in-browser learning;
+//! * `data/meshes/ycb-novel/mug.obj` -> `www/assets/meshes/ycb-novel/mug.ply` and its convex
+//!   decomposition `mug_collision.obj` (copied), the true object of `mug_snapshot.pcd` for the
+//!   page's simulate button;
 //! * `IIWA_MESH_DIR/link_{0..7}.stl` (the iiwa7 visual meshes of IFL-CAMP/iiwa_stack, e.g.
 //!   `../shared/data/robots/kuka-iiwa/iiwa_description/meshes/iiwa7/visual`) ->
 //!   `www/assets/robots/iiwa7/link_N.ply`, simplified by vertex clustering on a 9 mm grid.
@@ -103,6 +106,19 @@ fn main() {
     }
     for f in ["LICENSE_CC-BY-4.0.txt", "README.md"] {
         std::fs::copy(ycb.join(f), assets.join("meshes/ycb").join(f)).unwrap();
+    }
+    // The novel mug of the rendered snapshot, for the page's simulate button (true mesh and
+    // its convex decomposition).
+    let novel = root.join("data/meshes/ycb-novel");
+    let out = assets.join("meshes/ycb-novel");
+    std::fs::create_dir_all(&out).unwrap();
+    let p = novel.join("mug.obj");
+    let m = read_mesh(&std::fs::read(&p).unwrap(), &p.display().to_string()).unwrap();
+    write(&out.join("mug.ply"), &m);
+    let back = read_mesh(&std::fs::read(out.join("mug.ply")).unwrap(), "x.ply").unwrap();
+    assert_eq!(back.vertices, m.vertices, "PLY keeps the vertices exactly");
+    for f in ["mug_collision.obj", "LICENSE_CC-BY-4.0.txt", "LICENSE_ocrtoc_repo_MIT.txt"] {
+        std::fs::copy(novel.join(f), out.join(f)).unwrap();
     }
     if let Some(dir) = std::env::args().nth(1) {
         for i in 0..8 {
