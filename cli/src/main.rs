@@ -6,6 +6,7 @@
 mod bench;
 mod demos;
 mod evaluate;
+mod plan_cmd;
 mod plot;
 mod progress;
 mod robot_cmd;
@@ -193,6 +194,24 @@ enum Cmd {
     Robot {
         #[command(subcommand)]
         cmd: robot_cmd::RobotCmd,
+    },
+    /// Plan a grasp on a snapshot as `grasp` would, without a robot: the chosen grasp, its motion, every candidate's verdict (`--json`: `{"choice": ...}` as `grasp --json` and the browser print it).
+    Plan {
+        snapshot: PathBuf,
+        #[arg(long)]
+        dict: PathBuf,
+        /// Camera optical frame in the robot base frame: tx,ty,tz,qw,qx,qy,qz.
+        #[arg(long = "camera-pose", allow_hyphen_values = true)]
+        camera_pose: Option<String>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The arm's joints when planning, q1,...,q7 radians (default: the simulator's start pose).
+        #[arg(long, allow_hyphen_values = true)]
+        start: Option<String>,
+        #[arg(long)]
+        json: bool,
+        #[arg(long, short)]
+        quiet: bool,
     },
     /// Plan a grasp on a snapshot and execute it: pre-grasp, approach, close, lift, report.
     Grasp {
@@ -635,6 +654,24 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             seed,
         ),
         Cmd::Robot { cmd } => robot_cmd::run(cmd, &mut std::io::stdout()),
+        Cmd::Plan {
+            snapshot,
+            dict,
+            camera_pose,
+            seed,
+            start,
+            json,
+            quiet,
+        } => plan_cmd::plan(
+            &snapshot,
+            &dict,
+            camera_pose.as_deref(),
+            seed,
+            start.as_deref(),
+            json,
+            quiet,
+            &mut std::io::stdout(),
+        ),
         Cmd::Grasp {
             snapshot,
             dict,

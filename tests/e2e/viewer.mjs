@@ -8,8 +8,13 @@
 // index.html?cloud=...&dict=...&fit=1, waits for data-state "done", checks the fit result and
 // that the canvas is not blank (pixels read back), exercises bad input (not a cloud, a file
 // over 200 MB, a dictionary of another version), cancellation, the Dictionary and Teach views,
-// saves screenshots under target/e2e/ and prints their paths and the measured figures
-// (target/e2e/metrics.json). E2E_LEARN=1 also learns the shipped demos in the page.
+// then, on a second page with plan=1 and the true mug (object=...), checks the plan against the
+// native one and `protograsp plan --json`, clicks through the candidates, plays and scrubs the
+// motion, presses simulate and checks the outcome shown equals the native grade
+// (web/tests/data/mug_grade.json); saves screenshots under target/e2e/ and prints their paths
+// and the measured figures (target/e2e/metrics.json). E2E_LEARN=1 also learns the shipped
+// demos in the page; E2E_PLANS=1 compares the page's plans with `protograsp plan --json` on
+// five snapshots (two rendered, three real clouds from ../shared/data/clouds).
 
 import { chromium } from 'playwright-core';
 import { spawn, spawnSync } from 'node:child_process';
@@ -87,6 +92,8 @@ const metrics = { server: server.kind };
 try {
   const page = await browser.newPage({ viewport: { width: 1280, height: 800 } });
   const errors = [];
+  const requests = [];
+  page.on('request', (r) => requests.push(r.url()));
   page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
   page.on('console', (m) => {
     if (m.type() === 'error') errors.push(`console: ${m.text()}`);
@@ -265,6 +272,143 @@ try {
     Object.assign(metrics, { quietFitSeconds: t.fit, quietFitWasmSeconds: t.fitWasm, quietFitLongTasks: t.fitLongTasks });
     check(t.fitLongTasks.every((l) => l.duration <= 100), 'no main-thread long task over 100 ms while fitting', JSON.stringify(t.fitLongTasks));
   }
+
+  // ---- The plan the robot executes: plan=1 on the rendered mug, the candidates, the motion,
+  // and the simulation on the true mug (issue 12 part 3).
+  check(!requests.some((u) => /pkg-sim|sim-worker|sim\.js/.test(u)), 'the physics module is not fetched until simulate is pressed', requests.filter((u) => /sim/.test(u)).join(' '));
+  if (fitAvailable) {
+    const MUG_OBJECT = 'object=assets/meshes/ycb-novel/mug.ply&object_collision=assets/meshes/ycb-novel/mug_collision.obj&object_pose=0.6,0,0.040652,1,0,0,0&object_mass=0.118&object_friction=0.5';
+    const pp = await browser.newPage({ viewport: { width: 1280, height: 800 } });
+    const perrors = [];
+    pp.on('pageerror', (e) => perrors.push(`pageerror: ${e.message}`));
+    pp.on('console', (m) => { if (m.type() === 'error') perrors.push(`console: ${m.text()}`); });
+    const pstate = () => pp.evaluate(() => document.body.dataset.state);
+    const pwait = (states, timeout) => pp.waitForFunction((s) => s.includes(document.body.dataset.state) && window.protograsp?.plan?.choice !== undefined, states, { timeout, polling: 200 });
+    await pp.goto(`${server.url}index.html?cloud=assets/mug_snapshot.pcd&dict=assets/dictionary.json&fit=1&plan=1&camera=${CAMERA}&${MUG_OBJECT}`);
+    await pp.waitForFunction(() => window.protograsp?.plan?.choice || document.body.dataset.state === 'error', null, { timeout: 900000, polling: 500 });
+    await pwait(['done', 'error'], 60000);
+    const pmsg = await pp.evaluate(() => document.getElementById('message-text').textContent);
+    check(await pstate() === 'done', 'plan=1 plans after the fit', pmsg);
+    const lr = await pp.evaluate(() => window.protograsp.lastResult);
+    const planJson = lr?.planJson;
+    const recorded = readFileSync(join(ROOT, 'web/tests/data/mug_plan.json'), 'utf8');
+    check(planJson === recorded, 'the page plans the mug exactly as the native build (web/tests/data/mug_plan.json)', planJson ? `${planJson.length} vs ${recorded.length} bytes` : 'no plan');
+    check(Array.isArray(lr?.prototypes) && lr.plan?.verdict, 'lastResult carries the fit and the plan');
+    const cliPlan = [process.env.PROTOGRASP_BIN, process.env.CARGO_TARGET_DIR && join(process.env.CARGO_TARGET_DIR, 'release/protograsp'), join(ROOT, 'target/release/protograsp')]
+      .filter(Boolean).find((b) => existsSync(b) && spawnSync(b, ['plan', '--help']).status === 0);
+    if (cliPlan && planJson) {
+      const out = spawnSync(cliPlan, ['plan', join(WWW, 'assets/mug_snapshot.pcd'), '--dict', join(WWW, 'assets/dictionary.json'), '--camera-pose', CAMERA, '--seed', '0', '--json'], { encoding: 'utf8', maxBuffer: 1 << 28 });
+      check(out.stdout.trim() === `{"choice":${planJson}}`, 'the page plans exactly as `protograsp plan --json`', out.status ? out.stderr.slice(0, 200) : '');
+    } else console.log('note: no protograsp binary with `plan`: the comparison with the CLI is skipped');
+    const choice = lr.plan;
+    const nCand = await pp.locator('#cand-list li').count();
+    check(nCand === choice.candidates.length && nCand > 1, 'the candidates are listed with their verdicts', `${nCand} listed, ${choice.candidates.length} in the plan`);
+    const shownText = await pp.locator('#choice').textContent();
+    check(shownText.includes(choice.verdict === 'grasp' ? 'grasp' : 'no grasp') && shownText.includes(`candidate ${choice.chosen}`), 'the chosen grasp is shown with its verdict', shownText.slice(0, 120));
+    // Click another candidate (one with a motion), then the chosen one again.
+    const other = choice.candidates.findIndex((c, i) => i !== choice.chosen && c.preview.motion);
+    if (other >= 0) {
+      await pp.evaluate((i) => document.querySelector(`#cand-list li[data-index="${i}"]`).click(), other);
+      const sh = await pp.evaluate(() => window.protograsp.plan.shown.index);
+      const on = await pp.evaluate(() => document.querySelector('#cand-list li.on')?.dataset.index);
+      check(sh === other && Number(on) === other, 'clicking a candidate shows it', `candidate ${other}: ${choice.candidates[other].preview.outcome}`);
+    }
+    await pp.evaluate((i) => document.querySelector(`#cand-list li[data-index="${i}"]`).click(), choice.chosen);
+    check(await pp.evaluate(() => window.protograsp.plan.shown.index) === choice.chosen, 'and the chosen one again');
+    // Play the motion to its end, then scrub through it: every phase is drawn.
+    const dur = await pp.evaluate(() => window.protograsp.motionPlayer.duration);
+    await pp.evaluate(() => document.getElementById('motion-play').click());
+    await pp.waitForFunction(() => !window.protograsp.motionPlayer.playing, null, { timeout: 60000 + dur * 3000, polling: 200 });
+    const played = await pp.evaluate(() => ({ t: window.protograsp.motionPlayer.t, d: window.protograsp.motionPlayer.duration }));
+    check(played.d > 1 && Math.abs(played.t - played.d) < 1e-9, 'the motion plays to its end', `${played.d.toFixed(1)} s`);
+    const phases = await pp.evaluate(() => {
+      const r = document.getElementById('motion-scrub'), seen = new Set();
+      for (let k = 0; k <= 400; k++) {
+        r.value = String(k / 400);
+        r.dispatchEvent(new Event('input'));
+        seen.add(document.getElementById('motion-phase').textContent.split(' · ')[0]);
+      }
+      return [...seen];
+    });
+    const want = ['to pre-grasp', 'approach', 'closing', ...(choice.motion.lift_path.length ? ['lift'] : [])];
+    check(want.every((p) => phases.includes(p)), 'scrubbing shows pre-grasp, approach, closing and lift', phases.join(', '));
+    shot = join(OUT, 'viewer-plan.png');
+    await pp.screenshot({ path: shot });
+    console.log(`screenshot: ${shot}`);
+    // Simulate: the outcome shown is the native grade of the same task.
+    const simReq = [];
+    pp.on('request', (r) => simReq.push(r.url()));
+    await pp.evaluate(() => document.getElementById('simulate').click());
+    await pp.waitForFunction(() => ['done', 'error'].includes(document.body.dataset.state) && (window.protograsp.lastResult?.simulation || document.body.dataset.state === 'error'), null, { timeout: 600000, polling: 200 });
+    const smsg = await pp.evaluate(() => document.getElementById('message-text').textContent);
+    check(await pstate() === 'done', 'simulate runs', smsg);
+    check(simReq.some((u) => /pkg-sim\/protograsp_web_sim_bg\.wasm/.test(u)), 'the physics module is fetched on the first simulate');
+    const sim = await pp.evaluate(() => window.protograsp.lastResult.simulation);
+    const native = JSON.parse(readFileSync(join(ROOT, 'web/tests/data/mug_grade.json'), 'utf8'));
+    const shownOutcome = await pp.locator('#sim-outcome').textContent().catch(() => '');
+    const shownReason = await pp.locator('#sim-reason').textContent().catch(() => '');
+    check(sim?.object === 'mesh', 'the true mug is simulated', sim?.note);
+    check(shownOutcome === native.outcome && shownReason === native.reason, 'the outcome shown is the native grade of the same task (web/tests/data/mug_grade.json)', `page: ${shownOutcome}: ${shownReason}; native: ${native.outcome}: ${native.reason}`);
+    check(sim && JSON.stringify(sim.grade.measures) === JSON.stringify(native.measures) && sim.grade.steps === native.steps, 'and its measures are the native ones exactly', sim ? JSON.stringify(sim.grade.measures).slice(0, 100) : '');
+    // Play the simulation: the object's motion.
+    await pp.evaluate(() => document.getElementById('sim-play').click());
+    const sdur = await pp.evaluate(() => window.protograsp.simPlayer.duration);
+    await pp.waitForFunction(() => !window.protograsp.simPlayer.playing, null, { timeout: 60000 + sdur * 3000, polling: 200 });
+    const sp = await pp.evaluate(() => ({ t: window.protograsp.simPlayer.t, d: window.protograsp.simPlayer.duration, phase: document.getElementById('sim-phase').textContent }));
+    check(sp.d > 1 && Math.abs(sp.t - sp.d) < 1e-9, 'the simulation plays to its end', `${sp.d.toFixed(1)} s: ${sp.phase}`);
+    check(await pp.evaluate(() => window.protograsp.viewer.coverage()) > 0.02, 'the simulated scene is drawn');
+    shot = join(OUT, 'viewer-simulate.png');
+    await pp.screenshot({ path: shot });
+    console.log(`screenshot: ${shot}`);
+    const tp = await pp.evaluate(() => window.protograsp.timings);
+    Object.assign(metrics, {
+      planFitSeconds: tp.fit, planSeconds: tp.plan, planWasmSeconds: tp.planWasm,
+      simulateSeconds: tp.simulate, simulateWasmSeconds: tp.simulateWasm, simulateModuleLoadSeconds: tp.simulateLoad,
+      motionSeconds: Number(played.d.toFixed(2)), simulatedSeconds: native.simulated,
+    });
+    // E2E_PLANS=1: the page's plan equals `protograsp plan --json` byte for byte on five
+    // snapshots: two rendered (the shipped mug; the pitcher of data/scenes/novel.json, rendered
+    // here by the CLI) and three real clouds from ../shared/data/clouds (skipped when absent).
+    if (process.env.E2E_PLANS === '1' && cliPlan) {
+      const shared = join(ROOT, '..', 'shared', 'data', 'clouds');
+      const pitcher = join(OUT, 'pitcher_1.pcd');
+      const PITCHER_CAMERA = '0.0,0.0,0.9,0.250538,-0.689622,0.638612,-0.232006';
+      const rend = spawnSync(cliPlan, ['render', join(ROOT, 'data/meshes/ycb-novel/pitcher.obj'), '--object-pose=0.65,0.05,0.121193,0.94832366,0,0,0.31730466', `--camera-pose=${PITCHER_CAMERA}`, '--out', pitcher], { encoding: 'utf8' });
+      check(rend.status === 0, 'the pitcher snapshot renders', rend.stderr.slice(0, 200));
+      const snaps = [
+        { file: join(WWW, 'assets/mug_snapshot.pcd'), camera: CAMERA },
+        { file: pitcher, camera: PITCHER_CAMERA },
+        { file: join(shared, 'pcl-test/milk_cartoon_all_small_clorox.pcd'), camera: null },
+        { file: join(shared, 'mosd/learn0.pcd'), camera: null },
+        { file: join(shared, 'mosd/test31.pcd'), camera: null },
+      ];
+      if (!existsSync(shared)) console.log('note: ../shared/data/clouds is absent: the three real clouds are skipped');
+      await pp.route('**/e2e-files/**', (route) => route.fulfill({ path: decodeURIComponent(new URL(route.request().url()).pathname.replace(/^\/e2e-files/, '')) }));
+      metrics.plans = [];
+      for (const s of snaps.filter((x) => existsSync(x.file))) {
+        const name = s.file.split('/').pop();
+        const page = await pp.evaluate(async ({ url, name, camera }) => {
+          const b = await (await fetch(url)).blob();
+          const t = performance.now();
+          try {
+            const r = await window.protograsp.worker.call('plan', { bytes: b, name, dict: window.protograsp.review.dict.bytes, cameraPose: camera, seed: 0, start: null });
+            return { json: r.choiceJson, seconds: (performance.now() - t) / 1000 };
+          } catch (e) { return { error: String(e.message || e), seconds: (performance.now() - t) / 1000 }; }
+        }, { url: `${server.url}e2e-files${s.file}`, name, camera: s.camera ? s.camera.split(',').map(Number) : null });
+        const args = ['plan', s.file, '--dict', join(WWW, 'assets/dictionary.json'), '--seed', '0', '--json', ...(s.camera ? [`--camera-pose=${s.camera}`] : [])];
+        const t = Date.now();
+        const out = spawnSync(cliPlan, args, { encoding: 'utf8', maxBuffer: 1 << 28 });
+        const cliSeconds = (Date.now() - t) / 1000;
+        // A refusal is compared too: the same message from both.
+        const same = page.json !== undefined ? out.stdout.trim() === `{"choice":${page.json}}` : out.status !== 0 && out.stderr.includes(page.error.split(': ').slice(1).join(': '));
+        const verdict = page.json ? JSON.parse(page.json).verdict : `error: ${page.error}`;
+        check(same, `plan of ${name}: the page's equals \`protograsp plan --json\``, `${verdict}; page ${page.seconds.toFixed(1)} s, CLI ${cliSeconds.toFixed(1)} s`);
+        metrics.plans.push({ snapshot: name, identical: same, verdict, pageSeconds: Number(page.seconds.toFixed(2)), cliSeconds });
+      }
+    }
+    check(perrors.length === 0, 'no page errors while planning and simulating', perrors.join(' | '));
+    await pp.close();
+  }
   check(errors.length === 0, 'no page errors', errors.join(' | '));
 } finally {
   await browser.close();
@@ -273,6 +417,8 @@ try {
 
 const wasm = join(WWW, 'pkg', 'protograsp_web_bg.wasm');
 metrics.bundleBytes = statSync(wasm).size;
+const simWasm = join(WWW, 'pkg-sim', 'protograsp_web_sim_bg.wasm');
+if (existsSync(simWasm)) metrics.physicsModuleBytes = statSync(simWasm).size;
 writeFileSync(join(OUT, 'metrics.json'), JSON.stringify(metrics, null, 2));
 console.log(`metrics: ${JSON.stringify(metrics)}`);
 console.log(`metrics file: ${join(OUT, 'metrics.json')}`);

@@ -117,7 +117,11 @@ fn main() {
     write(&out.join("mug.ply"), &m);
     let back = read_mesh(&std::fs::read(out.join("mug.ply")).unwrap(), "x.ply").unwrap();
     assert_eq!(back.vertices, m.vertices, "PLY keeps the vertices exactly");
-    for f in ["mug_collision.obj", "LICENSE_CC-BY-4.0.txt", "LICENSE_ocrtoc_repo_MIT.txt"] {
+    for f in [
+        "mug_collision.obj",
+        "LICENSE_CC-BY-4.0.txt",
+        "LICENSE_ocrtoc_repo_MIT.txt",
+    ] {
         std::fs::copy(novel.join(f), out.join(f)).unwrap();
     }
     if let Some(dir) = std::env::args().nth(1) {

@@ -62,6 +62,8 @@ pub(crate) fn arm_info_impl() -> Result<Value, Error> {
         "links": a.link_names(),
         "flange_to_palm": pose7(&FLANGE_TO_PALM),
         "mid": a.mid_configuration(),
+        // The joints plans start from when the page is not told the robot's (plan::START).
+        "home": crate::plan::START,
     }))
 }
 

@@ -5,9 +5,14 @@
 // Worker (worker.js) for everything that takes time (parsing files, preparing and fitting
 // snapshots, cutting candidates, checking grasps, learning), so the page stays responsive.
 //
-// URL parameters: cloud=URL, dict=URL, fit=1 (fit once both are loaded), view=review|
-// dictionary|teach, seed=N, camera=x,y,z,qw,qx,qy,qz. document.body.dataset.state is idle,
-// loading, fitting, done or error; window.protograsp.lastResult is the last fit result.
+// URL parameters: cloud=URL, dict=URL, fit=1 (fit once both are loaded), plan=1 (then plan:
+// the grasp the robot executes, with its motion), simulate=1 (then simulate it), view=review|
+// dictionary|teach, seed=N, camera=x,y,z,qw,qx,qy,qz; object=URL (the true mesh of a rendered
+// snapshot, for the simulation), object_pose=x,y,z,qw,qx,qy,qz, object_collision=URL (its
+// convex decomposition), object_mass=kg, object_friction=mu. document.body.dataset.state is
+// idle, loading, fitting, simulating, done or error; window.protograsp.lastResult is the last
+// fit result, with `plan` (the choice), `planJson` (its exact text) and `simulation` (the
+// grade) once planned and simulated.
 
 import init, * as wasm from '../pkg/protograsp_web.js';
 import { Viewer, heightColors, boxLines, aabbBox, axes, ramp } from './gl.js';
@@ -15,11 +20,17 @@ import { WasmWorker, CancelledError } from './client.js';
 import * as M from './math.js';
 import { embeddingPlot, PALETTE } from './plot.js';
 import { Robot } from './robot.js';
+import { Player } from './player.js';
 
 const MAX_BYTES = 200e6;
 /// Snapshots shipped in www/assets (see assets/README.md), with their camera pose when known.
+/// A rendered snapshot also names its true object (assets/README.md), which the simulation uses.
 const SAMPLES = [
-  { url: 'assets/mug_snapshot.pcd', label: 'mug (rendered, 640×480)', camera: [0.15, 0.0, 0.75, 0.199262, -0.67845, 0.67845, -0.199262] },
+  {
+    url: 'assets/mug_snapshot.pcd', label: 'mug (rendered, 640×480)', camera: [0.15, 0.0, 0.75, 0.199262, -0.67845, 0.67845, -0.199262],
+    // The YCB mug (data/scenes/novel.json: 118 g, friction 0.5 against the pads).
+    object: { mesh: 'assets/meshes/ycb-novel/mug.ply', collision: 'assets/meshes/ycb-novel/mug_collision.obj', pose: [0.6, 0, 0.040652, 1, 0, 0, 0], mass: 0.118, friction: 0.5 },
+  },
   { url: 'assets/milk_cartoon_all_small_clorox.pcd', label: 'milk, cartoon, clorox (real Kinect, PCL)', camera: null },
 ];
 const DEFAULT_DICT = 'assets/dictionary.json';
@@ -69,7 +80,7 @@ $('message-close').onclick = () => { $('message').hidden = true; };
 async function task(busy, label, f, after = 'idle') {
   setState(busy);
   status(label);
-  if (busy === 'fitting') showProgress({ stage: label, done: 0, total: 0 });
+  if (busy === 'fitting' || busy === 'simulating') showProgress({ stage: label, done: 0, total: 0 });
   try {
     const v = await f();
     setState(typeof after === 'function' ? after(v) : after);
@@ -213,7 +224,7 @@ function describeLoaded() {
   } else if (review.sceneError) parts.push(`<span class="bad">scene: ${esc(review.sceneError)}</span>`);
   if (d) parts.push(`<b>${esc(d.name)}</b>: ${d.summary.prototypes.length} prototypes, ${d.summary.candidates.length} candidates`);
   $('loaded').innerHTML = parts.join('<br>');
-  $('fit').disabled = !(c && d && about.fit);
+  $('fit').disabled = $('plan').disabled = !(c && d && about.fit);
   if (!about.fit) $('fit').title = 'this build of the core has no fit_snapshot yet';
 }
 
@@ -275,8 +286,16 @@ async function loadDict(bytes, name) {
 
 function clearFit() {
   viewer.clear('review/fit');
+  viewer.clear('review/sim');
   $('fit-list').textContent = '';
   $('best').textContent = '';
+  for (const id of ['choice', 'cand-list', 'sim-result']) $(id).textContent = '';
+  if (app.plan) {
+    Object.assign(app.plan, { choice: null, json: null, shown: null, sim: null });
+    app.motionPlayer.load([]);
+    app.simPlayer.load([]);
+  }
+  $('simulate').disabled = true;
 }
 
 async function fit() {
@@ -299,6 +318,7 @@ async function fit() {
   clearFit();
   drawCloud();
   showResult(r);
+  if (r.best) frameGrasp(r.best.wrist_pose);
   status(r.best ? `best: prototype #${r.best.prototype} (${r.best.preshape}), score ${r.best.score.toFixed(3)} in ${app.timings.fit} s` : `no grasp: ${r.reason}`);
   return r;
 }
@@ -359,6 +379,223 @@ function selectFit(p) {
 }
 
 $('fit').onclick = () => task('fitting', 'fitting…', fit, (r) => (r ? 'done' : 'idle'));
+
+// ---------------------------------------------------------------- plan, motion, simulation
+//
+// The plan is the core's protograsp::plan::plan (worker op `plan`), the call `protograsp grasp`
+// makes: the chosen grasp, its motion and every candidate with its preview verdict. The
+// simulation is protograsp-grade (the simulator's rapier3d grading) in a second wasm module,
+// fetched by its own worker on the first simulate (sim.js, sim-worker.js).
+
+/// Closing time of the drawn hand, seconds (the simulator's SDH closes at 1.25 closure/s).
+const CLOSING_SECONDS = 0.8;
+/// Lift speed of the drawn lift, m/s (the robot's Lift).
+const LIFT_SPEED = 0.1;
+
+const plan = { choice: null, json: null, shown: null, sim: null, simWorker: null };
+app.plan = plan;
+
+const motionPlayer = new Player({
+  range: $('motion-scrub'), button: $('motion-play'), label: $('motion-phase'),
+  draw: (st) => drawRobotAt(st.q, st.closing),
+});
+const simPlayer = new Player({
+  range: $('sim-scrub'), button: $('sim-play'), label: $('sim-phase'),
+  draw: (st) => drawSimAt(st),
+});
+app.motionPlayer = motionPlayer;
+app.simPlayer = simPlayer;
+
+function drawRobotAt(q, closing) {
+  const ex = plan.shown;
+  if (!ex) return;
+  const poses = robot.drawArm('review/robot/arm', q);
+  const wrist = M.composePose(poses[poses.length - 1], robot.info.flange_to_palm);
+  robot.drawHand('review/robot/hand', wrist, ex.grasp.preshape, closing);
+  reapplyToggles();
+}
+
+/// Keyframes of a motion for the player: the start, every move (timed as the controller
+/// times it: the farthest-moving joint at the move's velocity cap), the closing, the lift.
+function motionFrames(motion) {
+  const dist = (a, b) => Math.max(...a.map((v, i) => Math.abs(b[i] - v)));
+  const frames = [{ phase: 'start', q: robot.info.home, closing: 0 }];
+  let prev = robot.info.home, reached = false;
+  for (const m of motion.moves) {
+    frames.push({ phase: reached ? 'approach' : 'to pre-grasp', q: m.q, closing: 0, seconds: dist(prev, m.q) / m.velocity });
+    if (dist(m.q, motion.pregrasp) < 1e-12) reached = true;
+    prev = m.q;
+  }
+  frames.push({ phase: 'closing', q: motion.grasp, closing: 1, seconds: CLOSING_SECONDS });
+  const lift = motion.lift_path || [];
+  for (const q of lift) frames.push({ phase: 'lift', q, closing: 1, seconds: motion.lift / LIFT_SPEED / lift.length });
+  return frames;
+}
+
+function outcomeClass(o) {
+  return o === 'Firm' || o === 'firm' ? 'ok' : o === 'Loose' || o === 'loose' ? '' : 'bad';
+}
+
+/// Show one execution (the chosen grasp, or candidate i): the prototype, the arm and hand at
+/// the grasp, its motion in the player.
+function showExecution(i) {
+  const c = plan.choice;
+  const isChosen = i === null || i === c.chosen;
+  const grasp = isChosen ? c.grasp : c.candidates[i].preview.plan;
+  const motion = isChosen ? c.motion : c.candidates[i].preview.motion;
+  plan.shown = grasp ? { index: isChosen ? c.chosen : i, grasp, motion } : null;
+  for (const li of $('cand-list').children) li.classList.toggle('on', Number(li.dataset.index) === plan.shown?.index);
+  viewer.clear('review/sim');
+  simPlayer.load([]);
+  if (!grasp) return;
+  selectFit(grasp);
+  if (motion) motionPlayer.load(motionFrames(motion));
+  else motionPlayer.load([]);
+  $('simulate').disabled = !motion;
+  const p = isChosen ? null : c.candidates[i].preview;
+  $('sim-result').innerHTML = p ? `candidate ${i}: ${esc(p.outcome)} in the preview${p.motion ? '' : ' (no motion: nothing to simulate)'}` : '';
+}
+
+function showChoice(c) {
+  const g = c.grasp;
+  const rows = [
+    `<tr><td>verdict</td><td class="${c.verdict === 'grasp' ? 'ok' : 'bad'}">${c.verdict === 'grasp' ? 'grasp' : 'no grasp'}</td></tr>`,
+    c.reasons.length ? `<tr><td>reasons</td><td>${c.reasons.map(esc).join('<br>')}</td></tr>` : '',
+    c.chosen !== null ? `<tr><td>chosen</td><td>candidate ${c.chosen} of ${c.candidates.length} (${c.planned} plans fitted)</td></tr>` : '',
+    c.expected ? `<tr><td>expected</td><td class="${outcomeClass(c.expected)}">${esc(c.expected)} (preview on the perceived object)</td></tr>` : '',
+    g ? `<tr><td>grasp</td><td>prototype #${g.prototype} (${g.preshape}), score ${g.score.toFixed(4)}</td></tr>` : '',
+    c.motion ? `<tr><td>motion</td><td>${c.motion.moves.length} moves, pre-grasp ${(c.motion.pregrasp_distance * 100).toFixed(0)} cm (${esc(c.motion.pregrasp_direction)}), opening ${(c.motion.opening * 180 / Math.PI).toFixed(0)}°, ${c.motion.force} N, lift ${(c.motion.lift * 100).toFixed(0)} cm</td></tr>` : '',
+    c.motion?.notes.length ? `<tr><td>notes</td><td>${c.motion.notes.map(esc).join('<br>')}</td></tr>` : '',
+    `<tr><td>time</td><td>${app.timings.plan} s</td></tr>`,
+  ];
+  $('choice').innerHTML = `<table class="kv">${rows.join('')}</table><div class="row"><button id="choice-json" title="the choice of protograsp grasp --json, byte for byte">choice JSON</button></div>`;
+  $('choice-json').onclick = () => download('choice.json', plan.json, 'application/json');
+  const list = $('cand-list');
+  list.textContent = '';
+  c.candidates.forEach((cand, i) => {
+    const p = cand.preview;
+    const li = document.createElement('li');
+    li.dataset.index = i;
+    li.className = `${i === c.chosen ? 'chosen' : ''} ${p.outcome === 'Failure' ? 'refused' : ''}`;
+    li.innerHTML = `${i === c.chosen ? '▶ ' : ''}#${p.plan.prototype} ${p.plan.preshape} (${cand.fit}, ${(p.opening * 180 / Math.PI).toFixed(0)}°): <span class="${outcomeClass(p.outcome)}">${esc(p.outcome)}</span> — ${esc(p.reason)}`;
+    li.onclick = () => showExecution(i);
+    list.appendChild(li);
+  });
+}
+
+async function runPlan() {
+  if (!review.cloud || !review.dict) throw new Error('open a snapshot and a dictionary first');
+  const t = performance.now();
+  const r = await worker.call('plan', {
+    bytes: review.cloud.bytes, name: review.cloud.name, dict: review.dict.bytes,
+    cameraPose: cameraPose(), seed: Number($('seed').value) || 0, start: robot.info.home,
+  }, showProgress);
+  showProgress(null);
+  app.timings.plan = Number(((performance.now() - t) / 1000).toFixed(3));
+  app.timings.planWasm = Number(r.seconds.toFixed(3));
+  plan.choice = r.choice;
+  plan.json = r.choiceJson;
+  plan.sim = null;
+  app.lastResult = { ...(review.result || {}), plan: r.choice, planJson: r.choiceJson, simulation: null };
+  showChoice(r.choice);
+  showExecution(null);
+  if (r.choice.grasp) frameGrasp(r.choice.grasp.wrist_pose);
+  status(r.choice.verdict === 'grasp' ? `plan: candidate ${r.choice.chosen}, expected ${r.choice.expected}, in ${app.timings.plan} s` : `no grasp: ${r.choice.reasons.join('; ')}`);
+  return r.choice;
+}
+
+/// The object the page simulates: the true mesh when known (link parameters object=,
+/// object_pose=, object_collision=, object_mass=, object_friction=; or the shipped rendered
+/// snapshot's own), else null (the planner's completed object).
+function trueObject() {
+  const q = new URLSearchParams(location.search);
+  if (q.get('object')) {
+    const pose = (q.get('object_pose') || '').split(/[\s,]+/).map(Number);
+    if (pose.length !== 7 || !pose.every(Number.isFinite)) throw new Error('object_pose: expected 7 numbers x,y,z,qw,qx,qy,qz');
+    const num = (k, d) => (q.get(k) === null ? d : Number(q.get(k)));
+    return { mesh: q.get('object'), collision: q.get('object_collision'), pose, mass: num('object_mass', 0.5), friction: num('object_friction', 0.4) };
+  }
+  const s = SAMPLES.find((x) => x.object && review.cloud?.name === baseName(x.url) && (cameraPose() || []).join() === x.camera.join());
+  return s ? s.object : null;
+}
+
+async function simulate() {
+  const ex = plan.shown;
+  if (!ex?.motion) throw new Error('plan first: there is no motion to simulate');
+  if (!plan.simWorker) {
+    // Loaded on the first simulate only: the first paint never fetches the physics.
+    const { SimWorker } = await import('./sim.js');
+    plan.simWorker = new SimWorker();
+  }
+  const o = trueObject();
+  const args = { execution: { grasp: ex.grasp, motion: ex.motion }, start: robot.info.home };
+  if (o) {
+    args.object = { mesh: new URL(o.mesh, location.href).href, meshName: baseName(o.mesh), collision: o.collision ? new URL(o.collision, location.href).href : null, collisionName: o.collision ? baseName(o.collision) : '', pose: o.pose, mass: o.mass, friction: o.friction };
+  } else {
+    Object.assign(args, { snapshot: review.cloud.bytes, name: review.cloud.name, cameraPose: cameraPose() });
+  }
+  const t = performance.now();
+  const r = await plan.simWorker.simulate(args, showProgress);
+  showProgress(null);
+  app.timings.simulate = Number(((performance.now() - t) / 1000).toFixed(3));
+  app.timings.simulateWasm = Number(r.seconds.toFixed(3));
+  app.timings.simulateLoad = Number(r.loadSeconds.toFixed(3));
+  const s = r.simulation;
+  plan.sim = { ...s, candidate: ex.index };
+  app.lastResult = { ...(app.lastResult || {}), simulation: { candidate: ex.index, object: s.object, note: s.note, grade: s.grade } };
+  // The object's shape for drawing: the true mesh's triangles, or the completed points.
+  viewer.clear('review/sim');
+  if (o) {
+    const g = await worker.call('loadGeometry', { bytes: await fetchFile(o.mesh), name: baseName(o.mesh) });
+    plan.simShape = { kind: 'mesh', positions: g.triangles, normals: g.triangleNormals };
+  } else {
+    plan.simShape = { kind: 'points', positions: new Float32Array(s.points.flat()) };
+  }
+  const g = s.grade;
+  $('sim-result').innerHTML = `<table class="kv">
+    <tr><td>outcome</td><td class="${outcomeClass(g.outcome)}" id="sim-outcome">${esc(g.outcome)}</td></tr>
+    <tr><td>why</td><td id="sim-reason">${esc(g.reason)}</td></tr>
+    <tr><td>object</td><td>${esc(s.note)}</td></tr>
+    <tr><td>contact</td><td>${g.fingers_on_object} finger(s) on the object at the lift, closure ${g.closure.toFixed(2)}${g.pushes.length ? `, pushed on approach by ${g.pushes.map((p) => esc(p.link)).join(', ')}` : ''}</td></tr>
+    <tr><td>time</td><td>${app.timings.simulate} s (${g.simulated.toFixed(1)} s simulated, ${g.steps} steps)</td></tr></table>`;
+  simPlayer.load(s.frames.map((f, i) => ({
+    phase: f.phase, q: [...f.object, ...f.palm], closing: ['close', 'lift', 'hold', 'shake', 'rest'].includes(f.phase) ? 1 : 0,
+    seconds: i ? f.t - s.frames[i - 1].t : 0,
+  })));
+  status(`simulated: ${g.outcome} (${g.reason}) in ${app.timings.simulate} s`);
+  return s;
+}
+
+/// One instant of the simulation: the object where the engine had it, the hand at the palm.
+function drawSimAt(st) {
+  const sh = plan.simShape, ex = plan.shown;
+  if (!sh || !ex) return;
+  const norm = (p) => { const n = Math.hypot(p[3], p[4], p[5], p[6]) || 1; return [p[0], p[1], p[2], p[3] / n, p[4] / n, p[5] / n, p[6] / n]; };
+  const obj = norm(st.q.slice(0, 7)), palm = norm(st.q.slice(7, 14));
+  const model = M.poseMatrix(obj);
+  if (sh.kind === 'mesh') viewer.set('review/sim/object', 'mesh', { positions: sh.positions, normals: sh.normals, color: [0.2, 0.62, 0.35] }, { model, alpha: 0.8, group: 'review/sim' });
+  else viewer.set('review/sim/object', 'points', { positions: sh.positions, color: [0.2, 0.62, 0.35] }, { model, size: 3, group: 'review/sim' });
+  // The engine's palm alone: the arm is not part of the grading.
+  viewer.clear('review/robot/arm');
+  robot.drawHand('review/robot/hand', palm, ex.grasp.preshape, st.closing);
+  reapplyToggles();
+}
+
+/// Frame the object the hand takes and the hand, not the whole table.
+function frameGrasp(wristJson) {
+  const w = M.poseFromJson(wristJson);
+  const objs = review.scene?.view?.objects || [];
+  let b = [w[0] - 0.12, w[1] - 0.12, w[2] - 0.12, w[0] + 0.12, w[1] + 0.12, w[2] + 0.12];
+  if (objs.length) {
+    const d = (o) => Math.hypot(...[0, 1, 2].map((k) => Math.max(o.min[k] - w[k], 0, w[k] - o.max[k])));
+    const o = objs.reduce((a, x) => (d(x) < d(a) ? x : a));
+    b = [0, 1, 2].map((k) => Math.min(b[k], o.min[k])).concat([0, 1, 2].map((k) => Math.max(b[k + 3], o.max[k])));
+  }
+  viewer.frame(b);
+}
+
+$('plan').onclick = () => task('fitting', 'planning…', runPlan, (r) => (r ? 'done' : 'idle'));
+$('simulate').onclick = () => task('simulating', 'simulating…', simulate, (r) => (r ? 'done' : 'idle'));
 
 async function openCloudFile(file) {
   await task('loading', `reading ${file.name}`, async () => loadCloud(file, file.name));
@@ -792,7 +1029,9 @@ async function start() {
   if (q.get('view')) switchView(q.get('view') === 'dict' ? 'dictionary' : q.get('view'));
   if (ok && q.get('fit') === '1') {
     if (!about.fit) { status('this build cannot fit yet'); setState('idle'); return; }
-    await task('fitting', 'fitting…', fit, (r) => (r ? 'done' : 'idle'));
+    const r = await task('fitting', 'fitting…', fit, (x) => (x ? 'done' : 'idle'));
+    const c = r && q.get('plan') === '1' ? await task('fitting', 'planning…', runPlan, (x) => (x ? 'done' : 'idle')) : null;
+    if (c && q.get('simulate') === '1' && c.motion) await task('simulating', 'simulating…', simulate, (x) => (x ? 'done' : 'idle'));
   } else if (ok) status('ready');
 }
 

@@ -216,7 +216,10 @@ mod tests {
         let (t, q) = p[62];
         assert!((t - 0.248).abs() < 1e-12 && (q[0] - 0.8 * 0.248).abs() < 1e-12);
         let q = p[250].1;
-        assert!((q[0] - 0.4).abs() < 1e-12 && (q[3] + 0.15).abs() < 1e-9, "{q:?}");
+        assert!(
+            (q[0] - 0.4).abs() < 1e-12 && (q[3] + 0.15).abs() < 1e-9,
+            "{q:?}"
+        );
         // Times increase by the sample period.
         assert!(p
             .windows(2)

@@ -66,7 +66,11 @@ fn the_mug_plan_grades_as_recorded_on_the_true_mug() {
         .expect("a closing phase");
     let p = DVec3::new(close.palm[0], close.palm[1], close.palm[2]);
     // (its height is the engine's, in f32)
-    assert!((p - grasp_palm.t).length() < 1e-6, "{p} vs {}", grasp_palm.t);
+    assert!(
+        (p - grasp_palm.t).length() < 1e-6,
+        "{p} vs {}",
+        grasp_palm.t
+    );
 
     let json = serde_json::to_string_pretty(&sim.grade).unwrap();
     let path = root().join("web/tests/data/mug_grade.json");

@@ -1,0 +1,98 @@
+//! `protograsp plan`: the plan `protograsp grasp` would execute, without a robot. With
+//! `--json` it prints `{"choice": CHOICE}`, CHOICE byte for byte the text `grasp --json` prints
+//! under `"choice"` and the browser's `planGrasp` returns for the same files, camera pose, seed
+//! and start joints.
+
+use crate::robot_cmd::{outcome_name, plan_options, with_choice, ExecOptions};
+use protograsp::plan::{Selection, Verdict};
+use protograsp::wire::DOF;
+use protograsp::{Error, ErrorKind};
+use std::io::Write;
+use std::path::Path;
+
+/// Start joints from `q1,...,q7` (radians); default the simulator's start pose
+/// ([`protograsp::kinematics::HOME`]), where `grasp` against a fresh simulator starts.
+pub fn start_joints(s: Option<&str>) -> Result<[f64; DOF], Error> {
+    let Some(s) = s else {
+        return Ok(protograsp::kinematics::HOME);
+    };
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| Error::param(format!("--start: expected {DOF} numbers, got {s:?}")))?;
+    let q: [f64; DOF] = v
+        .as_slice()
+        .try_into()
+        .map_err(|_| Error::param(format!("--start: expected {DOF} numbers, got {}", v.len())))?;
+    if q.iter().any(|x| !x.is_finite()) {
+        return Err(Error::param("--start: not finite"));
+    }
+    Ok(q)
+}
+
+/// `protograsp plan SNAPSHOT --dict DICT [--camera-pose P] [--seed N] [--start Q] [--json]`.
+#[allow(clippy::too_many_arguments)]
+pub fn plan(
+    snapshot: &Path,
+    dict: &Path,
+    camera_pose: Option<&str>,
+    seed: u64,
+    start: Option<&str>,
+    json: bool,
+    quiet: bool,
+    out: &mut dyn Write,
+) -> Result<(), Error> {
+    let start = start_joints(start)?;
+    let cloud = protograsp::io::read_cloud_file(snapshot)?;
+    let text = std::fs::read_to_string(dict)
+        .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", dict.display())))?;
+    let dict = protograsp::dictionary::Dictionary::from_json(&text)
+        .map_err(|e| e.context(dict.display()))?;
+    let camera = camera_pose
+        .map(|c| crate::snap::parse_pose(c, "--camera-pose"))
+        .transpose()?;
+    let scene = protograsp::fit::prepare_snapshot(&cloud, camera, &Default::default())
+        .map_err(|e| e.context(snapshot.display()))?;
+    let robot = protograsp::plan::Robot::iiwa7_sdh()?;
+    let bar = crate::progress::Bar::new(quiet || json);
+    let choice = protograsp::plan::plan(
+        &scene,
+        &dict,
+        &robot,
+        &start,
+        &plan_options(&ExecOptions::default(), seed, Selection::Preview),
+        &bar,
+    )
+    .map_err(|e| e.context(snapshot.display()))?;
+    bar.finish();
+    let text = if json {
+        with_choice(&choice, serde_json::json!({}))?
+    } else {
+        let mut t = match (&choice.verdict, &choice.grasp, choice.chosen) {
+            (Verdict::Grasp, Some(g), Some(i)) => format!(
+                "grasp: candidate {i} of {}, prototype #{} ({}), score {:.4}, expected {}\n",
+                choice.candidates.len(),
+                g.prototype,
+                g.preshape.name(),
+                g.score,
+                choice.expected.map_or("?", outcome_name)
+            ),
+            _ => format!("no grasp: {}\n", choice.reasons.join("; ")),
+        };
+        for (i, c) in choice.candidates.iter().enumerate() {
+            let p = &c.preview;
+            t.push_str(&format!(
+                "{} {i}: #{} {} opened {:.0} deg: {}: {}\n",
+                if Some(i) == choice.chosen { "*" } else { " " },
+                p.plan.prototype,
+                p.plan.preshape.name(),
+                p.opening.to_degrees(),
+                outcome_name(p.outcome),
+                p.reason
+            ));
+        }
+        t
+    };
+    writeln!(out, "{}", text.trim_end()).map_err(|e| Error::new(ErrorKind::Io, e.to_string()))
+}
