@@ -375,7 +375,8 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
 /// The planning call (fit, preview, choice, motion) on the generated dev scenes shipped in
 /// `data/` (the split the planner may be tuned on), with the planner's search budget beside
 /// the previous one ([`protograsp::plan::Search::THOROUGH`]) on the same scenes: seconds per
-/// plan and whether both come to the same verdict and expectation.
+/// plan and whether both come to the same verdict and expectation (the planner told the
+/// scene's target, as `evaluate` does).
 fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
     use protograsp::plan::{plan, PlanOptions, Robot, Search};
     let file = Path::new("data/scenes/generated/default/dev.json");
@@ -401,9 +402,11 @@ fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
         };
         let scene =
             crate::evaluate::render_scene(s, &mesh, &others, crate::evaluate::scene_seed(s, 0))?;
+        let target = crate::evaluate::scene_target(s, &mesh)?;
         let run = |search: Search| -> Result<(f64, String), Error> {
             let opts = PlanOptions {
                 search,
+                target: Some(target),
                 ..PlanOptions::default()
             };
             let t0 = Instant::now();

@@ -477,6 +477,15 @@ pub fn ready_joints() -> Result<[f64; 7], Error> {
     protograsp::plan::ready_joints(&protograsp::kinematics::Chain::iiwa7()?)
 }
 
+/// Where the planner is told the target of scene `s` is: the centre of its mesh's bounds at
+/// its pose, as a user points at the object to pick (the planner segments and fits on its own).
+pub fn scene_target(s: &SceneSpec, mesh: &TriMesh) -> Result<[f64; 3], Error> {
+    let b = mesh.bounds();
+    Ok(pose7(&s.pose, "pose")?
+        .transform_point(0.5 * (b.min + b.max))
+        .to_array())
+}
+
 /// Render scene `s` (its object `mesh` at its pose, the `others` around it, the Kinect at its
 /// camera pose, sensor noise seeded by `seed`) and prepare the snapshot as `grasp` does.
 pub fn render_scene(
@@ -532,17 +541,13 @@ fn run_scene(
         seed,
         ..*exec
     };
-    // The scene names its target: the planner is told where it is (the centre of its
-    // bounds, as a user points at the object to pick); it segments and fits on its own.
-    let b = mesh.bounds();
-    let centre = pose.transform_point(0.5 * (b.min + b.max));
     let choice = protograsp::plan::plan(
         &scene,
         dict,
         &robot_model,
         &ready_joints()?,
         &protograsp::plan::PlanOptions {
-            target: Some(centre.to_array()),
+            target: Some(scene_target(s, mesh)?),
             ..crate::robot_cmd::plan_options(
                 &exec,
                 seed,
