@@ -367,8 +367,10 @@ pub fn state_json(s: &RobotState) -> serde_json::Value {
 }
 
 /// Wait until neither the arm nor the hand moves, polling the state every `poll` (which also
-/// feeds the watchdog); fails on a fault or after `max_robot_ms` of robot time (or four times
-/// that plus 10 s of wall time, for a robot whose clock does not advance).
+/// feeds the watchdog); fails on a fault or after `max_robot_ms` of robot time. Time is the
+/// robot's (its `uptime_ms`), not the host's: an in-process robot on a virtual clock may take
+/// any wall time per cycle (a loaded machine, the engine grading a grasp). Only a robot whose
+/// clock stops advancing for four times `max_robot_ms` plus 10 s of wall time is given up on.
 pub fn wait_still<L: Link>(
     c: &mut Client<L>,
     robot: &str,
@@ -376,9 +378,21 @@ pub fn wait_still<L: Link>(
     poll: Duration,
     max_robot_ms: u64,
 ) -> Result<RobotState, Error> {
-    let wall = Instant::now();
-    let wall_max = Duration::from_millis(max_robot_ms.saturating_mul(4)) + Duration::from_secs(10);
+    let stall = Duration::from_millis(max_robot_ms.saturating_mul(4)) + Duration::from_secs(10);
+    wait_still_with(c, robot, what, poll, max_robot_ms, stall)
+}
+
+/// [`wait_still`] giving up when the robot's clock has not advanced for `stall` of wall time.
+fn wait_still_with<L: Link>(
+    c: &mut Client<L>,
+    robot: &str,
+    what: &str,
+    poll: Duration,
+    max_robot_ms: u64,
+    stall: Duration,
+) -> Result<RobotState, Error> {
     let mut start = None;
+    let mut progress: Option<(u64, Instant)> = None;
     loop {
         let s = c.state().map_err(|e| client_error(e, robot, "GetState"))?;
         if s.mode == Mode::Fault {
@@ -391,11 +405,22 @@ pub fn wait_still<L: Link>(
             return Ok(s);
         }
         let t0 = *start.get_or_insert(s.uptime_ms);
-        if s.uptime_ms.saturating_sub(t0) > max_robot_ms || wall.elapsed() > wall_max {
+        // Wall time counts only while the robot's clock stands still.
+        let stalled = match progress {
+            Some((u, at)) if u == s.uptime_ms => at.elapsed() > stall,
+            _ => {
+                progress = Some((s.uptime_ms, Instant::now()));
+                false
+            }
+        };
+        if s.uptime_ms.saturating_sub(t0) > max_robot_ms || stalled {
             let _ = c.stop();
             return Err(Error::new(
                 ErrorKind::Io,
-                format!("robot {robot}: {what} did not finish within {max_robot_ms} ms (stopped)"),
+                format!(
+                    "robot {robot}: {what} did not finish within {max_robot_ms} ms{} (stopped)",
+                    if stalled { " (its clock stopped)" } else { "" }
+                ),
             ));
         }
         if !poll.is_zero() {
@@ -946,6 +971,71 @@ mod tests {
         c.set_preshape_opening(Preshape::Cylindric, 1.0).unwrap();
         assert_eq!(c.state().unwrap().hand.preshape, Preshape::Cylindric);
         sim.shutdown();
+    }
+
+    /// The in-process robot on a virtual clock: `step` of robot time per request.
+    fn mem_client(step: Duration) -> Client<crate::evaluate::MemLink> {
+        let ctl = firmware_sim::controller::Controller::new(
+            firmware_sim::sim::SimRobot::with_judge(protograsp::kinematics::HOME, None),
+            firmware_sim::controller::Config::default(),
+        );
+        let mut c = Client::new(
+            crate::evaluate::MemLink::new(ctl, step),
+            ClientConfig::default(),
+        );
+        c.hello().unwrap();
+        c
+    }
+
+    #[test]
+    fn waits_count_robot_time_not_wall_time() {
+        // A move of about a robot second, waited for with no wall-time allowance at all: the
+        // robot's clock advances with every poll, so the wait ends when the move does.
+        let mut c = mem_client(Duration::from_millis(5));
+        let mut q = protograsp::kinematics::HOME;
+        q[0] += 0.5;
+        let ack = c.move_joints(q, 0.5).unwrap();
+        let s = wait_still_with(
+            &mut c,
+            "mem",
+            "MoveJoints",
+            Duration::ZERO,
+            u64::from(ack.eta_ms) + 5_000,
+            Duration::ZERO,
+        )
+        .unwrap();
+        assert!((s.joints[0] - q[0]).abs() < 1e-6, "{:?}", s.joints);
+        assert!(s.uptime_ms >= u64::from(ack.eta_ms), "{}", s.uptime_ms);
+        // The same move with too little robot time is stopped and says so.
+        let mut c = mem_client(Duration::from_millis(5));
+        c.move_joints(q, 0.5).unwrap();
+        let e = wait_still_with(
+            &mut c,
+            "mem",
+            "MoveJoints",
+            Duration::ZERO,
+            100,
+            Duration::MAX,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("did not finish within 100 ms"),
+            "{e}"
+        );
+        // A robot whose clock stands still (1 us per request: the millisecond uptime stays
+        // the same for a thousand polls) is given up on after the wall-time allowance.
+        let mut c = mem_client(Duration::from_micros(1));
+        c.move_joints(q, 0.5).unwrap();
+        let e = wait_still_with(
+            &mut c,
+            "mem",
+            "MoveJoints",
+            Duration::ZERO,
+            60_000,
+            Duration::ZERO,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("its clock stopped"), "{e}");
     }
 
     #[test]
