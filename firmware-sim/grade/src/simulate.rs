@@ -9,8 +9,11 @@
 //!   its centre of mass (the uniform solid's when given, else the parts'), the inertia of the
 //!   parts at uniform density. Friction against the pads: the object's coefficient (pads are
 //!   given a large coefficient and the minimum rule).
-//! * Hand ([`crate::hand`]): the palm a kinematic body following the wrist trajectory, the
-//!   knuckles and finger links dynamic bodies on revolute impulse joints (URDF frames and
+//! * Hand ([`crate::hand`]): one rapier multibody (reduced coordinates: the links cannot
+//!   drift off their joints, and a link's velocity is always the one its joint rates give).
+//!   Its root is the palm, a heavy body ([`PALM_MASS`]) whose velocity is set every step to
+//!   follow the wrist trajectory exactly (rapier's multibody does not follow a kinematic
+//!   root); the knuckles and finger links hang from it on revolute joints (URDF frames and
 //!   axes) with force-based position motors: knuckles held at the preshape by the URDF effort
 //!   limit; proximal and distal joints held at the opening on approach (URDF effort), then
 //!   closing along the SDH's closing line (proximal from `-opening` to 0, distal from
@@ -25,6 +28,16 @@
 //!   beyond the limit, as the quasi-static judge's position-held fingers. Hand links
 //!   collide with the object and the table, not with each other (the parallel preshape's
 //!   fingers interleave with the thumb when they close on nothing).
+//!
+//! # Why a multibody
+//!
+//! With the fingers on impulse joints the grasped object crept 4-19 mm in the hand during
+//! the lift, even towards the palm against gravity (PHYSICS.md): the joint constraints of
+//! the three-link chains did not converge in rapier's iterations, the finger links kept a
+//! velocity of up to 1 cm/s that the next step's position correction took back, and the
+//! pads' friction (solved on velocities) carried the object along with that phantom
+//! velocity. In reduced coordinates the links have no such velocity; with
+//! [`GradeParams::pgs_iterations`] inner iterations the pads' friction converges.
 
 use crate::classify::{classify, Measures, Outcome};
 use crate::hand::{Hand, LinkJoint};
@@ -37,8 +50,8 @@ use protograsp::kinematics::sdh::{
 use protograsp::{Error, Result};
 use rapier3d::prelude::{
     ActiveCollisionTypes, CoefficientCombineRule, ColliderBuilder, ColliderHandle,
-    GenericJointBuilder, Group, ImpulseJointHandle, InteractionGroups, InteractionTestMode,
-    JointAxesMask, JointAxis, MassProperties, MotorModel, PhysicsWorld, RigidBodyBuilder,
+    GenericJointBuilder, Group, InteractionGroups, InteractionTestMode, JointAxesMask, JointAxis,
+    MassProperties, MotorModel, MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder,
     RigidBodyHandle,
 };
 use serde::{Deserialize, Serialize};
@@ -70,6 +83,9 @@ pub const SLIP_SPEED: f64 = 0.01;
 pub const SLIP_RATE: f64 = 10.0 * core::f64::consts::PI / 180.0;
 /// Period of the slip detector and of the measures, seconds.
 pub const MEASURE_PERIOD: f64 = 0.01;
+/// Mass of the palm body, kg: the root of the hand's multibody, so heavy that the object's
+/// contacts do not move it within a step (its velocity is reset to the arm's every step).
+pub const PALM_MASS: f64 = 1000.0;
 
 /// One sample of the hand's motion on approach.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -107,6 +123,11 @@ pub struct GradeParams {
     pub dt: f64,
     /// Solver iterations (substeps) per step.
     pub solver_iterations: usize,
+    /// Inner projected Gauss-Seidel iterations per substep (rapier's
+    /// `num_internal_pgs_iterations`): with fewer than 2 the pads' friction does not converge
+    /// and a held object slides (PHYSICS.md).
+    #[serde(default = "default_pgs")]
+    pub pgs_iterations: usize,
     /// Gravity, m/s^2.
     pub gravity: f64,
     /// Time the object settles on the table before the hand moves, seconds.
@@ -142,11 +163,16 @@ pub struct GradeParams {
     pub trace_period: f64,
 }
 
+fn default_pgs() -> usize {
+    3
+}
+
 impl Default for GradeParams {
     fn default() -> Self {
         GradeParams {
             dt: 1.0 / 500.0,
-            solver_iterations: 4,
+            solver_iterations: 2,
+            pgs_iterations: default_pgs(),
             gravity: 9.81,
             settle: 0.2,
             max_wait: 0.1,
@@ -306,7 +332,8 @@ struct Scene {
     object_colliders: Vec<ColliderHandle>,
     /// Hand colliders and their link index (0 the palm, 1 + i for FINGER_LINKS[i]).
     hand_colliders: Vec<(ColliderHandle, usize)>,
-    joints: Vec<(ImpulseJointHandle, Role, String, [RigidBodyHandle; 2])>,
+    /// The finger joints: multibody joint, role, URDF name.
+    joints: Vec<(MultibodyJointHandle, Role, String)>,
 }
 
 fn link_name(i: usize) -> &'static str {
@@ -351,6 +378,7 @@ impl Scene {
         world.gravity = RVec::new(0.0, 0.0, -(p.gravity as f32));
         world.integration_parameters.dt = p.dt as f32;
         world.integration_parameters.num_solver_iterations = p.solver_iterations.max(1);
+        world.integration_parameters.num_internal_pgs_iterations = p.pgs_iterations.max(1);
         world
             .integration_parameters
             .contact_softness
@@ -437,9 +465,17 @@ impl Scene {
             ColliderBuilder::convex_hull(&v)
                 .ok_or_else(|| Error::param(format!("{what}: no convex hull")))
         };
+        // The multibody's root; its centre of mass at the palm frame's origin, so the root's
+        // linear velocity is the frame's.
         let palm = world.insert_body(
-            RigidBodyBuilder::kinematic_position_based()
+            RigidBodyBuilder::dynamic()
                 .pose(rpose(&palm_pose))
+                .gravity_scale(0.0)
+                .additional_mass_properties(MassProperties::new(
+                    RVec::ZERO,
+                    PALM_MASS as f32,
+                    RVec::splat((PALM_MASS * 0.01) as f32),
+                ))
                 .can_sleep(false),
         );
         let mut hand_colliders = Vec::new();
@@ -501,8 +537,15 @@ impl Scene {
                             [-(MAX_OPENING as f32) - 0.2, CLOSED_PROXIMAL as f32],
                         );
                     }
-                    let h = world.insert_impulse_joint(parent_body, b, j);
-                    joints.push((h, role, name.clone(), [parent_body, b]));
+                    let h = world
+                        .insert_multibody_joint(parent_body, b, j)
+                        .ok_or_else(|| {
+                            Error::new(
+                                protograsp::ErrorKind::Mismatch,
+                                format!("SDH joint '{name}' does not extend the hand's tree"),
+                            )
+                        })?;
+                    joints.push((h, role, name.clone()));
                     body_of.push((b, Pose::IDENTITY));
                 }
             }
@@ -519,32 +562,31 @@ impl Scene {
 
     fn set_motor(&mut self, k: usize, m: Motor) {
         let h = self.joints[k].0;
-        if let Some(j) = self.world.impulse_joints.get_mut(h, false) {
-            j.data.set_motor_position(
+        if let Some(link) = self
+            .world
+            .multibody_joints
+            .get_mut(h)
+            .and_then(|(mb, id)| mb.link_mut(id))
+        {
+            let d = &mut link.joint.data;
+            d.set_motor_position(
                 JointAxis::AngX,
                 m.target as f32,
                 m.stiffness as f32,
                 m.damping as f32,
             );
-            j.data.set_motor_max_force(JointAxis::AngX, m.max as f32);
+            d.set_motor_max_force(JointAxis::AngX, m.max as f32);
         }
     }
 
-    /// Current angle of joint `k`.
+    /// Current angle of joint `k`: its reduced coordinate (the rotation about the joint's
+    /// X axis, the only free one).
     fn angle(&self, k: usize) -> f64 {
-        let (h, _, _, [b1, b2]) = &self.joints[k];
-        let (Some(j), Some(r1), Some(r2)) = (
-            self.world.impulse_joints.get(*h),
-            self.world.bodies.get(*b1),
-            self.world.bodies.get(*b2),
-        ) else {
-            return 0.0;
-        };
-        let f1 = *r1.rotation() * j.data.local_frame1.rotation;
-        let f2 = *r2.rotation() * j.data.local_frame2.rotation;
-        let d = f1.inverse() * f2;
-        // Rotation about the joint's X axis (the other two are locked).
-        f64::from(2.0 * d.x.atan2(d.w))
+        self.world
+            .multibody_joints
+            .get(self.joints[k].0)
+            .and_then(|(mb, id)| mb.link(id))
+            .map_or(0.0, |l| f64::from(l.joint.coords()[3]))
     }
 
     fn palm_pose(&self) -> Pose {
@@ -565,9 +607,24 @@ impl Scene {
             .get(self.object)
             .map_or(DVec3::ZERO, |b| dvec(b.center_of_mass()))
     }
+    /// Set the palm's velocity so that it reaches `p` at the end of the step: the root's
+    /// six generalized velocities (linear, then angular, in the world frame).
     fn drive_palm(&mut self, p: &Pose) {
-        if let Some(b) = self.world.bodies.get_mut(self.palm) {
-            b.set_next_kinematic_position(rpose(p));
+        let cur = self.palm_pose();
+        let dt = f64::from(self.world.integration_parameters.dt);
+        let v = (p.t - cur.t) / dt;
+        let w = (p.r * cur.r.inverse()).to_scaled_axis() / dt;
+        let Some(h) = self.joints.first().map(|j| j.0) else {
+            return;
+        };
+        if let Some((mb, _)) = self.world.multibody_joints.get_mut(h) {
+            let mut g = mb.generalized_velocity_mut();
+            if g.len() >= 6 {
+                for k in 0..3 {
+                    g[k] = v[k] as f32;
+                    g[3 + k] = w[k] as f32;
+                }
+            }
         }
     }
 
@@ -801,11 +858,7 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
     let closed_distal = task.preshape.closed_distal();
     let tau_p = (task.force * PROXIMAL_LEVER).min(hand_effort(hand, Role::Proximal(0), &sc));
     let tau_d = (task.force * DISTAL_LEVER).min(hand_effort(hand, Role::Distal(0), &sc));
-    let efforts: Vec<f64> = sc
-        .joints
-        .iter()
-        .map(|(_, _, n, _)| hand.effort(n))
-        .collect();
+    let efforts: Vec<f64> = sc.joints.iter().map(|(_, _, n)| hand.effort(n)).collect();
 
     let mut t = -p.settle;
     let mut steps = 0usize;
@@ -898,7 +951,7 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
         let s_ramp = ((tn - t_close) * p.closing_speed).clamp(0.0, 1.0);
         let mut prox_angle = [0.0; 3];
         let mut dist_angle = [0.0; 3];
-        for (k, (_, role, _, _)) in sc.joints.iter().enumerate() {
+        for (k, (_, role, _)) in sc.joints.iter().enumerate() {
             match role {
                 Role::Proximal(f) => prox_angle[*f] = sc.angle(k),
                 Role::Distal(f) => dist_angle[*f] = sc.angle(k),
@@ -906,7 +959,7 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
             }
         }
         for (k, &effort) in efforts.iter().enumerate() {
-            let (_, role, name, _) = sc.joints[k].clone();
+            let (_, role, name) = sc.joints[k].clone();
             let mo = match role {
                 Role::Knuckle => motor(role, hand.knuckle_value(&name, knuckle), effort, 0.05),
                 Role::Proximal(_) if !closing => motor(role, -opening, effort, 0.05),
@@ -1139,6 +1192,72 @@ fn balance(preshape: Preshape, role: Role) -> f64 {
 fn hand_effort(hand: &Hand, role: Role, sc: &Scene) -> f64 {
     sc.joints
         .iter()
-        .find(|(_, r, _, _)| std::mem::discriminant(r) == std::mem::discriminant(&role))
-        .map_or(0.0, |(_, _, n, _)| hand.effort(n))
+        .find(|(_, r, _)| std::mem::discriminant(r) == std::mem::discriminant(&role))
+        .map_or(0.0, |(_, _, n)| hand.effort(n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The palm (the multibody's root, driven by velocity) follows a wrist motion that turns
+    /// and translates, to float precision and without drift, with the fingers riding along.
+    #[test]
+    fn the_palm_follows_a_turning_wrist() {
+        let hand = Hand::sdh().unwrap();
+        let p0 = Pose::new(
+            DQuat::from_rotation_x(core::f64::consts::PI),
+            DVec3::new(0.6, 0.0, 0.5),
+        );
+        let turn = DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 1.2);
+        let p1 = Pose::new(turn * p0.r, p0.t + DVec3::new(-0.1, 0.2, 0.05));
+        let far = ObjectSpec {
+            parts: vec![(0..8)
+                .map(|k| {
+                    let s = |b: usize| if k & b == 0 { -0.02 } else { 0.02 };
+                    [s(1) - 0.5, s(2), s(4) + 0.02]
+                })
+                .collect()],
+            pose: Pose::IDENTITY,
+            mass: 0.2,
+            friction: 0.5,
+            com: None,
+        };
+        let task = GraspTask {
+            object: far,
+            approach: vec![HandSample {
+                t: 0.0,
+                palm: p0,
+                knuckle: 0.0,
+                opening: 0.5,
+            }],
+            preshape: Preshape::Parallel,
+            lift: p1,
+            force: 10.0,
+        };
+        let p = GradeParams::default();
+        let mut sc = Scene::build(&hand, &task, &p).unwrap();
+        let link0 = hand.link_poses(0.0, [(-0.5, 0.5); 3]).unwrap()[1];
+        let n = 500;
+        for k in 1..=n {
+            let u = k as f64 / n as f64;
+            let target = Pose::new(p0.r.slerp(p1.r, u), p0.t.lerp(p1.t, u));
+            sc.drive_palm(&target);
+            sc.world.step();
+            let got = sc.palm_pose();
+            assert!(
+                (got.t - target.t).length() < 1e-5,
+                "{k}: {got:?} {target:?}"
+            );
+            assert!(angle_between(got.r, target.r) < 1e-4, "{k}");
+        }
+        // A finger link stays where its joints put it relative to the palm.
+        let b = sc.world.multibody_joints.get(sc.joints[1].0).unwrap();
+        let rb = b.0.link(b.1).unwrap().rigid_body_handle();
+        let rel = sc
+            .palm_pose()
+            .inverse()
+            .mul_pose(&dpose(sc.world.bodies.get(rb).unwrap().position()));
+        assert!((rel.t - link0.t).length() < 2e-3, "{rel:?} {link0:?}");
+    }
 }

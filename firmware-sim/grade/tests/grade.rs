@@ -68,10 +68,7 @@ fn task(object: ObjectSpec, at: Pose) -> GraspTask {
 const PADS_X: f64 = 0.6 - 0.0095;
 const BOX: DVec3 = DVec3::new(0.025, 0.03, 0.05);
 
-// Known defect, see firmware-sim/PHYSICS.md: with the current finger model the centred box
-// creeps 1-2 cm in the hand during the lift (loose), so this and the next test fail.
 #[test]
-#[ignore = "known defect: the engine lets the centred box creep in the hand (PHYSICS.md)"]
 fn a_box_squeezed_at_its_centre_is_firm() {
     let hand = Hand::sdh().unwrap();
     let t = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.6), down(0.6, 0.0, 0.28));
@@ -101,7 +98,6 @@ fn a_box_squeezed_at_its_centre_is_firm() {
 }
 
 #[test]
-#[ignore = "known defect: the centred bar is not firm either (PHYSICS.md)"]
 fn a_bar_held_at_one_end_turns() {
     let hand = Hand::sdh().unwrap();
     // A 30 cm bar lying along y, held 12 cm from its centre of mass.
