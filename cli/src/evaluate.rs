@@ -325,6 +325,17 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
         "below the firm margin"
     } else if r.starts_with("no grasp") {
         "no feasible grasp planned"
+    } else if r.starts_with("pushed away on approach") || r.starts_with("knocked over on approach")
+    {
+        "pushed or knocked over on approach"
+    } else if r.contains("into the table on approach") {
+        "collision with the table on approach"
+    } else if r.starts_with("not lifted") {
+        "not lifted"
+    } else if r.starts_with("dropped in the shake") {
+        "dropped in the shake"
+    } else if r.starts_with("moved in the hand") {
+        "object moves in the hand during the lift"
     } else if outcome == GraspOutcome::Firm {
         "firm"
     } else {
@@ -356,12 +367,23 @@ pub struct EvalOptions {
     pub exec: ExecOptions,
     /// Which planned grasp is executed.
     pub select: Selection,
-    /// Also grade every grasp with the rigid-body engine (`protograsp-grade`) and report its
-    /// verdict beside the quasi-static one (seconds per grasp; not yet the grade, see
-    /// firmware-sim/PHYSICS.md).
-    pub engine: bool,
+    /// Who grades the executed grasps.
+    pub grading: EvalGrading,
     /// No progress bar.
     pub quiet: bool,
+}
+
+/// Who grades the executed grasps. The default is still the quasi-static judge: the engine
+/// takes minutes per grasp on the scanned meshes (firmware-sim/PHYSICS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum EvalGrading {
+    /// The rigid-body engine (`protograsp-grade`: approach, close, lift, shake); the
+    /// quasi-static judge's verdict is reported beside it.
+    Engine,
+    /// The quasi-static friction-cone judge alone (the planner's preview model; the engine is
+    /// not run).
+    #[default]
+    QuasiStatic,
 }
 
 /// Which planned grasp is executed.
@@ -434,7 +456,7 @@ fn run_scene(
     seed: u64,
     exec: &ExecOptions,
     select: Selection,
-    engine: bool,
+    grading: EvalGrading,
 ) -> Result<SceneResult, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let camera = Camera::new(Intrinsics::KINECT, pose7(&s.camera_pose, "camera_pose")?);
@@ -548,10 +570,9 @@ fn run_scene(
         preview,
         object,
         protograsp_grade::GradeParams::default(),
-        if engine {
-            Grading::QuasiStatic
-        } else {
-            Grading::QuasiStaticOnly
+        match grading {
+            EvalGrading::Engine => Grading::Engine,
+            EvalGrading::QuasiStatic => Grading::QuasiStaticOnly,
         },
     )
     .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
@@ -591,10 +612,14 @@ fn run_scene(
     let mut out = match result {
         Ok(ex) => {
             let outcome = ex.outcome.unwrap_or(GraspOutcome::Failure);
-            let reason = judge_report.as_ref().map_or_else(
-                || "robot reported no outcome".to_string(),
-                |r| r.reason.clone(),
-            );
+            // The reason of the judge that graded: the engine's, else the quasi-static one's.
+            let reason = match (&engine, ex.outcome) {
+                (Some(e), Some(_)) => e.reason(),
+                _ => judge_report.as_ref().map_or_else(
+                    || "robot reported no outcome".to_string(),
+                    |r| r.reason.clone(),
+                ),
+            };
             mk(
                 outcome,
                 reason,
@@ -714,7 +739,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 seed,
                 &o.exec,
                 o.select,
-                o.engine,
+                o.grading,
             )
             .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
@@ -905,6 +930,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
                 "seconds": r.seconds,
                 "engine": r.engine.as_ref().map(engine_json),
+                "quasi_static": r.report.as_ref().map(|q| serde_json::json!({"outcome": outcome_name(q.outcome), "reason": q.reason})),
                 "note": r.spec.note,
                 "split": r.split,
                 "object": r.object,
@@ -915,9 +941,12 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
         .collect();
     let ([ef, el, ex, en], esecs) = engine_counts(e);
     let engine_table = serde_json::json!({"firm": ef, "loose": el, "failure": ex, "not_graded": en, "seconds_per_grasp": esecs});
+    let [qf, ql, qx, qn] = quasi_static_counts(e);
     serde_json::json!({
+        "grading": if graded_by_engine(e) { "engine" } else { "quasi_static" },
         "table": table_json(&e.table),
         "engine": engine_table,
+        "quasi_static": {"firm": qf, "loose": ql, "failure": qx, "not_graded": qn},
         "causes": causes,
         "splits": split_tables(e).iter().map(|(name, t, per)| serde_json::json!({
             "split": name,
@@ -946,6 +975,26 @@ fn engine_json(e: &EngineReport) -> serde_json::Value {
         }),
         Err(err) => serde_json::json!({"error": err, "seconds": e.seconds}),
     }
+}
+
+/// Whether the engine graded (some grasp has an engine report: with quasi-static grading
+/// the engine is not run).
+fn graded_by_engine(e: &Evaluation) -> bool {
+    e.results.iter().any(|r| r.engine.is_some())
+}
+
+/// The quasi-static judge's outcomes over the results: (firm, loose, failure, not judged).
+pub fn quasi_static_counts(e: &Evaluation) -> [usize; 4] {
+    let mut c = [0usize; 4];
+    for r in &e.results {
+        c[match r.report.as_ref().map(|q| q.outcome) {
+            Some(GraspOutcome::Firm) => 0,
+            Some(GraspOutcome::Loose) => 1,
+            Some(GraspOutcome::Failure) => 2,
+            None => 3,
+        }] += 1;
+    }
+    c
 }
 
 /// Engine outcomes over the results: (firm, loose, failure, not graded), and mean seconds.
@@ -990,18 +1039,30 @@ pub fn to_text(e: &Evaluation) -> String {
         } else {
             r.name.clone()
         };
+        // Graded by the engine: the quasi-static verdict beside it, when it differs.
+        let beside = match (&r.engine, &r.report) {
+            (Some(_), Some(q)) if q.outcome != r.outcome => {
+                format!(" [quasi-static: {}]", outcome_name(q.outcome))
+            }
+            _ => String::new(),
+        };
         s.push_str(&format!(
-            "{:26} {:8} {:11} {}\n",
+            "{:26} {:8} {:11} {}{}\n",
             name,
             outcome_name(r.outcome),
             p,
-            r.reason
+            r.reason,
+            beside
         ));
     }
     for (name, why) in &e.skipped {
         s.push_str(&format!("{name:26} skipped  ({why})\n"));
     }
-    s.push_str("\nTABLE I (simulation): grasp success on novel objects\n");
+    s.push_str(if graded_by_engine(e) {
+        "\nTABLE I (simulation, graded by the rigid-body engine): grasp success on novel objects\n"
+    } else {
+        "\nTABLE I (simulation, graded by the quasi-static judge): grasp success on novel objects\n"
+    });
     s.push_str(&format!(
         "Success   Firm     {:3}  ({:.0}%)\n",
         t.firm,
@@ -1028,10 +1089,13 @@ pub fn to_text(e: &Evaluation) -> String {
         "Grasps {n}, {:.2} s per grasp (plan + execution)",
         t.seconds_per_grasp
     ));
-    let ([ef, el, ex, en], esecs) = engine_counts(e);
-    s.push_str(&format!(
-        "\nRigid-body engine (rapier, reported beside): firm {ef}, loose {el}, failure {ex}, not graded {en}, {esecs:.2} s per graded grasp"
-    ));
+    let ([_, _, _, en], esecs) = engine_counts(e);
+    if graded_by_engine(e) {
+        let [qf, ql, qx, qn] = quasi_static_counts(e);
+        s.push_str(&format!(
+            "\nRigid-body engine: {esecs:.2} s per graded grasp, {en} not graded\nQuasi-static judge (the preview's model, reported beside): firm {qf}, loose {ql}, failure {qx}, not judged {qn}"
+        ));
+    }
     if trials > 1 {
         s.push_str("\nSuccess by run (seed + run):");
         for t in 0..trials {
@@ -1092,8 +1156,8 @@ pub const VARIANT_MASS: [f64; 5] = [0.5, 1.0, 2.0, 4.0, 8.0];
 pub const VARIANT_FRICTION: [f64; 4] = [0.2, 0.4, 0.6, 1.0];
 
 /// Every judged grasp that closed without a collision, with the contact configuration and the
-/// judge's outcomes for mass and friction variants: the input of
-/// `scripts/validate_physics.py`.
+/// judge's outcomes for mass and friction variants (`grasps`), and every grasp the engine
+/// graded with its task and grade (`executed`): the input of `scripts/validate_physics.py`.
 pub fn physics_dump(e: &Evaluation, force: f64) -> Result<serde_json::Value, Error> {
     let mut grasps = Vec::new();
     for r in &e.results {
@@ -1167,7 +1231,36 @@ pub fn physics_dump(e: &Evaluation, force: f64) -> Result<serde_json::Value, Err
             "variants": variants,
         }));
     }
-    Ok(serde_json::json!({"version": 1, "grasps": grasps}))
+    // Every grasp the engine graded, with what a replay in another engine needs: the task
+    // (object parts, pose, mass, friction, centre of mass; the recorded wrist trajectory with
+    // the knuckle and opening; preshape, lift pose, grip force), the simulation settings and
+    // the engine's grade.
+    let executed: Vec<serde_json::Value> = e
+        .results
+        .iter()
+        .filter_map(|r| {
+            let x = r.engine.as_ref()?;
+            let g = x.grade.as_ref().ok()?;
+            Some(serde_json::json!({
+                "scene": r.name,
+                "trial": r.trial,
+                "split": r.split,
+                "object": r.object,
+                "task": x.task,
+                "params": protograsp_grade::GradeParams::default(),
+                "grade": {
+                    "outcome": g.outcome.name(),
+                    "reason": g.reason,
+                    "measures": g.measures,
+                    "pushes": g.pushes,
+                    "slips": g.slips,
+                    "seconds": x.seconds,
+                },
+                "quasi_static": r.report.as_ref().map(|q| outcome_name(q.outcome)),
+            }))
+        })
+        .collect();
+    Ok(serde_json::json!({"version": 2, "grasps": grasps, "executed": executed}))
 }
 
 /// `protograsp evaluate`.
@@ -1377,13 +1470,44 @@ mod tests {
             trials: 1,
             exec: ExecOptions::default(),
             select: Selection::Preview,
-            engine: false,
+            grading: EvalGrading::default(),
             quiet: true,
         };
         let e = run(&o, &Silent).unwrap();
         assert_eq!(e.results.len() + e.skipped.len(), 2);
         assert_eq!(e.table.n(), e.results.len());
         let v = to_json(&e);
+        // When the engine grades, an executed grasp's outcome is the engine's, the
+        // quasi-static verdict is reported beside it (the default grading is quasi-static:
+        // the engine takes minutes per grasp on the scanned meshes).
+        assert_eq!(
+            v["grading"],
+            if graded_by_engine(&e) {
+                "engine"
+            } else {
+                "quasi_static"
+            }
+        );
+        for (r, j) in e.results.iter().zip(v["scenes"].as_array().unwrap()) {
+            if let Some(Ok(g)) = r.engine.as_ref().map(|x| &x.grade) {
+                assert_eq!(
+                    r.outcome,
+                    firmware_sim::host::engine::wire_outcome(g.outcome)
+                );
+                assert_eq!(r.reason, g.reason);
+                assert_eq!(j["engine"]["outcome"], g.outcome.name());
+                assert!(j["engine"]["pushes"].is_array() && j["engine"]["slips"].is_array());
+                assert!(j["quasi_static"]["outcome"].is_string(), "{j}");
+            }
+        }
+        let q = &v["quasi_static"];
+        assert_eq!(
+            ["firm", "loose", "failure", "not_graded"]
+                .iter()
+                .map(|k| q[*k].as_u64().unwrap())
+                .sum::<u64>(),
+            e.results.len() as u64
+        );
         let t = &v["table"];
         let n = t["grasps"].as_u64().unwrap();
         assert_eq!(

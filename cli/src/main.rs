@@ -259,10 +259,12 @@ enum Cmd {
         /// first, or the fit's best score (the paper's rule, for comparison).
         #[arg(long, value_enum, default_value = "preview")]
         select: evaluate::Selection,
-        /// Also simulate every executed grasp with the rigid-body engine (rapier) and report
-        /// its verdict beside the quasi-static grade (slow; not yet the grade).
-        #[arg(long)]
-        engine: bool,
+        /// Who grades the executed grasps: the rigid-body engine (rapier: approach, close,
+        /// lift, shake; the quasi-static verdict reported beside it; minutes per grasp on the
+        /// scanned meshes), or the quasi-static friction-cone judge alone (fast; the
+        /// planner's preview model).
+        #[arg(long, value_enum, default_value = "quasi-static")]
+        grading: evaluate::EvalGrading,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -705,7 +707,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             force,
             dump_physics,
             select,
-            engine,
+            grading,
             json,
             quiet,
         } => {
@@ -724,7 +726,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 trials,
                 exec,
                 select,
-                engine,
+                grading,
                 quiet,
             };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())

@@ -28,13 +28,13 @@ pub const SAMPLE_EVERY: u64 = 4;
 /// Which judge grades the executed grasps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Grading {
-    /// The rigid-body engine (default).
+    /// The rigid-body engine.
     Engine,
     /// The quasi-static friction-cone judge (the planner's preview), the engine's verdict
     /// reported beside it.
     QuasiStatic,
-    /// The quasi-static judge alone: the engine is not run (it costs seconds per grasp and is
-    /// not yet a valid grade, see PHYSICS.md), so no engine report.
+    /// The quasi-static judge alone: the engine is not run (it costs about a second per
+    /// grasp), so no engine report.
     QuasiStaticOnly,
 }
 
@@ -148,6 +148,29 @@ impl EngineJudge {
             radius,
             report: None,
         })
+    }
+
+    /// The judge for an object given on the command line: its mesh, pose, mass and friction
+    /// for both judges, its collision mesh (when given) for the engine's convex parts.
+    pub fn from_spec(spec: &crate::host::ObjectSpec, grading: Grading) -> Result<Self, String> {
+        let preview = PhysicsJudge::from_spec(spec)?;
+        let mesh = protograsp::io::read_mesh_file(std::path::Path::new(&spec.mesh))
+            .map_err(|e| format!("--object {}: {e}", spec.mesh))?;
+        let collision = spec
+            .collision
+            .as_ref()
+            .map(|c| {
+                protograsp::io::read_mesh_file(std::path::Path::new(c))
+                    .map_err(|e| format!("--collision {c}: {e}"))
+            })
+            .transpose()?;
+        let pose = Pose::try_from_parts(
+            [spec.pose[0], spec.pose[1], spec.pose[2]],
+            [spec.pose[3], spec.pose[4], spec.pose[5], spec.pose[6]],
+        )
+        .map_err(|e| format!("--object-pose: {e}"))?;
+        let object = engine_object(&mesh, collision.as_ref(), &pose, spec.mass, spec.friction);
+        Self::new(preview, object, GradeParams::default(), grading)
     }
 
     /// The quasi-static judge.
@@ -356,5 +379,48 @@ mod tests {
         let (o, rep2) = run(Grading::QuasiStatic);
         assert_eq!(o, Some(GraspOutcome::Failure));
         assert_eq!(rep2.grade.as_ref().unwrap().outcome, g.outcome);
+    }
+
+    /// The command line chooses the grading (quasi-static unless told otherwise: the engine
+    /// is slow on scanned meshes); the object given there (mesh file, optional collision
+    /// mesh) builds the engine's judge.
+    #[test]
+    fn the_command_line_chooses_the_grading() {
+        use crate::host::Options;
+        let args = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let dir = std::env::temp_dir().join(format!("fwsim-grading-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let obj = dir.join("box.stl");
+        let mesh = TriMesh::cuboid(DVec3::new(0.03, 0.03, 0.05));
+        std::fs::write(&obj, protograsp::io::stl::write_binary(&mesh).unwrap()).unwrap();
+        let obj = obj.to_string_lossy().to_string();
+        let base = [
+            "--object",
+            obj.as_str(),
+            "--object-pose",
+            "0.6,0,0.05,1,0,0,0",
+        ];
+        let o = Options::parse(&args(&base)).unwrap();
+        assert_eq!(o.grading, Grading::QuasiStaticOnly);
+        let j = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap();
+        assert_eq!(j.grading(), Grading::QuasiStaticOnly);
+        assert_eq!(j.engine_object().parts.len(), 1);
+        assert!((j.engine_object().pose.t.x - 0.6).abs() < 1e-12);
+        let mut a = base.to_vec();
+        a.extend(["--grading", "engine", "--collision", obj.as_str()]);
+        let o = Options::parse(&args(&a)).unwrap();
+        assert_eq!(o.grading, Grading::Engine);
+        let j = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap();
+        assert_eq!(j.grading(), Grading::Engine);
+        let e = Options::parse(&args(&["--grading", "fast"])).unwrap_err();
+        assert!(e.contains("--grading \"fast\""), "{e}");
+        let e = Options::parse(&args(&["--collision", "x.obj"])).unwrap_err();
+        assert!(e.contains("need --object"), "{e}");
+        let mut bad = base.to_vec();
+        bad.extend(["--collision", "/nonexistent/c.obj"]);
+        let o = Options::parse(&args(&bad)).unwrap();
+        let e = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap_err();
+        assert!(e.contains("--collision /nonexistent/c.obj"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

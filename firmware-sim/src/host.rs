@@ -4,7 +4,6 @@
 use crate::controller::{Config, Controller};
 use crate::sim::SimRobot;
 use crate::Port;
-use judge::PhysicsJudge;
 use protograsp::wire::client::Link;
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -31,6 +30,9 @@ pub struct ObjectSpec {
     pub mass: f64,
     /// Coulomb friction coefficient between fingers and object.
     pub friction: f64,
+    /// Collision mesh for the engine (convex parts, e.g. a shipped `*_collision.obj`);
+    /// `None`: the convex hull of `mesh`.
+    pub collision: Option<String>,
 }
 
 /// Parsed command line of the server.
@@ -46,19 +48,27 @@ pub struct Options {
     pub object: Option<ObjectSpec>,
     /// Controller settings.
     pub watchdog_ms: u64,
+    /// Which judge grades the grasps on the object (default: the quasi-static judge alone;
+    /// the engine takes minutes per grasp on scanned meshes, firmware-sim/PHYSICS.md).
+    pub grading: engine::Grading,
 }
 
 /// Usage text.
 pub const USAGE: &str =
     "usage: firmware-sim [--listen ADDR:PORT] [--allow-remote] [--serial [DEVICE]]
                     [--watchdog-ms MS]
-                    [--object MESH --object-pose tx,ty,tz,qw,qx,qy,qz --mass KG --friction MU]
+                    [--object MESH --object-pose tx,ty,tz,qw,qx,qy,qz --mass KG --friction MU
+                     [--collision MESH] [--grading engine|quasi-static]]
        firmware-sim bench [--round-trips N] [--garbage-mib N] [--robot tcp://ADDR:PORT]
 
 Serves the protograsp command layer from a simulated KUKA iiwa 7 + Schunk SDH.
 --listen      TCP address (default 127.0.0.1:0 when no --serial; port 0 picks one).
               Prints `listening on ADDR:PORT` as the first line of stdout.
 --serial      without DEVICE: create a pseudo-terminal and print `serial on /dev/pts/N`.
+--grading     who grades a grasp on the object: `quasi-static` (default; the friction-cone
+              judge) or `engine` (the rigid-body engine simulates approach, close, lift,
+              shake, the quasi-static verdict beside it; slow: firmware-sim/PHYSICS.md).
+--collision   convex parts of the object for the engine (default: the hull of --object).
 bench --robot time GetState round trips to a robot already listening there (e.g. the
               firmware image in QEMU: scripts/run-firmware) instead of the simulator.";
 
@@ -81,8 +91,10 @@ impl Options {
             serial: None,
             object: None,
             watchdog_ms: 500,
+            grading: engine::Grading::QuasiStaticOnly,
         };
         let (mut mesh, mut pose, mut mass, mut friction) = (None, None, None, None);
+        let mut collision = None;
         let mut i = 0;
         let value = |i: &mut usize, name: &str| -> Result<String, String> {
             *i += 1;
@@ -141,6 +153,16 @@ impl Options {
                     }
                     friction = Some(v);
                 }
+                "--collision" => collision = Some(value(&mut i, "--collision")?),
+                "--grading" => {
+                    o.grading = match value(&mut i, "--grading")?.as_str() {
+                        "engine" => engine::Grading::Engine,
+                        "quasi-static" => engine::Grading::QuasiStaticOnly,
+                        v => {
+                            return Err(format!("--grading {v:?}: want `engine` or `quasi-static`"))
+                        }
+                    }
+                }
                 "-h" | "--help" => return Err(USAGE.to_string()),
                 other => return Err(format!("unknown argument {other:?}\n{USAGE}")),
             }
@@ -152,9 +174,12 @@ impl Options {
                 pose: pose.unwrap_or([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
                 mass: mass.unwrap_or(0.1),
                 friction: friction.unwrap_or(0.5),
+                collision,
             });
-        } else if pose.is_some() || mass.is_some() || friction.is_some() {
-            return Err("--object-pose, --mass and --friction need --object MESH".into());
+        } else if pose.is_some() || mass.is_some() || friction.is_some() || collision.is_some() {
+            return Err(
+                "--object-pose, --mass, --friction and --collision need --object MESH".into(),
+            );
         }
         if o.listen.is_none() && o.serial.is_none() {
             o.listen = Some(SocketAddr::from(([127, 0, 0, 1], 0)));
@@ -171,8 +196,8 @@ impl Options {
 }
 
 /// The simulated robot's controller, shared by every link; the robot judges grasps with
-/// [`PhysicsJudge`] when an object is on the table.
-pub type SimController = Controller<SimRobot<PhysicsJudge>>;
+/// [`engine::EngineJudge`] when an object is on the table.
+pub type SimController = Controller<SimRobot<engine::EngineJudge>>;
 
 /// The running simulator: the shared controller and its clock.
 #[derive(Debug, Clone)]
@@ -186,12 +211,13 @@ pub struct Sim {
 
 impl Sim {
     /// A simulator at [`HOME`] with `cfg`, and its 1 kHz control thread. The object, when
-    /// given and loadable, is judged by a [`PhysicsJudge`] (see [`Sim::start_with_judge`] to
-    /// report loading errors).
+    /// given and loadable, is judged as the command line does by default
+    /// ([`engine::EngineJudge`] with [`engine::Grading::QuasiStaticOnly`]; see
+    /// [`Sim::start_with_judge`] to report loading errors or grade by the engine).
     pub fn start(cfg: Config, object: Option<ObjectSpec>) -> Sim {
         let judge = object
             .as_ref()
-            .and_then(|o| PhysicsJudge::from_spec(o).ok());
+            .and_then(|o| engine::EngineJudge::from_spec(o, engine::Grading::QuasiStaticOnly).ok());
         Self::start_with_judge(cfg, object, judge)
     }
 
@@ -200,7 +226,7 @@ impl Sim {
     pub fn start_with_judge(
         cfg: Config,
         object: Option<ObjectSpec>,
-        judge: Option<PhysicsJudge>,
+        judge: Option<engine::EngineJudge>,
     ) -> Sim {
         let sim = Sim {
             ctl: Arc::new(Mutex::new(Controller::new(
@@ -471,7 +497,7 @@ pub fn run(opts: &Options) -> Result<(), String> {
     let judge = opts
         .object
         .as_ref()
-        .map(PhysicsJudge::from_spec)
+        .map(|o| engine::EngineJudge::from_spec(o, opts.grading))
         .transpose()?;
     let sim = Sim::start_with_judge(cfg, opts.object.clone(), judge);
     let mut stdout = io::stdout();
@@ -495,8 +521,15 @@ pub fn run(opts: &Options) -> Result<(), String> {
     stdout.flush().map_err(|e| e.to_string())?;
     if let Some(o) = &opts.object {
         eprintln!(
-            "object {} (mass {} kg, friction {}) on the table: grasps are judged by physics",
-            o.mesh, o.mass, o.friction
+            "object {} (mass {} kg, friction {}) on the table: grasps are graded by {}",
+            o.mesh,
+            o.mass,
+            o.friction,
+            match opts.grading {
+                engine::Grading::Engine => "the rigid-body engine (quasi-static verdict beside it)",
+                engine::Grading::QuasiStatic => "the quasi-static judge (the engine's beside it)",
+                engine::Grading::QuasiStaticOnly => "the quasi-static judge",
+            }
         );
     }
     loop {
