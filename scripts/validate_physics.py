@@ -1,13 +1,19 @@
 #!/usr/bin/env python3
-"""Cross-check firmware-sim's grasp judge against an independent physics engine (pybullet).
+"""Cross-check firmware-sim's grasp grading against an independent physics engine (pybullet).
 
 Development tool, not part of CI. Needs `pip install pybullet numpy` (pybullet 3.2.7 installs
 from a wheel here in a few seconds).
 
-    protograsp evaluate --dump-physics /tmp/grasps.json      # the judged grasps
+    protograsp evaluate --dump-physics /tmp/grasps.json      # graded by the engine (default)
     python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N]
+    python3 scripts/validate_physics.py --statics /tmp/grasps.json   # the quasi-static judge
 
-For every judged grasp in the dump (every evaluation scene whose hand closed without a
+Default: every executed grasp the rigid-body engine (rapier, firmware-sim/grade) graded is
+replayed whole in pybullet (approach, close, lift, hold, shake; see the comment above
+`replay`), classified by the same documented rules, and compared with the rapier grade:
+success and outcome agreement and the confusion matrix.
+
+`--statics`: for every judged grasp in the dump (every evaluation scene whose hand closed without a
 collision on approach) and every (mass, friction) variant the judge also decided, it builds
 in pybullet:
 
@@ -281,11 +287,15 @@ def main():
     ap.add_argument("--json", help="write per-run results here")
     ap.add_argument("--limit", type=int, help="only the first N grasps")
     ap.add_argument("--scene-only", action="store_true", help="only each scene's own mass and friction")
-    ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model (see the docs)")
+    ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
+    ap.add_argument("--statics", action="store_true",
+                    help="check the quasi-static judge's statics (the dump's `grasps`) instead of replaying the executed grasps")
     a = ap.parse_args()
     global MODE
     MODE = a.fingers
     d = json.load(open(a.dump))
+    if not a.statics:
+        return main_replay(a, d)
     p.connect(p.DIRECT)
     runs = []
     grasps = d["grasps"][: a.limit] if a.limit else d["grasps"]
@@ -330,6 +340,386 @@ def main():
     if lam:
         print("lambda_full >= 1   vs pybullet no motion at 1x load:   %d / %d = %.1f %%" % (p1, len(lam), 100.0 * p1 / len(lam)))
         print("lambda_full >= 1.5 vs pybullet no motion at 1.5x load: %d / %d = %.1f %%" % (p15, len(lam), 100.0 * p15 / len(lam)))
+    if a.json:
+        json.dump({"runs": runs, "agreement": exact / n, "success_agreement": succ / n, "confusion": conf}, open(a.json, "w"), indent=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Replay of whole executed grasps (default mode): the dump's "executed" entries.
+#
+# For every grasp the rigid-body engine (rapier, firmware-sim/grade) graded, the same scenario
+# is rebuilt and simulated in pybullet, independently of the rapier code, from the task alone:
+#
+# * table: a box whose top is z = 0; pybullet multiplies friction coefficients, so the table's
+#   is min(0.5, mu) / mu (the documented min rule against the object), the hand's 1.0;
+# * object: one convex hull per part of the task (the same parts rapier collides with), its
+#   mass, its centre of mass; inertia is pybullet's own (from the shapes);
+# * hand: the SDH URDF itself (data/robots/schunk-sdh, its STL collision meshes, which pybullet
+#   takes as convex hulls), the palm as the base (1000 kg, gravity compensated, its velocity
+#   set every step to follow the wrist trajectory), the fingers' weight compensated;
+# * motion: the task's wrist samples from the first one near the object (palm point
+#   (0, 0, 0.11) within the object's radius + 0.2 m, or below z = 0.2 m), waits cut to 0.1 s;
+#   knuckle and fingers position-servoed at the sample's preshape and opening (URDF effort);
+#   then the fingers close at 1.25 closure/s along the SDH's closing line (proximal from
+#   -opening to 0, distal from opening to 25 deg (parallel) or 20 deg (cylindric) following
+#   the finger's own proximal progress) with torque limits F x 0.121 m (proximal) and
+#   F x 0.0343 m (distal), twice for the thumb in the parallel preshape, squeeze 0.3 s, then
+#   keep pressing with 80 % of those limits; lift to the task's lift pose (0.5 m/s^2, 0.1 m/s),
+#   hold 0.5 s, shake +-1 cm at 2 Hz along world x then y (1 s each, sin^2 envelope), rest
+#   0.3 s; 1 ms steps, 50 solver iterations.
+# * classification: the documented rules of firmware-sim/grade/src/classify.rs, from the
+#   object's motion (pushed > 2 cm or tilted > 15 deg on approach, a hand link > 3 mm into the
+#   table, not lifted (< half the palm's rise at the end of the hold), dropped (> 3 cm from
+#   where the palm held it after the shake, or below half the palm's rise): failure; moved
+#   > 5 mm or turned > 5 deg relative to the palm during lift and hold: loose; else firm).
+
+SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
+R_DT = 1.0 / 1000.0
+R_SETTLE = 0.2
+R_MAX_WAIT = 0.1
+R_NEAR = 0.2
+R_CLOSING_SPEED = 1.25
+R_SQUEEZE = 0.3
+R_HOLD = 0.5
+R_SHAKE_A = 0.01
+R_SHAKE_F = 2.0
+R_SHAKE_T = 1.0
+R_REST = 0.3
+R_TABLE_MU = 0.5
+PROX_LEVER = 0.0865 + 0.0343
+DIST_LEVER = 0.0343
+HOLD_PRELOAD = 0.8
+PALM_MASS = 1000.0
+CLOSED_DISTAL = {"parallel": math.radians(25.0), "cylindric": math.radians(20.0)}
+FINGERS = [("sdh_finger_12_joint", "sdh_finger_13_joint"),
+           ("sdh_finger_22_joint", "sdh_finger_23_joint"),
+           ("sdh_thumb_2_joint", "sdh_thumb_3_joint")]
+KNUCKLES = ["sdh_knuckle_joint", "sdh_finger_21_joint"]
+
+
+def pose_of(d):
+    """(position, quaternion xyzw) of a dumped Pose."""
+    return list(d["position"]), wxyz_to_xyzw(d["quaternion_wxyz"])
+
+
+def sdh_urdf(repo):
+    """The SDH URDF with mesh paths resolved, the palm as the root (no `world` link) and a
+    1000 kg palm whose inertial frame is the link frame (the base pose is then the palm's)."""
+    import os
+    import re
+    import tempfile
+    text = open(os.path.join(repo, SDH_URDF)).read()
+    text = text.replace("package://schunk_description/", os.path.join(repo, "data/robots/schunk-sdh") + "/")
+    text = re.sub(r'<link name="world"\s*/>', "", text)
+    text = re.sub(r'<joint name="sdh_palm_joint".*?</joint>', "", text, flags=re.S)
+    text = re.sub(r'(<link name="sdh_palm_link">\s*<inertial>).*?(</inertial>)',
+                  r'\1<mass value="%g"/><origin xyz="0 0 0"/><inertia ixx="10" ixy="0" ixz="0" iyy="10" iyz="0" izz="10"/>\2' % PALM_MASS,
+                  text, flags=re.S)
+    f = tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False)
+    f.write(text)
+    f.close()
+    return f.name
+
+
+def trapezoid(d, a, v, t):
+    if d <= 0:
+        return 0.0, 0.0
+    ta = v / a
+    if a * ta * ta >= d:
+        th = math.sqrt(d / a)
+        if t < th:
+            s = 0.5 * a * t * t
+        elif t < 2 * th:
+            u = 2 * th - t
+            s = d - 0.5 * a * u * u
+        else:
+            s = d
+        return s, 2 * th
+    tc = (d - a * ta * ta) / v
+    total = 2 * ta + tc
+    if t < ta:
+        s = 0.5 * a * t * t
+    elif t < ta + tc:
+        s = 0.5 * a * ta * ta + v * (t - ta)
+    elif t < total:
+        u = total - t
+        s = d - 0.5 * a * u * u
+    else:
+        s = d
+    return s, total
+
+
+def slerp(q0, q1, u):
+    q0 = np.array(q0, float)
+    q1 = np.array(q1, float)
+    d = float(np.dot(q0, q1))
+    if d < 0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + u * (q1 - q0)
+        return list(q / np.linalg.norm(q))
+    th = math.acos(min(d, 1.0))
+    q = (math.sin((1 - u) * th) * q0 + math.sin(u * th) * q1) / math.sin(th)
+    return list(q / np.linalg.norm(q))
+
+
+def trim(samples, parts, obj_pos):
+    radius = max(math.sqrt(sum(c * c for c in v)) for part in parts for v in part)
+    def near(s):
+        pos, q = pose_of(s["palm"])
+        c = np.array(pos) + rot(q) @ np.array([0.0, 0.0, 0.11])
+        return np.linalg.norm(c - np.array(obj_pos)) <= radius + R_NEAR or c[2] <= R_NEAR
+    start = next((i for i, s in enumerate(samples) if near(s)), len(samples) - 1)
+    out, t = [], 0.0
+    for k, s in enumerate(samples[start:]):
+        if k > 0:
+            prev = samples[start + k - 1]
+            dt = max(s["t"] - prev["t"], 0.0)
+            if prev["palm"] == s["palm"] and prev["knuckle"] == s["knuckle"] and prev["opening"] == s["opening"]:
+                dt = min(dt, R_MAX_WAIT)
+            t += dt
+        out.append(dict(s, t=t))
+    return out
+
+
+def sample_at(s, t):
+    if t >= s[-1]["t"]:
+        x = s[-1]
+        return pose_of(x["palm"]) + (x["knuckle"], x["opening"])
+    if t <= s[0]["t"]:
+        x = s[0]
+        return pose_of(x["palm"]) + (x["knuckle"], x["opening"])
+    k = next(i for i in range(1, len(s)) if s[i]["t"] > t)
+    a, b = s[k - 1], s[k]
+    u = (t - a["t"]) / (b["t"] - a["t"]) if b["t"] > a["t"] else 1.0
+    pa, qa = pose_of(a["palm"])
+    pb, qb = pose_of(b["palm"])
+    pos = [pa[i] + u * (pb[i] - pa[i]) for i in range(3)]
+    return pos, slerp(qa, qb, u), a["knuckle"] + u * (b["knuckle"] - a["knuckle"]), a["opening"] + u * (b["opening"] - a["opening"])
+
+
+def quat_angle(qa, qb):
+    d = abs(float(np.dot(qa, qb)))
+    return 2.0 * math.acos(min(d, 1.0))
+
+
+def replay(x, urdf):
+    """Simulate one executed grasp in pybullet; its outcome and measures."""
+    task = x["task"]
+    o = task["object"]
+    p.resetSimulation()
+    p.setGravity(0, 0, -9.81)
+    p.setTimeStep(R_DT)
+    p.setPhysicsEngineParameter(numSolverIterations=50)
+    mu = o["friction"]
+    table_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[3, 3, 0.05])
+    table = p.createMultiBody(0, table_col, basePosition=[0, 0, -0.05])
+    p.changeDynamics(table, -1, lateralFriction=(min(R_TABLE_MU, mu) / mu) if mu > 0 else 0.0)
+    com = o.get("com") or [0.0, 0.0, 0.0]
+    opos, oq = pose_of(o["pose"])
+    # One convex hull per part: the first the base (object frame, inertial frame at the
+    # centre of mass, nearly all the mass), the others rigidly attached links.
+    hulls = [p.createCollisionShape(p.GEOM_MESH, vertices=part) for part in o["parts"]]
+    k = len(hulls) - 1
+    link_m = 1e-3 * o["mass"]
+    obj = p.createMultiBody(
+        baseMass=o["mass"] - k * link_m, baseCollisionShapeIndex=hulls[0], basePosition=opos,
+        baseOrientation=oq, baseInertialFramePosition=com,
+        linkMasses=[link_m] * k, linkCollisionShapeIndices=hulls[1:], linkVisualShapeIndices=[-1] * k,
+        linkPositions=[[0, 0, 0]] * k, linkOrientations=[[0, 0, 0, 1]] * k,
+        linkInertialFramePositions=[com] * k, linkInertialFrameOrientations=[[0, 0, 0, 1]] * k,
+        linkParentIndices=[0] * k, linkJointTypes=[p.JOINT_FIXED] * k, linkJointAxis=[[0, 0, 1]] * k)
+    for j in range(-1, k):
+        p.changeDynamics(obj, j, lateralFriction=mu, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
+    samples = trim(task["approach"], o["parts"], opos)
+    ppos, pq, knuckle0, opening0 = sample_at(samples, 0.0)
+    hand = p.loadURDF(urdf, basePosition=ppos, baseOrientation=pq, useFixedBase=False,
+                      flags=p.URDF_USE_INERTIA_FROM_FILE)
+    names = {}
+    for j in range(p.getNumJoints(hand)):
+        info = p.getJointInfo(hand, j)
+        names[info[1].decode()] = j
+        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0)
+    p.changeDynamics(hand, -1, lateralFriction=1.0, restitution=0.0)
+    for n in KNUCKLES:
+        p.resetJointState(hand, names[n], knuckle0)
+    for prox, dist in FINGERS:
+        p.resetJointState(hand, names[prox], -opening0)
+        p.resetJointState(hand, names[dist], opening0)
+    link_mass = [p.getDynamicsInfo(hand, j)[0] for j in range(p.getNumJoints(hand))]
+    preshape = task["preshape"]
+    F = task["force"]
+    tau_p = min(F * PROX_LEVER, 100.0)
+    tau_d = min(F * DIST_LEVER, 100.0)
+    closed_d = CLOSED_DISTAL[preshape]
+    grasp = samples[-1]
+    gpos, gq = pose_of(grasp["palm"])
+    lpos, lq = pose_of(task["lift"])
+    lift_d = float(np.linalg.norm(np.array(lpos) - np.array(gpos)))
+    _, lift_time = trapezoid(lift_d, 0.5, 0.1, 0.0)
+    t_close = grasp["t"]
+    t_lift = t_close + 1.0 / R_CLOSING_SPEED + R_SQUEEZE
+    t_hold = t_lift + lift_time
+    t_shake = t_hold + R_HOLD
+    t_rest = t_shake + 2 * R_SHAKE_T
+    t_end = t_rest + R_REST
+    kn, op = grasp["knuckle"], grasp["opening"]
+    m = dict(approach_shift=0.0, approach_tilt=0.0, table_depth=0.0, lift_shift=0.0, lift_turn=0.0,
+             shake_shift=0.0, shake_turn=0.0)
+    obj0 = None
+    ref = None
+    t = -R_SETTLE
+    g = 9.81
+
+    def rel():
+        bp, bq = p.getBasePositionAndOrientation(hand)
+        op_, oq_ = p.getBasePositionAndOrientation(obj)
+        ip, iq = p.invertTransform(bp, bq)
+        c, q = p.multiplyTransforms(ip, iq, op_, oq_)
+        return np.array(c), np.array(q)
+
+    while t < t_end - 1e-9:
+        tn = t + R_DT
+        if tn <= t_close:
+            tpos, tq, k_now, o_now = sample_at(samples, max(tn, 0.0))
+        elif tn <= t_lift:
+            tpos, tq, k_now, o_now = gpos, gq, kn, op
+        else:
+            s, _ = trapezoid(lift_d, 0.5, 0.1, tn - t_lift)
+            u = s / lift_d if lift_d > 0 else 1.0
+            tpos = [gpos[i] + u * (lpos[i] - gpos[i]) for i in range(3)]
+            tq = slerp(gq, lq, u)
+            k_now, o_now = kn, op
+            if t_shake <= tn < t_rest:
+                tau = tn - t_shake
+                axis, tt = (0, tau) if tau < R_SHAKE_T else (1, tau - R_SHAKE_T)
+                env = math.sin(math.pi * tt / R_SHAKE_T) ** 2
+                tpos[axis] += R_SHAKE_A * env * math.sin(2 * math.pi * R_SHAKE_F * tt)
+        # Palm velocity to reach the target at the end of the step.
+        bp, bq = p.getBasePositionAndOrientation(hand)
+        v = [(tpos[i] - bp[i]) / R_DT for i in range(3)]
+        # World-frame rotation from the current orientation to the target: tq * bq^-1.
+        _, dq = p.multiplyTransforms([0, 0, 0], tq, [0, 0, 0], qconj(list(bq)))
+        if dq[3] < 0:
+            dq = [-c for c in dq]
+        sn = math.sqrt(dq[0] ** 2 + dq[1] ** 2 + dq[2] ** 2)
+        ang = 2.0 * math.atan2(sn, dq[3])
+        w = [dq[i] / sn * ang / R_DT for i in range(3)] if sn > 1e-12 else [0.0, 0.0, 0.0]
+        p.resetBaseVelocity(hand, v, w)
+        # Gravity compensation of the hand.
+        p.applyExternalForce(hand, -1, [0, 0, PALM_MASS * g], bp, p.WORLD_FRAME)
+        for j, mj in enumerate(link_mass):
+            if mj > 0:
+                ls = p.getLinkState(hand, j)
+                p.applyExternalForce(hand, j, [0, 0, mj * g], ls[0], p.WORLD_FRAME)
+        # Finger motors.
+        for n in KNUCKLES:
+            p.setJointMotorControl2(hand, names[n], p.POSITION_CONTROL, targetPosition=k_now, force=100.0)
+        closing = tn > t_close
+        s_ramp = min(max((tn - t_close) * R_CLOSING_SPEED, 0.0), 1.0)
+        for f, (prox, dist) in enumerate(FINGERS):
+            bal = 2.0 if (preshape == "parallel" and f == 2) else 1.0
+            if not closing:
+                p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL, targetPosition=-o_now, force=100.0)
+                p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL, targetPosition=o_now, force=100.0)
+                continue
+            q_p = p.getJointState(hand, names[prox])[0]
+            span = 0.0 + op
+            s_f = min(max((q_p + op) / span, 0.0), 1.0) if span > 1e-6 else s_ramp
+            pre = HOLD_PRELOAD if s_ramp >= 1.0 else 1.0
+            p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL,
+                                    targetPosition=-op + s_ramp * op, force=pre * tau_p * bal)
+            p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL,
+                                    targetPosition=op + s_f * (closed_d - op), force=pre * tau_d * bal)
+        p.stepSimulation()
+        t = tn
+        c, q = p.getBasePositionAndOrientation(obj)
+        c = np.array(c)
+        if obj0 is None and tn >= 0.0:
+            obj0 = (c, np.array(q))
+        if 0.0 <= tn <= t_close and obj0 is not None:
+            m["approach_shift"] = max(m["approach_shift"], float(np.linalg.norm(c - obj0[0])))
+            up0 = rot(list(obj0[1])) @ np.array([0, 0, 1.0])
+            up = rot(list(q)) @ np.array([0, 0, 1.0])
+            m["approach_tilt"] = max(m["approach_tilt"], math.acos(max(-1.0, min(1.0, float(up0 @ up)))))
+            lo = min(p.getAABB(hand, j)[0][2] for j in range(-1, p.getNumJoints(hand)))
+            m["table_depth"] = max(m["table_depth"], -lo)
+        if ref is None and tn + R_DT >= t_lift:
+            ref = rel()
+            palm_z0 = p.getBasePositionAndOrientation(hand)[0][2]
+            obj_z0 = c[2]
+        if ref is not None and tn > t_lift:
+            rc, rq = rel()
+            sh = float(np.linalg.norm(rc - ref[0]))
+            tu = quat_angle(rq, ref[1])
+            if tn < t_shake:
+                m["lift_shift"] = max(m["lift_shift"], sh)
+                m["lift_turn"] = max(m["lift_turn"], tu)
+            else:
+                m["shake_shift"] = max(m["shake_shift"], sh)
+                m["shake_turn"] = max(m["shake_turn"], tu)
+            if tn - R_DT < t_shake <= tn:
+                m["palm_rise"] = p.getBasePositionAndOrientation(hand)[0][2] - palm_z0
+                m["object_rise"] = c[2] - obj_z0
+    rc, rq = rel()
+    m["final_shift"] = float(np.linalg.norm(rc - ref[0])) if ref is not None else 0.0
+    m["final_rise"] = c[2] - obj_z0 if ref is not None else 0.0
+    m["final_palm_rise"] = p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 if ref is not None else 0.0
+    m.setdefault("palm_rise", m["final_palm_rise"])
+    m.setdefault("object_rise", m["final_rise"])
+    return classify_engine(m), m
+
+
+def classify_engine(m):
+    """The rules of firmware-sim/grade/src/classify.rs (same thresholds)."""
+    if m["approach_shift"] > 0.02 or m["approach_tilt"] > math.radians(15.0):
+        return "failure"
+    if m["table_depth"] > 0.003:
+        return "failure"
+    if m["palm_rise"] <= 0.0 or m["object_rise"] < 0.5 * m["palm_rise"]:
+        return "failure"
+    if m["final_shift"] > 0.03 or m["final_rise"] < 0.5 * m["final_palm_rise"]:
+        return "failure"
+    if m["lift_shift"] > 0.005 or m["lift_turn"] > math.radians(5.0):
+        return "loose"
+    return "firm"
+
+
+def main_replay(a, d):
+    import os
+    import time
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    urdf = sdh_urdf(repo)
+    p.connect(p.DIRECT)
+    executed = d.get("executed") or []
+    if a.limit:
+        executed = executed[: a.limit]
+    if not executed:
+        sys.exit("no executed grasp in the dump (needs `protograsp evaluate --dump-physics` graded by the engine)")
+    classes = ["firm", "loose", "failure"]
+    runs = []
+    t0 = time.time()
+    for x in executed:
+        out, m = replay(x, urdf)
+        eng = x["grade"]["outcome"]
+        runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "rapier": eng,
+                     "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_measures": m,
+                     "rapier_measures": x["grade"]["measures"]})
+        print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: push %.1f mm, lift %.1f mm %.1f deg, rise %.1f/%.1f cm | rapier: %s" % (
+            x["scene"], x["trial"], eng, out, 1e3 * m["approach_shift"], 1e3 * m["lift_shift"],
+            math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
+    n = len(runs)
+    exact = sum(r["rapier"] == r["pybullet"] for r in runs)
+    succ = sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in runs)
+    conf = {j: {q: sum(1 for r in runs if r["rapier"] == j and r["pybullet"] == q) for q in classes} for j in classes}
+    print()
+    print("executed grasps replayed: %d (%.1f s per grasp in pybullet)" % (n, (time.time() - t0) / n))
+    print("outcome agreement (firm / loose / failure): %d / %d = %.1f %%" % (exact, n, 100.0 * exact / n))
+    print("success agreement (firm or loose vs failure): %d / %d = %.1f %%" % (succ, n, 100.0 * succ / n))
+    print("confusion (rows rapier, columns pybullet):")
+    print("            " + " ".join("%8s" % c for c in classes))
+    for j in classes:
+        print("  %-9s " % j + " ".join("%8d" % conf[j][q] for q in classes))
     if a.json:
         json.dump({"runs": runs, "agreement": exact / n, "success_agreement": succ / n, "confusion": conf}, open(a.json, "w"), indent=1)
 
