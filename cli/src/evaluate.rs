@@ -415,16 +415,17 @@ pub struct EvalOptions {
     pub quiet: bool,
 }
 
-/// Who grades the executed grasps. The default is still the quasi-static judge: the engine
-/// takes minutes per grasp on the scanned meshes (firmware-sim/PHYSICS.md).
+/// Who grades the executed grasps. The default is the rigid-body engine
+/// (firmware-sim/PHYSICS.md); the quasi-static judge is the planner's own model, reported
+/// beside it, never the grade unless asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum EvalGrading {
     /// The rigid-body engine (`protograsp-grade`: approach, close, lift, shake); the
     /// quasi-static judge's verdict is reported beside it.
+    #[default]
     Engine,
     /// The quasi-static friction-cone judge alone (the planner's preview model; the engine is
-    /// not run).
-    #[default]
+    /// not run): faster, for comparisons.
     QuasiStatic,
 }
 

@@ -283,10 +283,9 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "preview")]
         select: evaluate::Selection,
         /// Who grades the executed grasps: the rigid-body engine (rapier: approach, close,
-        /// lift, shake; the quasi-static verdict reported beside it; minutes per grasp on the
-        /// scanned meshes), or the quasi-static friction-cone judge alone (fast; the
-        /// planner's preview model).
-        #[arg(long, value_enum, default_value = "quasi-static")]
+        /// lift, shake; the quasi-static verdict reported beside it; about 1.5 s per grasp),
+        /// or the quasi-static friction-cone judge alone (the planner's preview model).
+        #[arg(long, value_enum, default_value = "engine")]
         grading: evaluate::EvalGrading,
         #[arg(long)]
         json: bool,

@@ -118,7 +118,19 @@ pub struct EngineJudge {
     cycles: u64,
     radius: f64,
     report: Option<EngineReport>,
+    /// The grasp last judged and its outcome: a lift streamed as small moves comes to rest at
+    /// every move, and the robot asks for a judgement each time; the grasp (approach, closing,
+    /// the engine's own 10 cm lift) is the same, so it is judged once.
+    judged: Option<(TrialKey, GraspOutcome)>,
 }
+
+/// What makes a grasp the same grasp for [`EngineJudge`]: joints, preshape, opening, force and
+/// closure at the closing (not the lift's progress).
+type TrialKey = ([f64; DOF], WirePreshape, f64, f64, f64);
+
+/// How far the engine lifts the palm from the grasp, metres (the paper's 10 cm lift), straight
+/// up, whatever the robot's lift streams.
+pub const ENGINE_LIFT: f64 = 0.10;
 
 impl EngineJudge {
     /// A judge grading by `grading`, with `preview` for the stalls and the quasi-static
@@ -147,6 +159,7 @@ impl EngineJudge {
             cycles: 0,
             radius,
             report: None,
+            judged: None,
         })
     }
 
@@ -222,17 +235,9 @@ impl EngineJudge {
     }
 }
 
-impl GraspJudge for EngineJudge {
-    fn contact_closure(
-        &mut self,
-        joints: &[f64; DOF],
-        preshape: WirePreshape,
-        opening: f64,
-    ) -> Option<f64> {
-        self.preview.contact_closure(joints, preshape, opening)
-    }
-
-    fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
+impl EngineJudge {
+    /// Judge `trial` with both judges ([`GraspJudge::judge`] caches the result per grasp).
+    fn judge_once(&mut self, trial: &GraspTrial) -> GraspOutcome {
         let quasi = self.preview.judge(trial);
         if self.grading == Grading::QuasiStaticOnly {
             self.report = None;
@@ -251,9 +256,11 @@ impl GraspJudge for EngineJudge {
                 });
             }
         }
+        // The engine's lift: ENGINE_LIFT straight up from the grasp.
         let lift = self
             .preview
-            .wrist_pose(&trial.lift_joints)
+            .wrist_pose(&trial.grasp_joints)
+            .map(|w| Pose::new(w.r, w.t + DVec3::Z * ENGINE_LIFT))
             .unwrap_or(Pose::IDENTITY);
         let task = GraspTask {
             object: self.object.clone(),
@@ -278,6 +285,35 @@ impl GraspJudge for EngineJudge {
         self.report = Some(report);
         outcome
     }
+}
+
+impl GraspJudge for EngineJudge {
+    fn contact_closure(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape: WirePreshape,
+        opening: f64,
+    ) -> Option<f64> {
+        self.preview.contact_closure(joints, preshape, opening)
+    }
+
+    fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
+        let key: TrialKey = (
+            trial.grasp_joints,
+            trial.preshape,
+            trial.opening,
+            trial.force,
+            trial.closure,
+        );
+        if let Some((k, o)) = &self.judged {
+            if *k == key {
+                return *o;
+            }
+        }
+        let outcome = self.judge_once(trial);
+        self.judged = Some((key, outcome));
+        outcome
+    }
 
     fn observe(&mut self, joints: &[f64; DOF], preshape: WirePreshape, knuckle: f64, opening: f64) {
         self.preview.observe(joints, preshape, knuckle, opening);
@@ -299,6 +335,7 @@ impl GraspJudge for EngineJudge {
     fn released(&mut self) {
         self.preview.released();
         self.samples.clear();
+        self.judged = None;
     }
 }
 
@@ -400,18 +437,19 @@ mod tests {
             "--object-pose",
             "0.6,0,0.05,1,0,0,0",
         ];
+        // The engine grades by default.
         let o = Options::parse(&args(&base)).unwrap();
-        assert_eq!(o.grading, Grading::QuasiStaticOnly);
-        let j = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap();
-        assert_eq!(j.grading(), Grading::QuasiStaticOnly);
-        assert_eq!(j.engine_object().parts.len(), 1);
-        assert!((j.engine_object().pose.t.x - 0.6).abs() < 1e-12);
-        let mut a = base.to_vec();
-        a.extend(["--grading", "engine", "--collision", obj.as_str()]);
-        let o = Options::parse(&args(&a)).unwrap();
         assert_eq!(o.grading, Grading::Engine);
         let j = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap();
         assert_eq!(j.grading(), Grading::Engine);
+        assert_eq!(j.engine_object().parts.len(), 1);
+        assert!((j.engine_object().pose.t.x - 0.6).abs() < 1e-12);
+        let mut a = base.to_vec();
+        a.extend(["--grading", "quasi-static", "--collision", obj.as_str()]);
+        let o = Options::parse(&args(&a)).unwrap();
+        assert_eq!(o.grading, Grading::QuasiStaticOnly);
+        let j = EngineJudge::from_spec(o.object.as_ref().unwrap(), o.grading).unwrap();
+        assert_eq!(j.grading(), Grading::QuasiStaticOnly);
         let e = Options::parse(&args(&["--grading", "fast"])).unwrap_err();
         assert!(e.contains("--grading \"fast\""), "{e}");
         let e = Options::parse(&args(&["--collision", "x.obj"])).unwrap_err();

@@ -65,9 +65,9 @@ Serves the protograsp command layer from a simulated KUKA iiwa 7 + Schunk SDH.
 --listen      TCP address (default 127.0.0.1:0 when no --serial; port 0 picks one).
               Prints `listening on ADDR:PORT` as the first line of stdout.
 --serial      without DEVICE: create a pseudo-terminal and print `serial on /dev/pts/N`.
---grading     who grades a grasp on the object: `quasi-static` (default; the friction-cone
-              judge) or `engine` (the rigid-body engine simulates approach, close, lift,
-              shake, the quasi-static verdict beside it; slow: firmware-sim/PHYSICS.md).
+--grading     who grades a grasp on the object: `engine` (default: the rigid-body engine
+              simulates approach, close, lift, shake, the quasi-static verdict beside it) or
+              `quasi-static` (the friction-cone judge alone; firmware-sim/PHYSICS.md).
 --collision   convex parts of the object for the engine (default: the hull of --object).
 bench --robot time GetState round trips to a robot already listening there (e.g. the
               firmware image in QEMU: scripts/run-firmware) instead of the simulator.";
@@ -91,7 +91,7 @@ impl Options {
             serial: None,
             object: None,
             watchdog_ms: 500,
-            grading: engine::Grading::QuasiStaticOnly,
+            grading: engine::Grading::Engine,
         };
         let (mut mesh, mut pose, mut mass, mut friction) = (None, None, None, None);
         let mut collision = None;
@@ -211,9 +211,9 @@ pub struct Sim {
 
 impl Sim {
     /// A simulator at [`HOME`] with `cfg`, and its 1 kHz control thread. The object, when
-    /// given and loadable, is judged as the command line does by default
-    /// ([`engine::EngineJudge`] with [`engine::Grading::QuasiStaticOnly`]; see
-    /// [`Sim::start_with_judge`] to report loading errors or grade by the engine).
+    /// given and loadable, is judged by the quasi-static judge alone
+    /// ([`engine::EngineJudge`] with [`engine::Grading::QuasiStaticOnly`]: fast, for tests;
+    /// the command line grades by the engine, see [`Sim::start_with_judge`]).
     pub fn start(cfg: Config, object: Option<ObjectSpec>) -> Sim {
         let judge = object
             .as_ref()

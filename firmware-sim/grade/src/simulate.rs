@@ -844,7 +844,8 @@ fn in_palm(sc: &Scene) -> InPalm {
 
 fn angle_between(a: DQuat, b: DQuat) -> f64 {
     let d = a.dot(b).abs().min(1.0);
-    2.0 * d.acos()
+    // libm, not the platform's: the same last bit natively and in wasm.
+    2.0 * libm::acos(d)
 }
 
 /// Grade one grasp by simulating it (crate docs). Errors name what is wrong with the task.
@@ -930,12 +931,11 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
                     } else {
                         (DVec3::Y, tau - p.shake_duration)
                     };
-                    let env = (core::f64::consts::PI * tt / p.shake_duration)
-                        .sin()
-                        .powi(2);
+                    // libm: the same shake natively and in wasm.
+                    let env = libm::sin(core::f64::consts::PI * tt / p.shake_duration).powi(2);
                     let off = p.shake_amplitude
                         * env
-                        * (core::f64::consts::TAU * p.shake_frequency * tt).sin();
+                        * libm::sin(core::f64::consts::TAU * p.shake_frequency * tt);
                     pose.t += axis * off;
                 }
                 pose
@@ -1020,7 +1020,9 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
                 // Tilt: how far the object's up axis turned.
                 let up0 = r0 * DVec3::Z;
                 let up = r * DVec3::Z;
-                m.approach_tilt = m.approach_tilt.max(up0.dot(up).clamp(-1.0, 1.0).acos());
+                m.approach_tilt = m
+                    .approach_tilt
+                    .max(libm::acos(up0.dot(up).clamp(-1.0, 1.0)));
                 m.table_depth = m.table_depth.max(sc.table_depth());
                 let now = sc.touching();
                 // Close the pushes of links no longer touching, open new ones.
