@@ -10,7 +10,7 @@
 
 use crate::robot_cmd::{execute, outcome_name, ExecOptions};
 use firmware_sim::controller::{Config, Controller};
-use firmware_sim::host::engine::{engine_object, EngineJudge, EngineReport, Grading};
+use firmware_sim::host::engine::{EngineJudge, EngineReport, Grading};
 use firmware_sim::host::judge::{GraspReport, JudgeParams, PhysicsJudge};
 use firmware_sim::host::physics::contact::{
     box_name, hand_boxes, hand_joints, open_hand_collision, Collision, Stall, FINGER_NAMES,
@@ -667,7 +667,13 @@ fn run_scene(
         }
         None => None,
     };
-    let object = engine_object(mesh, collision.as_ref(), &pose, s.mass, s.friction);
+    let object = protograsp_grade::ObjectSpec::from_mesh(
+        mesh,
+        collision.as_ref(),
+        &pose,
+        s.mass,
+        s.friction,
+    );
     let judge = EngineJudge::new(
         preview,
         object,
@@ -1503,7 +1509,7 @@ mod tests {
             PhysicsJudge::new(&mesh, &pose, s.mass, s.friction, JudgeParams::default()).unwrap();
         let judge = EngineJudge::new(
             preview,
-            engine_object(&mesh, None, &pose, s.mass, s.friction),
+            protograsp_grade::ObjectSpec::from_mesh(&mesh, None, &pose, s.mass, s.friction),
             protograsp_grade::GradeParams::default(),
             Grading::QuasiStaticOnly,
         )

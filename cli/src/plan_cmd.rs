@@ -14,21 +14,14 @@ use std::path::Path;
 /// ([`protograsp::kinematics::HOME`]), where `grasp` against a fresh simulator starts.
 pub fn start_joints(s: Option<&str>) -> Result<[f64; DOF], Error> {
     let Some(s) = s else {
-        return Ok(protograsp::kinematics::HOME);
+        return protograsp::plan::start_joints(None);
     };
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
         .collect::<Result<_, _>>()
         .map_err(|_| Error::param(format!("--start: expected {DOF} numbers, got {s:?}")))?;
-    let q: [f64; DOF] = v
-        .as_slice()
-        .try_into()
-        .map_err(|_| Error::param(format!("--start: expected {DOF} numbers, got {}", v.len())))?;
-    if q.iter().any(|x| !x.is_finite()) {
-        return Err(Error::param("--start: not finite"));
-    }
-    Ok(q)
+    protograsp::plan::start_joints(Some(&v)).map_err(|e| e.context("--start"))
 }
 
 /// `protograsp plan SNAPSHOT --dict DICT [--camera-pose P] [--seed N] [--start Q] [--json]`.
@@ -69,16 +62,25 @@ pub fn plan(
     let text = if json {
         with_choice(&choice, serde_json::json!({}))?
     } else {
-        let mut t = match (&choice.verdict, &choice.grasp, choice.chosen) {
-            (Verdict::Grasp, Some(g), Some(i)) => format!(
-                "grasp: candidate {i} of {}, prototype #{} ({}), score {:.4}, expected {}\n",
+        // What the robot would be sent: `grasp` and `attempt` execute (GraspChoice::executable).
+        let mut t = match choice.executable() {
+            Ok((g, _)) => format!(
+                "{}: candidate {} of {}, prototype #{} ({}), score {:.4}, expected {}\n",
+                if choice.verdict == Verdict::Attempt {
+                    "attempt"
+                } else {
+                    "grasp"
+                },
+                choice
+                    .chosen
+                    .map_or_else(|| "-".to_string(), |i| i.to_string()),
                 choice.candidates.len(),
                 g.prototype,
                 g.preshape.name(),
                 g.score,
                 choice.expected.map_or("?", outcome_name)
             ),
-            _ => format!("no grasp: {}\n", choice.reasons.join("; ")),
+            Err(e) => format!("{e}\n"),
         };
         for (i, c) in choice.candidates.iter().enumerate() {
             let p = &c.preview;

@@ -12,7 +12,6 @@ use glam::DVec3;
 use protograsp::geometry::Pose;
 use protograsp::kinematics::Sdh;
 use protograsp::wire::{GraspOutcome, Preshape as WirePreshape, DOF};
-use protograsp::TriMesh;
 use protograsp_grade::simulate::NEAR;
 use protograsp_grade::{Grade, GradeParams, GraspTask, Hand, HandSample, ObjectSpec, Outcome};
 use std::sync::Arc;
@@ -82,29 +81,6 @@ pub fn wire_outcome(o: Outcome) -> GraspOutcome {
     }
 }
 
-/// The object for the engine: the convex parts of the collision mesh when given (the shipped
-/// `*_collision.obj` convex decompositions), else the convex hull of the visual mesh; the
-/// centre of mass of the uniform solid bounded by the visual mesh.
-pub fn engine_object(
-    mesh: &TriMesh,
-    collision: Option<&TriMesh>,
-    pose: &Pose,
-    mass: f64,
-    friction: f64,
-) -> ObjectSpec {
-    let parts = match collision.map(protograsp_grade::convex_parts) {
-        Some(p) if !p.is_empty() => p,
-        _ => vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
-    };
-    ObjectSpec {
-        parts,
-        pose: *pose,
-        mass,
-        friction,
-        com: Some(protograsp_grade::object::solid_centroid(mesh)),
-    }
-}
-
 /// The simulator's judge with engine grading: [`PhysicsJudge`] for the finger stalls and the
 /// preview, the rigid-body engine for the grade.
 #[derive(Debug, Clone)]
@@ -118,15 +94,7 @@ pub struct EngineJudge {
     cycles: u64,
     radius: f64,
     report: Option<EngineReport>,
-    /// The grasp last judged and its outcome: a lift streamed as small moves comes to rest at
-    /// every move, and the robot asks for a judgement each time; the grasp (approach, closing,
-    /// the engine's own 10 cm lift) is the same, so it is judged once.
-    judged: Option<(TrialKey, GraspOutcome)>,
 }
-
-/// What makes a grasp the same grasp for [`EngineJudge`]: joints, preshape, opening, force and
-/// closure at the closing (not the lift's progress).
-type TrialKey = ([f64; DOF], WirePreshape, f64, f64, f64);
 
 /// How far the engine lifts the palm from the grasp, metres (the paper's 10 cm lift), straight
 /// up, whatever the robot's lift streams.
@@ -159,7 +127,6 @@ impl EngineJudge {
             cycles: 0,
             radius,
             report: None,
-            judged: None,
         })
     }
 
@@ -182,7 +149,8 @@ impl EngineJudge {
             [spec.pose[3], spec.pose[4], spec.pose[5], spec.pose[6]],
         )
         .map_err(|e| format!("--object-pose: {e}"))?;
-        let object = engine_object(&mesh, collision.as_ref(), &pose, spec.mass, spec.friction);
+        let object =
+            ObjectSpec::from_mesh(&mesh, collision.as_ref(), &pose, spec.mass, spec.friction);
         Self::new(preview, object, GradeParams::default(), grading)
     }
 
@@ -235,9 +203,17 @@ impl EngineJudge {
     }
 }
 
-impl EngineJudge {
-    /// Judge `trial` with both judges ([`GraspJudge::judge`] caches the result per grasp).
-    fn judge_once(&mut self, trial: &GraspTrial) -> GraspOutcome {
+impl GraspJudge for EngineJudge {
+    fn contact_closure(
+        &mut self,
+        joints: &[f64; DOF],
+        preshape: WirePreshape,
+        opening: f64,
+    ) -> Option<f64> {
+        self.preview.contact_closure(joints, preshape, opening)
+    }
+
+    fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
         let quasi = self.preview.judge(trial);
         if self.grading == Grading::QuasiStaticOnly {
             self.report = None;
@@ -285,35 +261,6 @@ impl EngineJudge {
         self.report = Some(report);
         outcome
     }
-}
-
-impl GraspJudge for EngineJudge {
-    fn contact_closure(
-        &mut self,
-        joints: &[f64; DOF],
-        preshape: WirePreshape,
-        opening: f64,
-    ) -> Option<f64> {
-        self.preview.contact_closure(joints, preshape, opening)
-    }
-
-    fn judge(&mut self, trial: &GraspTrial) -> GraspOutcome {
-        let key: TrialKey = (
-            trial.grasp_joints,
-            trial.preshape,
-            trial.opening,
-            trial.force,
-            trial.closure,
-        );
-        if let Some((k, o)) = &self.judged {
-            if *k == key {
-                return *o;
-            }
-        }
-        let outcome = self.judge_once(trial);
-        self.judged = Some((key, outcome));
-        outcome
-    }
 
     fn observe(&mut self, joints: &[f64; DOF], preshape: WirePreshape, knuckle: f64, opening: f64) {
         self.preview.observe(joints, preshape, knuckle, opening);
@@ -335,7 +282,6 @@ impl GraspJudge for EngineJudge {
     fn released(&mut self) {
         self.preview.released();
         self.samples.clear();
-        self.judged = None;
     }
 }
 
@@ -348,6 +294,7 @@ mod tests {
     use glam::{DMat3, DQuat};
     use protograsp::kinematics::sdh::DEFAULT_OPENING;
     use protograsp::kinematics::{Chain, IkOptions, FLANGE_TO_PALM};
+    use protograsp::TriMesh;
 
     fn joints_at(palm: &Pose, near: Option<&[f64]>) -> [f64; DOF] {
         let arm = Chain::iiwa7().unwrap();
@@ -366,7 +313,7 @@ mod tests {
         let pose = Pose::from_translation(DVec3::new(0.6 - 0.0095, 0.0, half.z));
         let mesh = TriMesh::cuboid(half);
         let preview = PhysicsJudge::new(&mesh, &pose, 0.3, 0.6, JudgeParams::default()).unwrap();
-        let object = engine_object(&mesh, None, &pose, 0.3, 0.6);
+        let object = ObjectSpec::from_mesh(&mesh, None, &pose, 0.3, 0.6);
         let judge = EngineJudge::new(preview, object, GradeParams::default(), grading).unwrap();
         let r = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
         let q_pre = joints_at(&Pose::new(r, DVec3::new(0.6, 0.0, 0.44)), None);

@@ -255,8 +255,10 @@ impl<J: GraspJudge> Robot for SimRobot<J> {
                 false,
             ));
         }
-        // A grasp is judged once the arm has moved with the hand closed and come to rest.
-        if let Some((trial, moved)) = self.grasp.as_mut() {
+        // A grasp is judged once: the first time the arm has moved with the hand closed and
+        // come to rest (a lift streamed as small moves comes to rest at every move; the grasp,
+        // and so its outcome, is the same).
+        if let Some((trial, moved)) = self.grasp.as_mut().filter(|_| self.outcome.is_none()) {
             let at_rest = self.q == self.setpoint;
             if self.q != trial.lift_joints {
                 *moved = true;

@@ -16,6 +16,14 @@ pub fn shared_data(sub: &str) -> Option<PathBuf> {
     d.is_dir().then(|| d.canonicalize().unwrap_or(d))
 }
 
+/// The workspace binary `name` (e.g. `protograsp`) built beside the running test's executable
+/// (`cargo test --workspace` builds it), or None when it is not there.
+pub fn workspace_bin(name: &str) -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let p = exe.parent()?.parent()?.join(name);
+    p.exists().then_some(p)
+}
+
 /// Every file below `dir` accepted by `keep`, sorted, recursively.
 pub fn files_below(dir: &Path, keep: &dyn Fn(&Path) -> bool) -> Vec<PathBuf> {
     let mut out = Vec::new();

@@ -199,18 +199,11 @@ fn oblique_accuracy_table() {
     );
 }
 
-/// The binary next to this test's executable (built by `cargo build` / the main job).
-fn bin(name: &str) -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let p = exe.parent()?.parent()?.join(name);
-    p.exists().then_some(p)
-}
-
 /// `protograsp render` (camera frame, no extrinsics) then `protograsp align --json` with and
 /// without `--camera-pose`: the same pose within 2 mm, and the estimated camera reported.
 #[test]
 fn cli_align_on_an_oblique_render_with_and_without_the_camera_pose() {
-    let Some(exe) = bin("protograsp") else {
+    let Some(exe) = protograsp_tests::workspace_bin("protograsp") else {
         eprintln!(
             "skipped: the protograsp binary is not built (cargo build --release -p protograsp-cli)"
         );

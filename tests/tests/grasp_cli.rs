@@ -11,13 +11,6 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-fn bin(name: &str) -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let dir = exe.parent()?.parent()?;
-    let p = dir.join(name);
-    p.exists().then_some(p)
-}
-
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -53,7 +46,10 @@ fn server(sim: &Path, extra: &[&str]) -> (Server, String) {
 
 #[test]
 fn robot_commands_and_a_grasp_over_tcp() {
-    let (Some(cli), Some(sim)) = (bin("protograsp"), bin("firmware-sim")) else {
+    let (Some(cli), Some(sim)) = (
+        protograsp_tests::workspace_bin("protograsp"),
+        protograsp_tests::workspace_bin("firmware-sim"),
+    ) else {
         eprintln!(
             "grasp_cli: protograsp or firmware-sim binary not built next to the tests; skipped"
         );

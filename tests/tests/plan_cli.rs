@@ -13,17 +13,11 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn protograsp() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let p = exe.parent()?.parent()?.join("protograsp");
-    p.exists().then_some(p)
-}
-
 const CAMERA: &str = "--camera-pose=0.15,0.0,0.75,0.199262,-0.67845,0.67845,-0.199262";
 
 #[test]
 fn the_cli_plans_the_mug_as_the_browser_does() {
-    let Some(bin) = protograsp() else {
+    let Some(bin) = protograsp_tests::workspace_bin("protograsp") else {
         eprintln!("skipping: the protograsp binary is not built next to this test");
         return;
     };

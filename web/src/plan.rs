@@ -16,24 +16,6 @@ use wasm_bindgen::prelude::*;
 /// simulator.
 pub const START: [f64; DOF] = protograsp::kinematics::HOME;
 
-fn start_joints(q: Option<Vec<f64>>) -> Result<[f64; DOF], Error> {
-    match q {
-        None => Ok(START),
-        Some(v) => {
-            let a: [f64; DOF] = v.as_slice().try_into().map_err(|_| {
-                Error::param(format!(
-                    "start joints: expected {DOF} numbers, got {}",
-                    v.len()
-                ))
-            })?;
-            if a.iter().any(|x| !x.is_finite()) {
-                return Err(Error::param("start joints: not finite"));
-            }
-            Ok(a)
-        }
-    }
-}
-
 /// The `serde_json` text of the [`protograsp::plan::GraspChoice`] for a snapshot (PCD/PLY
 /// bytes named `name`), a dictionary (JSON or postcard) and a camera pose, with the default
 /// [`PlanOptions`] at `seed`, starting from `start` (default [`START`]).
@@ -60,7 +42,7 @@ pub fn plan_impl(
         &scene,
         &dict,
         &robot,
-        &start_joints(start)?,
+        &protograsp::plan::start_joints(start.as_deref())?,
         &opts,
         progress,
     )

@@ -11,7 +11,10 @@
 //! every finger pressing with at most the commanded grip force.
 
 use super::contact::{close_hand, Closing, ObjectModel};
-use super::statics::{analyse, fixed_normal_load_factor, Contact, Problem, Statics};
+use super::lp::LpError;
+use super::statics::{
+    analyse, analyse_for_outcome, fixed_normal_load_factor, Contact, Problem, Statics,
+};
 use crate::geometry::Pose;
 use crate::grasp::Preshape;
 use crate::kinematics::Sdh;
@@ -184,20 +187,7 @@ impl StaticsJudge {
         force: f64,
         friction: f64,
     ) -> (GraspOutcome, String, Option<Statics>) {
-        let n = closing.fingers_in_contact();
-        if n < 2 {
-            let (o, r) = classify(n, None, &self.params);
-            return (o, r, None);
-        }
-        let contacts = closing.contacts();
-        let p = self.problem(&contacts, force, friction);
-        match analyse(&p) {
-            Ok(s) => {
-                let (o, r) = classify(n, Some(&s), &self.params);
-                (o, r, Some(s))
-            }
-            Err(e) => (GraspOutcome::Failure, format!("statics: {e}"), None),
-        }
+        self.assess_by(closing, force, friction, analyse)
     }
 
     /// The outcome and reason of [`StaticsJudge::assess_with_friction`] and the load factor
@@ -209,6 +199,21 @@ impl StaticsJudge {
         force: f64,
         friction: f64,
     ) -> (GraspOutcome, String, Option<f64>) {
+        let min_squeeze = self.params.min_squeeze;
+        let (o, r, s) = self.assess_by(closing, force, friction, |p| {
+            analyse_for_outcome(p, min_squeeze)
+        });
+        (o, r, s.map(|s| s.lambda_full).filter(|l| !l.is_nan()))
+    }
+
+    /// Classify `closing` with the statics `solve` gives (fewer than two fingers: no statics).
+    fn assess_by(
+        &self,
+        closing: &Closing,
+        force: f64,
+        friction: f64,
+        solve: impl Fn(&Problem<'_>) -> Result<Statics, LpError>,
+    ) -> (GraspOutcome, String, Option<Statics>) {
         let n = closing.fingers_in_contact();
         if n < 2 {
             let (o, r) = classify(n, None, &self.params);
@@ -216,10 +221,10 @@ impl StaticsJudge {
         }
         let contacts = closing.contacts();
         let p = self.problem(&contacts, force, friction);
-        match crate::physics::statics::analyse_for_outcome(&p, self.params.min_squeeze) {
+        match solve(&p) {
             Ok(s) => {
                 let (o, r) = classify(n, Some(&s), &self.params);
-                (o, r, Some(s.lambda_full).filter(|l| !l.is_nan()))
+                (o, r, Some(s))
             }
             Err(e) => (GraspOutcome::Failure, format!("statics: {e}"), None),
         }

@@ -246,6 +246,22 @@ fn finger_sums(e: &[(usize, DVec3, DVec3)], x: &[f64], unit: f64) -> [f64; 3] {
 
 /// Solve the three programs of the module docs.
 pub fn analyse(p: &Problem<'_>) -> Result<Statics, LpError> {
+    solve(p, None)
+}
+
+/// [`analyse`] computed only as far as a classification by squeeze, then `lambda_full`, then
+/// `lambda_force` needs ([`crate::physics::judge::classify`]): the planner's preview runs it
+/// on thousands of closings. `squeeze` is always computed; with `squeeze < min_squeeze` both
+/// load factors are NaN (not computed); with `lambda_full >= 1`, `lambda_force` is NaN (it
+/// is at least `lambda_full`). `squeeze_forces` come from the squeeze program itself (no
+/// balanced-squeeze program). Where a value is computed it equals [`analyse`]'s.
+pub fn analyse_for_outcome(p: &Problem<'_>, min_squeeze: f64) -> Result<Statics, LpError> {
+    solve(p, Some(min_squeeze))
+}
+
+/// Every program ([`analyse`]), or with `lazy = Some(min_squeeze)` only those the
+/// classification needs ([`analyse_for_outcome`]).
+fn solve(p: &Problem<'_>, lazy: Option<f64>) -> Result<Statics, LpError> {
     let e = edges(p);
     if e.is_empty() {
         return Ok(Statics {
@@ -266,51 +282,23 @@ pub fn analyse(p: &Problem<'_>) -> Result<Statics, LpError> {
     let unit = if w > 1e-9 { w } else { fmax };
     let dir = if w > 1e-9 { p.load / w } else { DVec3::ZERO };
     let sq = build(p, &e, DVec3::ZERO, fmax, true, false, None, None).solve()?;
-    let mut touching: Vec<usize> = e.iter().map(|(f, _, _)| *f).collect();
-    touching.sort_unstable();
-    touching.dedup();
-    let fair = build(p, &e, DVec3::ZERO, fmax, true, false, Some(&touching), None).solve()?;
-    let squeeze_forces = if fair.value > 1e-6 {
-        finger_sums(&e, &fair.x, fmax)
-    } else {
-        finger_sums(&e, &sq.x, fmax)
-    };
-    let lambda_full = load_factor(p, &e, dir, unit, true, None)?;
-    let lambda_force = load_factor(p, &e, dir, unit, false, None)?;
-    Ok(Statics {
-        lambda_full,
-        lambda_force,
-        squeeze: sq.value,
-        squeeze_forces,
-    })
-}
-
-/// [`analyse`] computed only as far as a classification by squeeze, then `lambda_full`, then
-/// `lambda_force` needs ([`crate::physics::judge::classify`]): the planner's preview runs it
-/// on thousands of closings. `squeeze` is always computed; with `squeeze < min_squeeze` both
-/// load factors are NaN (not computed); with `lambda_full >= 1`, `lambda_force` is NaN (it
-/// is at least `lambda_full`). `squeeze_forces` come from the squeeze program itself (no
-/// balanced-squeeze program). Where a value is computed it equals [`analyse`]'s.
-pub fn analyse_for_outcome(p: &Problem<'_>, min_squeeze: f64) -> Result<Statics, LpError> {
-    let e = edges(p);
-    if e.is_empty() {
+    let Some(min_squeeze) = lazy else {
+        let mut touching: Vec<usize> = e.iter().map(|(f, _, _)| *f).collect();
+        touching.sort_unstable();
+        touching.dedup();
+        let fair = build(p, &e, DVec3::ZERO, fmax, true, false, Some(&touching), None).solve()?;
+        let squeeze_forces = if fair.value > 1e-6 {
+            finger_sums(&e, &fair.x, fmax)
+        } else {
+            finger_sums(&e, &sq.x, fmax)
+        };
         return Ok(Statics {
-            lambda_full: 0.0,
-            lambda_force: 0.0,
-            squeeze: 0.0,
-            squeeze_forces: [0.0; 3],
+            lambda_full: load_factor(p, &e, dir, unit, true, None)?,
+            lambda_force: load_factor(p, &e, dir, unit, false, None)?,
+            squeeze: sq.value,
+            squeeze_forces,
         });
-    }
-    let w = p.load.length();
-    let fmax = p.finger_force.iter().copied().fold(0.0f64, f64::max);
-    if !(w.is_finite() && fmax.is_finite() && fmax > 0.0) {
-        return Err(LpError::Malformed(format!(
-            "load {w} N and grip force {fmax} N must be finite, force > 0"
-        )));
-    }
-    let unit = if w > 1e-9 { w } else { fmax };
-    let dir = if w > 1e-9 { p.load / w } else { DVec3::ZERO };
-    let sq = build(p, &e, DVec3::ZERO, fmax, true, false, None, None).solve()?;
+    };
     let mut out = Statics {
         lambda_full: f64::NAN,
         lambda_force: f64::NAN,

@@ -97,6 +97,25 @@ pub fn ready_joints(arm: &Chain) -> Result<[f64; DOF]> {
     Ok(out)
 }
 
+/// The joints a plan starts from: `q` checked ([`DOF`] finite numbers), or without it the
+/// simulator's start pose [`crate::kinematics::HOME`] (what a fresh simulator reports, so the
+/// page and `protograsp plan` plan as `protograsp grasp` against it).
+pub fn start_joints(q: Option<&[f64]>) -> Result<[f64; DOF]> {
+    let Some(v) = q else {
+        return Ok(crate::kinematics::HOME);
+    };
+    let a: [f64; DOF] = v.try_into().map_err(|_| {
+        crate::Error::param(format!(
+            "start joints: expected {DOF} numbers, got {}",
+            v.len()
+        ))
+    })?;
+    if a.iter().any(|x| !x.is_finite()) {
+        return Err(crate::Error::param("start joints: not finite"));
+    }
+    Ok(a)
+}
+
 /// Which candidate to execute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -24,6 +24,30 @@ pub struct ObjectSpec {
 }
 
 impl ObjectSpec {
+    /// The object `mesh` at `pose` with its `mass` and `friction`: its convex parts from the
+    /// shipped `collision` decomposition (one hull per connected component, [`convex_parts`])
+    /// when given and not empty, else the hull of the mesh itself; the centre of mass of the
+    /// uniform solid ([`solid_centroid`]). Not validated ([`ObjectSpec::validate`]).
+    pub fn from_mesh(
+        mesh: &TriMesh,
+        collision: Option<&TriMesh>,
+        pose: &Pose,
+        mass: f64,
+        friction: f64,
+    ) -> ObjectSpec {
+        let parts = match collision.map(convex_parts) {
+            Some(p) if !p.is_empty() => p,
+            _ => std::vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
+        };
+        ObjectSpec {
+            parts,
+            pose: *pose,
+            mass,
+            friction,
+            com: Some(solid_centroid(mesh)),
+        }
+    }
+
     /// Check the numbers: positive finite mass, finite non-negative friction, at least one
     /// part of four or more finite points.
     pub fn validate(&self) -> Result<()> {

@@ -22,7 +22,6 @@ pub mod task;
 use protograsp::geometry::Pose;
 use protograsp::kinematics::Chain;
 use protograsp::plan::PlanOptions;
-use protograsp::wire::DOF;
 use protograsp::{Error, ErrorKind, Result};
 use protograsp_grade::{grade, Grade, GradeParams, GraspTask, Hand, Phase};
 use serde::{Deserialize, Serialize};
@@ -46,26 +45,6 @@ pub fn pose_from(v: &[f64], what: &str) -> Result<Pose> {
         ));
     }
     Pose::try_from_parts([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]]).map_err(|e| e.context(what))
-}
-
-/// The arm's joints when the plan started (default: the simulator's start pose,
-/// `protograsp::kinematics::HOME`, which the page plans from).
-pub fn start_joints(q: Option<&[f64]>) -> Result<[f64; DOF]> {
-    match q {
-        None => Ok(protograsp::kinematics::HOME),
-        Some(v) => {
-            let a: [f64; DOF] = v.try_into().map_err(|_| {
-                Error::param(format!(
-                    "start joints: expected {DOF} numbers, got {}",
-                    v.len()
-                ))
-            })?;
-            if a.iter().any(|x| !x.is_finite()) {
-                return Err(Error::param("start joints: not finite"));
-            }
-            Ok(a)
-        }
-    }
 }
 
 /// One drawn instant of a simulation.
@@ -173,7 +152,13 @@ pub fn simulate_mesh_impl(
     let pose = pose_from(pose, "object pose")?;
     let o = object::mesh_object(&m, c.as_ref(), &pose, mass, friction)?;
     let arm = Chain::iiwa7()?;
-    let task = task::grasp_task(&arm, &start_joints(start)?, &exec, o, &Pose::IDENTITY)?;
+    let task = task::grasp_task(
+        &arm,
+        &protograsp::plan::start_joints(start)?,
+        &exec,
+        o,
+        &Pose::IDENTITY,
+    )?;
     let (grade, frames) = run(&task, &Pose::IDENTITY)?;
     Ok(Simulation {
         object: "mesh".into(),
@@ -219,7 +204,13 @@ pub fn simulate_completed_impl(
         .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
         .collect();
     let arm = Chain::iiwa7()?;
-    let task = task::grasp_task(&arm, &start_joints(start)?, &exec, o, &to_table)?;
+    let task = task::grasp_task(
+        &arm,
+        &protograsp::plan::start_joints(start)?,
+        &exec,
+        o,
+        &to_table,
+    )?;
     let (grade, frames) = run(&task, &to_table)?;
     Ok(Simulation {
         object: "completed".into(),

@@ -6,13 +6,12 @@ use protograsp::geometry::Pose;
 use protograsp::plan::preview::{Perceived, Priors};
 use protograsp::snapshot::Scene;
 use protograsp::{Error, ErrorKind, Result, TriMesh};
-use protograsp_grade::object::solid_centroid;
-use protograsp_grade::{convex_parts, ObjectSpec};
+use protograsp_grade::ObjectSpec;
 
 /// The engine's object of a mesh at `pose` (base frame, table `z = 0`): the convex parts of
 /// the collision mesh when given (a shipped `*_collision.obj` convex decomposition), else the
 /// convex hull of the visual mesh; the centre of mass of the uniform solid the visual mesh
-/// bounds. The simulator's rule (`firmware_sim::engine::engine_object`).
+/// bounds ([`ObjectSpec::from_mesh`], the simulator's rule), validated.
 pub fn mesh_object(
     mesh: &TriMesh,
     collision: Option<&TriMesh>,
@@ -20,17 +19,7 @@ pub fn mesh_object(
     mass: f64,
     friction: f64,
 ) -> Result<ObjectSpec> {
-    let parts = match collision.map(convex_parts) {
-        Some(p) if !p.is_empty() => p,
-        _ => vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
-    };
-    let o = ObjectSpec {
-        parts,
-        pose: *pose,
-        mass,
-        friction,
-        com: Some(solid_centroid(mesh)),
-    };
+    let o = ObjectSpec::from_mesh(mesh, collision, pose, mass, friction);
     o.validate()?;
     Ok(o)
 }
