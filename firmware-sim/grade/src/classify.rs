@@ -8,8 +8,15 @@
 //! | failure | a hand link went more than [`TABLE_DEPTH`] into the table on approach |
 //! | failure | the object rose less than [`LIFTED`] of the palm's rise by the end of the hold (not lifted) |
 //! | failure | after the shake, the object is more than [`DROPPED`] from where the palm held it, or rose less than [`LIFTED`] of the palm's rise (dropped) |
-//! | loose | during the lift or the hold, the object moved more than [`LOOSE_SHIFT`] or turned more than [`LOOSE_TURN`] relative to the palm |
+//! | loose | as the object left the table (until the palm rose [`crate::simulate::CARRY_RISE`]), it moved more than [`SETTLE_SHIFT`] or turned more than [`SETTLE_TURN`] relative to the palm |
+//! | loose | once carried, during the lift or the hold, the object moved more than [`LOOSE_SHIFT`] or turned more than [`LOOSE_TURN`] relative to the palm |
 //! | firm | otherwise |
+//!
+//! The load transfer has its own, wider bound: while the object still rests on the table the
+//! fingers' friction presses it down (they slide down its sides as they curl in), and as the
+//! hand rises that static friction reverses, which takes a few millimetres of pad shear on a
+//! real hand (a few millimetres of slip in the engine) without the object slipping away.
+//! Dropped is measured from where the hand carried it.
 //!
 //! Motion in the shake that does not drop the object is reported ([`crate::Slip`]) but does
 //! not make a grasp loose: the paper's criterion is the lift. The thresholds are those of the
@@ -30,6 +37,12 @@ pub const LIFTED: f64 = 0.5;
 /// Distance from the held position after the shake beyond which the object was dropped,
 /// metres.
 pub const DROPPED: f64 = 0.03;
+/// Motion relative to the palm during the load transfer beyond which the grasp is loose,
+/// metres (twice [`LOOSE_SHIFT`]).
+pub const SETTLE_SHIFT: f64 = 0.01;
+/// Rotation relative to the palm during the load transfer beyond which the grasp is loose,
+/// radians (10 degrees).
+pub const SETTLE_TURN: f64 = 10.0 * core::f64::consts::PI / 180.0;
 /// Motion relative to the palm during the lift and hold beyond which the grasp is loose,
 /// metres.
 pub const LOOSE_SHIFT: f64 = 0.005;
@@ -73,7 +86,15 @@ pub struct Measures {
     pub palm_rise: f64,
     /// The object's rise over the same time, metres.
     pub object_rise: f64,
-    /// Largest motion of the object relative to the palm during the lift and hold, metres.
+    /// Largest motion of the object relative to the palm from the end of the squeeze until it
+    /// is carried (the load transfer), metres.
+    #[serde(default)]
+    pub settle_shift: f64,
+    /// Largest rotation relative to the palm over the same time, radians.
+    #[serde(default)]
+    pub settle_turn: f64,
+    /// Largest motion of the object relative to the palm during the lift and hold, from where
+    /// it was carried, metres.
     pub lift_shift: f64,
     /// Largest rotation relative to the palm during the lift and hold, radians.
     pub lift_turn: f64,
@@ -138,6 +159,16 @@ pub fn classify(m: &Measures) -> (Outcome, String) {
             ),
         );
     }
+    if m.settle_shift > SETTLE_SHIFT || m.settle_turn > SETTLE_TURN {
+        return (
+            Loose,
+            format!(
+                "slid in the hand as it left the table: {:.1} mm, {:.1} deg",
+                1000.0 * m.settle_shift,
+                m.settle_turn.to_degrees()
+            ),
+        );
+    }
     if m.lift_shift > LOOSE_SHIFT || m.lift_turn > LOOSE_TURN {
         return (
             Loose,
@@ -151,9 +182,11 @@ pub fn classify(m: &Measures) -> (Outcome, String) {
     (
         Firm,
         format!(
-            "held: {:.1} mm, {:.1} deg in the hand during the lift ({:.1} mm, {:.1} deg in the shake)",
+            "held: {:.1} mm, {:.1} deg in the hand during the lift ({:.1} mm, {:.1} deg as it left the table, {:.1} mm, {:.1} deg in the shake)",
             1000.0 * m.lift_shift,
             m.lift_turn.to_degrees(),
+            1000.0 * m.settle_shift,
+            m.settle_turn.to_degrees(),
             1000.0 * m.shake_shift,
             m.shake_turn.to_degrees()
         ),
@@ -183,6 +216,16 @@ mod tests {
             ..held()
         };
         assert_eq!(classify(&m).0, Outcome::Loose);
+        let m = Measures {
+            settle_shift: 0.008,
+            ..held()
+        };
+        assert_eq!(classify(&m).0, Outcome::Firm);
+        let m = Measures {
+            settle_turn: 0.3,
+            ..held()
+        };
+        assert!(classify(&m).1.starts_with("slid in the hand"));
         let m = Measures {
             shake_shift: 0.02,
             ..held()

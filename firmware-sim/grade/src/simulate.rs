@@ -22,10 +22,11 @@
 //!   distal pad: proximal `F` x [`PROXIMAL_LEVER`], distal `F` x [`DISTAL_LEVER`] (both capped
 //!   at the URDF effort), twice that for the thumb in the parallel preshape, where it opposes
 //!   both fingers (the forces balance instead of the thumb being pushed open). A joint limit
-//!   at the closed pose stops an empty finger. At the end of the closing ramp every finger is
-//!   held where it stalled (the SDH's geared drives do not backdrive): a stiff servo
-//!   ([`HOLD_STIFFNESS`]) pressing with [`HOLD_PRELOAD`] of its torque limit and yielding
-//!   beyond the limit, as the quasi-static judge's position-held fingers. Hand links
+//!   at the closed pose stops an empty finger. A stalled finger keeps pressing at its torque
+//!   limit through the lift (the SDH's grasp is a position command to the closed pose under a
+//!   current limit): a finger held where it stalled, as in the first version, let go as soon
+//!   as the palm rose and the pads slid along a surface that recedes by a fraction of a
+//!   millimetre (PHYSICS.md). Hand links
 //!   collide with the object and the table, not with each other (the parallel preshape's
 //!   fingers interleave with the thumb when they close on nothing).
 //!
@@ -71,12 +72,20 @@ pub const DISTAL_LEVER: f64 = 0.0343;
 /// reach the object's bounding sphere or the table (the quasi-static judge's 0.17 m plus a
 /// margin), metres: the approach is simulated from the first sample this near.
 pub const NEAR: f64 = 0.2;
-/// Joint error at which a held (stalled) finger's motor reaches its torque limit, radians: a
-/// stiff hold.
-pub const HOLD_STIFFNESS: f64 = 0.005;
-/// Fraction of the torque limit a held finger keeps pressing with (the rest resists
-/// disturbances before the finger yields).
-pub const HOLD_PRELOAD: f64 = 0.8;
+/// How far ahead of a closed finger's most-closed proximal angle its motor aims, radians: the
+/// finger presses with its grip torque there, and pushed open by this much it resists with
+/// [`BACKDRIVE`] times that torque.
+pub const HOLD_LEAD: f64 = 0.01;
+/// Torque it takes to push a closed finger open, in units of the torque it closes with: the
+/// SDH's geared drives are not free to backdrive (gear friction; an efficiency of about 1/2
+/// doubles the torque needed from the output side). Without it the parallel preshape's thumb
+/// (twice a finger's torque) and two fingers balance in every position, and a held object
+/// drifts along the closing direction as it is lifted (a centred box moved 9 mm, 9 degrees).
+pub const BACKDRIVE: f64 = 2.0;
+/// Rise of the palm from the grasp after which the object is carried by the hand (its weight
+/// moved from the table to the fingers, the lift's acceleration over): the in-hand motion
+/// before it is the load transfer (`Measures::settle_shift`), after it the lift's, metres.
+pub const CARRY_RISE: f64 = 0.02;
 /// Relative speed of the object in the palm frame above which it is slipping, m/s.
 pub const SLIP_SPEED: f64 = 0.01;
 /// Relative turning rate above which it is slipping, rad/s (10 degrees per second).
@@ -860,6 +869,10 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
     let tau_p = (task.force * PROXIMAL_LEVER).min(hand_effort(hand, Role::Proximal(0), &sc));
     let tau_d = (task.force * DISTAL_LEVER).min(hand_effort(hand, Role::Distal(0), &sc));
     let efforts: Vec<f64> = sc.joints.iter().map(|(_, _, n)| hand.effort(n)).collect();
+    // Most-closed proximal angle of each finger since the end of the closing ramp.
+    let mut ratchet = [f64::NEG_INFINITY; 3];
+    // Distal angle of each finger at the end of the closing ramp.
+    let mut distal_hold: [Option<f64>; 3] = [None; 3];
 
     let mut t = -p.settle;
     let mut steps = 0usize;
@@ -872,14 +885,15 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
     let mut slips = Vec::new();
     let mut slip: Option<(Phase, f64, InPalm)> = None;
     let mut prev_rel: Option<InPalm> = None;
+    // In-palm pose at the end of the squeeze, and once the object is carried (CARRY_RISE).
     let mut ref_rel: Option<InPalm> = None;
+    let mut carry_rel: Option<InPalm> = None;
     let mut obj0: Option<(DVec3, DQuat)> = None;
     let mut grasp_palm_z = grasp.palm.t.z;
     let mut grasp_obj_z = 0.0;
     let mut fingers_on_object = 0;
     let mut palm_on_object = false;
     let mut closure = 0.0;
-    let mut held: Option<([f64; 3], [f64; 3])> = None;
 
     let close_time = 1.0 / p.closing_speed + p.squeeze;
     let lift_d = (task.lift.t - grasp.palm.t).length();
@@ -964,31 +978,34 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
                 Role::Knuckle => motor(role, hand.knuckle_value(&name, knuckle), effort, 0.05),
                 Role::Proximal(_) if !closing => motor(role, -opening, effort, 0.05),
                 Role::Distal(_) if !closing => motor(role, opening, effort, 0.05),
-                Role::Proximal(f) | Role::Distal(f) if s_ramp >= 1.0 => {
-                    // Stalled: held where the ramp left it (the SDH's geared drives do not
-                    // backdrive), pressing with HOLD_PRELOAD of the torque limit.
-                    let lim = if matches!(role, Role::Proximal(_)) {
-                        tau_p
-                    } else {
-                        tau_d
-                    } * balance(task.preshape, role);
-                    let hold = *held.get_or_insert((prox_angle, dist_angle));
-                    let (q, pre) = if matches!(role, Role::Proximal(_)) {
-                        (hold.0[f], HOLD_PRELOAD)
-                    } else {
-                        (hold.1[f], 0.0)
-                    };
-                    let m = motor(role, 0.0, lim, HOLD_STIFFNESS);
-                    Motor {
-                        target: q + pre * HOLD_STIFFNESS,
-                        ..m
-                    }
+                Role::Proximal(f) if s_ramp >= 1.0 => {
+                    // Closed: pressing at the grip torque, following a surface that recedes
+                    // (the most-closed angle reached is the reference), and yielding to a
+                    // push only at BACKDRIVE times that torque (the drive train's friction).
+                    let lim = tau_p * balance(task.preshape, role);
+                    let q_r = ratchet[f].max(prox_angle[f]);
+                    ratchet[f] = q_r;
+                    motor(
+                        role,
+                        q_r + HOLD_LEAD,
+                        BACKDRIVE * lim,
+                        BACKDRIVE * HOLD_LEAD,
+                    )
                 }
                 Role::Proximal(_) => {
                     // Along the closing line at the closing speed, torque limited: a finger
                     // that touches the object stalls and presses at its limit.
                     let target = closing_flexion(task.preshape, opening, s_ramp).0;
                     motor(role, target, tau_p * balance(task.preshape, role), 0.05)
+                }
+                Role::Distal(f) if s_ramp >= 1.0 => {
+                    // Closed: the distal joint stays where the closing left it, yielding to a
+                    // push only at BACKDRIVE times its torque. (Left to follow the proximal's
+                    // progress, the two joints walked the pads down the sides of a held box,
+                    // 1 cm during a lift, the object carried along.)
+                    let lim = tau_d * balance(task.preshape, role);
+                    let q = *distal_hold[f].get_or_insert(dist_angle[f]);
+                    motor(role, q, BACKDRIVE * lim, BACKDRIVE * HOLD_LEAD)
                 }
                 Role::Distal(f) => {
                     // The finger's own progress on the closing line.
@@ -1095,16 +1112,23 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
             if tn + 1e-9 >= next_measure {
                 next_measure += MEASURE_PERIOD;
                 let rel = in_palm(&sc);
-                let shift = (rel.com - r0.com).length();
-                let turn = angle_between(rel.rot, r0.rot);
-                match phase {
-                    Phase::Lift | Phase::Hold => {
-                        m.lift_shift = m.lift_shift.max(shift);
-                        m.lift_turn = m.lift_turn.max(turn);
+                let carried = sc.palm_pose().t.z - grasp_palm_z >= CARRY_RISE
+                    || !matches!(phase, Phase::Lift);
+                if carried && carry_rel.is_none() {
+                    carry_rel = Some(rel);
+                }
+                match (phase, carry_rel) {
+                    (_, None) => {
+                        m.settle_shift = m.settle_shift.max((rel.com - r0.com).length());
+                        m.settle_turn = m.settle_turn.max(angle_between(rel.rot, r0.rot));
                     }
-                    _ => {
-                        m.shake_shift = m.shake_shift.max(shift);
-                        m.shake_turn = m.shake_turn.max(turn);
+                    (Phase::Lift | Phase::Hold, Some(c)) => {
+                        m.lift_shift = m.lift_shift.max((rel.com - c.com).length());
+                        m.lift_turn = m.lift_turn.max(angle_between(rel.rot, c.rot));
+                    }
+                    (_, Some(c)) => {
+                        m.shake_shift = m.shake_shift.max((rel.com - c.com).length());
+                        m.shake_turn = m.shake_turn.max(angle_between(rel.rot, c.rot));
                     }
                 }
                 if let Some(pr) = prev_rel {
@@ -1157,7 +1181,7 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
         m.palm_rise = sc.palm_pose().t.z - grasp_palm_z;
         m.object_rise = sc.object_com().z - grasp_obj_z;
     }
-    if let Some(r0) = ref_rel {
+    if let Some(r0) = carry_rel.or(ref_rel) {
         let rel = in_palm(&sc);
         m.final_shift = (rel.com - r0.com).length();
     }
