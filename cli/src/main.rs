@@ -208,6 +208,10 @@ enum Cmd {
         /// The arm's joints when planning, q1,...,q7 radians (default: the simulator's start pose).
         #[arg(long, allow_hyphen_values = true)]
         start: Option<String>,
+        /// The object to grasp when the snapshot shows several: a point x,y,z on or near it
+        /// in the robot base frame, metres (the nearest segmented object is the target).
+        #[arg(long, allow_hyphen_values = true)]
+        target: Option<String>,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -665,6 +669,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             camera_pose,
             seed,
             start,
+            target,
             json,
             quiet,
         } => plan_cmd::plan(
@@ -673,6 +678,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             camera_pose.as_deref(),
             seed,
             start.as_deref(),
+            target.as_deref(),
             json,
             quiet,
             &mut std::io::stdout(),

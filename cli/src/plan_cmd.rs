@@ -3,7 +3,7 @@
 //! under `"choice"` and the browser's `planGrasp` returns for the same files, camera pose, seed
 //! and start joints.
 
-use crate::robot_cmd::{outcome_name, plan_options, with_choice, ExecOptions};
+use crate::robot_cmd::{outcome_name, parse_point, plan_options, with_choice, ExecOptions};
 use protograsp::plan::{Selection, Verdict};
 use protograsp::wire::DOF;
 use protograsp::{Error, ErrorKind};
@@ -24,7 +24,8 @@ pub fn start_joints(s: Option<&str>) -> Result<[f64; DOF], Error> {
     protograsp::plan::start_joints(Some(&v)).map_err(|e| e.context("--start"))
 }
 
-/// `protograsp plan SNAPSHOT --dict DICT [--camera-pose P] [--seed N] [--start Q] [--json]`.
+/// `protograsp plan SNAPSHOT --dict DICT [--camera-pose P] [--seed N] [--start Q] [--target X]
+/// [--json]`. `target`: a point `x,y,z` near the object to grasp (as `grasp --target`).
 #[allow(clippy::too_many_arguments)]
 pub fn plan(
     snapshot: &Path,
@@ -32,11 +33,13 @@ pub fn plan(
     camera_pose: Option<&str>,
     seed: u64,
     start: Option<&str>,
+    target: Option<&str>,
     json: bool,
     quiet: bool,
     out: &mut dyn Write,
 ) -> Result<(), Error> {
     let start = start_joints(start)?;
+    let target = target.map(parse_point).transpose()?;
     let cloud = protograsp::io::read_cloud_file(snapshot)?;
     let text = std::fs::read_to_string(dict)
         .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", dict.display())))?;
@@ -54,7 +57,10 @@ pub fn plan(
         &dict,
         &robot,
         &start,
-        &plan_options(&ExecOptions::default(), seed, Selection::Preview),
+        &protograsp::plan::PlanOptions {
+            target,
+            ..plan_options(&ExecOptions::default(), seed, Selection::Preview)
+        },
         &bar,
     )
     .map_err(|e| e.context(snapshot.display()))?;

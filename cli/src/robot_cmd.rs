@@ -841,8 +841,8 @@ pub fn grasp(a: &GraspArgs<'_>, out: &mut dyn Write) -> Result<(), Error> {
     writeln!(out, "{text}").map_err(|e| Error::new(ErrorKind::Io, e.to_string()))
 }
 
-/// A point `x,y,z` (metres) of `--target`.
-fn parse_point(s: &str) -> Result<[f64; 3], Error> {
+/// A point `x,y,z` (metres) of `--target` (`grasp` and `plan`).
+pub fn parse_point(s: &str) -> Result<[f64; 3], Error> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())

@@ -315,6 +315,7 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
         Some(MUG_CAMERA.to_vec()),
         0,
         None,
+        None,
         &Silent,
     )
     .unwrap();
@@ -335,7 +336,29 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
         path.display()
     );
     // Wrong start joints are refused with a message.
-    let e = crate::plan::plan_impl(MUG, "mug.pcd", DICT, None, 0, Some(vec![0.0; 6]), &Silent)
-        .unwrap_err();
+    let e = crate::plan::plan_impl(
+        MUG,
+        "mug.pcd",
+        DICT,
+        None,
+        0,
+        Some(vec![0.0; 6]),
+        None,
+        &Silent,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("start joints"), "{e}");
+    // So is a target that is not a point.
+    let e = crate::plan::plan_impl(
+        MUG,
+        "mug.pcd",
+        DICT,
+        None,
+        0,
+        None,
+        Some(vec![0.6, 0.0]),
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("target: expected 3 numbers"), "{e}");
 }

@@ -110,15 +110,17 @@ fn json_arg(args: &JsValue, k: &str) -> Result<String, Error> {
 
 /// `[x, y, z, qw, qx, qy, qz]` or null.
 fn pose_arg(args: &JsValue, k: &str) -> Result<Option<Vec<f64>>, Error> {
+    numbers_arg(args, k, "7 numbers x y z qw qx qy qz")
+}
+
+/// An array (or `Float64Array`) of numbers, or null; `what` says what is expected, for the
+/// message (the callee checks the count).
+fn numbers_arg(args: &JsValue, k: &str, what: &str) -> Result<Option<Vec<f64>>, Error> {
     let v = get(args, k);
     if v.is_undefined() || v.is_null() {
         return Ok(None);
     }
-    let bad = || {
-        Error::param(format!(
-            "argument {k:?}: expected 7 numbers x y z qw qx qy qz"
-        ))
-    };
+    let bad = || Error::param(format!("argument {k:?}: expected {what}"));
     let a: Array = if Array::is_array(&v) {
         v.unchecked_into()
     } else if v.is_instance_of::<js_sys::Float64Array>() {
@@ -276,6 +278,7 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
                 pose_arg(args, "cameraPose")?,
                 uint(args, "seed")?,
                 pose_arg(args, "start")?,
+                numbers_arg(args, "target", "3 numbers x y z")?,
                 progress,
             )?;
             let o = Object::new();

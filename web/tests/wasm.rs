@@ -147,6 +147,7 @@ fn plan_in_the_browser_equals_the_native_plan() {
         0,
         None,
         None,
+        None,
     )
     .unwrap();
     assert!(json == native, "browser plan differs from the native one");

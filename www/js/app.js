@@ -7,12 +7,14 @@
 //
 // URL parameters: cloud=URL, dict=URL, fit=1 (fit once both are loaded), plan=1 (then plan:
 // the grasp the robot executes, with its motion), simulate=1 (then simulate it), view=review|
-// dictionary|teach, seed=N, camera=x,y,z,qw,qx,qy,qz; object=URL (the true mesh of a rendered
+// dictionary|teach, seed=N, camera=x,y,z,qw,qx,qy,qz, target=x,y,z (the object to grasp when
+// the snapshot shows several: a point near it, base frame; as `protograsp plan --target`;
+// also picked in the panel or by ctrl/alt + click on the cloud); object=URL (the true mesh of a rendered
 // snapshot, for the simulation), object_pose=x,y,z,qw,qx,qy,qz, object_collision=URL (its
 // convex decomposition), object_mass=kg, object_friction=mu. document.body.dataset.state is
 // idle, loading, fitting, simulating, done or error; window.protograsp.lastResult is the last
-// fit result, with `plan` (the choice), `planJson` (its exact text) and `simulation` (the
-// grade) once planned and simulated.
+// fit result, with `plan` (the choice), `planJson` (its exact text), `target` (the point it was
+// planned for, or null) and `simulation` (the grade) once planned and simulated.
 
 import init, * as wasm from '../pkg/protograsp_web.js';
 import { Viewer, heightColors, boxLines, aabbBox, axes, ramp } from './gl.js';
@@ -147,6 +149,7 @@ const robot = new Robot(viewer);
 const about = JSON.parse(wasm.about());
 app.about = about;
 const LABELS = JSON.parse(wasm.sceneLabels());
+viewer.onPick = (x, y) => pickTarget(x, y);
 
 // Views keep their own camera.
 const cams = {};
@@ -175,7 +178,7 @@ for (const c of document.querySelectorAll('[data-layer]')) c.onchange = reapplyT
 
 function legend() {
   const t = {
-    review: 'cloud: file colours or height · <span style="color:#e07b00">■</span> fitted prototype · wire: finger and palm boxes · drag: orbit · right drag: pan · wheel: zoom',
+    review: 'cloud: file colours or height · <span style="color:#e07b00">■</span> fitted prototype · wire: finger and palm boxes · <span style="color:#d91a80">✚</span> target · drag: orbit · right drag: pan · wheel: zoom · ctrl/alt + click: pick the object to grasp',
     dictionary: 'prototype points (part frame) · axes: part frame and grasp (wrist) frame · wire: finger and palm boxes',
     teach: '<span style="color:#d62728">■</span> small <span style="color:#ff7f0e">■</span> medium <span style="color:#1f77b4">■</span> large ROI and the candidates they cut',
   };
@@ -224,11 +227,92 @@ function describeLoaded() {
   } else if (review.sceneError) parts.push(`<span class="bad">scene: ${esc(review.sceneError)}</span>`);
   if (d) parts.push(`<b>${esc(d.name)}</b>: ${d.summary.prototypes.length} prototypes, ${d.summary.candidates.length} candidates`);
   $('loaded').innerHTML = parts.join('<br>');
+  listTargets();
   $('fit').disabled = $('plan').disabled = !(c && d && about.fit);
   if (!about.fit) $('fit').title = 'this build of the core has no fit_snapshot yet';
 }
 
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
+
+/// The target point of the plan (`#target`: x y z, base frame), or null for any object.
+function targetPoint() {
+  const t = $('target').value.trim();
+  if (!t) return null;
+  const v = t.split(/[\s,]+/).map(Number);
+  if (v.length !== 3 || !v.every(Number.isFinite)) throw new Error('target: expected 3 numbers x y z (base frame, metres)');
+  return v;
+}
+
+const fmtPoint = (p) => p.map((v) => Number(v.toFixed(4))).join(' ');
+
+/// The segmented objects of the prepared snapshot as choices of the target (their centroids).
+function listTargets() {
+  const sel = $('target-object'), objs = review.scene?.view?.objects || [];
+  const want = objs.map((o, k) => `${k}:${fmtPoint(o.centroid)}`).join('|');
+  if (sel.dataset.objects !== want) {
+    sel.dataset.objects = want;
+    while (sel.options.length > 1) sel.remove(1);
+    objs.forEach((o, k) => {
+      const opt = document.createElement('option');
+      opt.value = fmtPoint(o.centroid);
+      opt.textContent = `object ${k}: ${o.points} points at ${o.centroid.map((v) => v.toFixed(2)).join(', ')} m`;
+      sel.appendChild(opt);
+    });
+  }
+  syncTarget();
+}
+
+/// The object nearest the target point (as the planner picks it: the segmented object
+/// nearest the point), shown in the select, and a marker at the point.
+function syncTarget() {
+  let p = null;
+  try { p = targetPoint(); } catch { /* shown when planning */ }
+  const objs = review.scene?.view?.objects || [];
+  let k = -1;
+  if (p && objs.length) {
+    let best = Infinity;
+    objs.forEach((o, i) => { const d = Math.hypot(o.centroid[0] - p[0], o.centroid[1] - p[1], o.centroid[2] - p[2]); if (d < best) { best = d; k = i; } });
+  }
+  $('target-object').selectedIndex = k + 1;
+  const key = p ? p.join() : '';
+  if (key === syncTarget.drawn) return;
+  syncTarget.drawn = key;
+  viewer.clear('review/target');
+  if (p) {
+    const s = 0.03, line = [];
+    for (let a = 0; a < 3; a++) {
+      const lo = p.slice(), hi = p.slice();
+      lo[a] -= s; hi[a] += s;
+      line.push(...lo, ...hi);
+    }
+    viewer.set('review/target', 'lines', { positions: new Float32Array(line), color: [0.85, 0.1, 0.5] });
+  }
+}
+
+$('target-object').onchange = (e) => { $('target').value = e.target.value; syncTarget(); };
+$('target').oninput = () => syncTarget();
+
+/// Ctrl/alt + click on the view: the target is the nearest point of a segmented object drawn
+/// within 12 pixels of the click (the front one among the close ones).
+function pickTarget(x, y) {
+  const sc = review.scene;
+  if (view !== 'review' || !sc?.points || !sc?.labels) return;
+  let best = null;
+  for (let i = 0; i < sc.labels.length; i++) {
+    if (sc.labels[i] < LABELS.object0) continue;
+    const p = [sc.points[3 * i], sc.points[3 * i + 1], sc.points[3 * i + 2]];
+    const s = viewer.project(p);
+    if (!s) continue;
+    const d = Math.hypot(s[0] - x, s[1] - y);
+    if (d > 12) continue;
+    const key = Math.round(d / 4) * 1e3 + s[2];
+    if (!best || key < best.key) best = { key, p };
+  }
+  if (!best) { status('no segmented object under the pointer'); return; }
+  $('target').value = fmtPoint(best.p);
+  syncTarget();
+  status(`target: ${$('target-object').selectedOptions[0]?.textContent || fmtPoint(best.p)}`);
+}
 
 function cameraPose() {
   const t = $('camera-pose').value.trim();
@@ -485,10 +569,11 @@ function showChoice(c) {
 
 async function runPlan() {
   if (!review.cloud || !review.dict) throw new Error('open a snapshot and a dictionary first');
+  const target = targetPoint();
   const t = performance.now();
   const r = await worker.call('plan', {
     bytes: review.cloud.bytes, name: review.cloud.name, dict: review.dict.bytes,
-    cameraPose: cameraPose(), seed: Number($('seed').value) || 0, start: robot.info.home,
+    cameraPose: cameraPose(), seed: Number($('seed').value) || 0, start: robot.info.home, target,
   }, showProgress);
   showProgress(null);
   app.timings.plan = Number(((performance.now() - t) / 1000).toFixed(3));
@@ -496,7 +581,7 @@ async function runPlan() {
   plan.choice = r.choice;
   plan.json = r.choiceJson;
   plan.sim = null;
-  app.lastResult = { ...(review.result || {}), plan: r.choice, planJson: r.choiceJson, simulation: null };
+  app.lastResult = { ...(review.result || {}), plan: r.choice, planJson: r.choiceJson, target, simulation: null };
   showChoice(r.choice);
   showExecution(null);
   if (r.choice.grasp) frameGrasp(r.choice.grasp.wrist_pose);
@@ -1014,6 +1099,7 @@ async function start() {
   const q = new URLSearchParams(location.search);
   if (q.get('seed')) $('seed').value = q.get('seed');
   if (q.get('camera')) $('camera-pose').value = q.get('camera').replace(/,/g, ' ');
+  if (q.get('target')) $('target').value = q.get('target').replace(/,/g, ' ');
   legend();
   status('loading robot meshes');
   await robot.preload();

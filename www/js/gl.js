@@ -1,6 +1,7 @@
 // WebGL2 viewer: point clouds, shaded meshes and line sets, each with a model matrix, seen by
 // an orbit camera (z up). Left drag orbits, right drag (or shift + left) pans, the wheel zooms,
-// double click frames everything.
+// double click frames everything; ctrl or alt + click calls `onPick(x, y)` (CSS pixels in the
+// canvas; `project` maps a world point there).
 
 import { identity, lookAt, multiply, perspective, poseMatrix, quatToRows } from './math.js';
 
@@ -180,6 +181,7 @@ export class Viewer {
     this.dirty = true;
     this.frames = 0;
     this.onFirstFrame = null;
+    this.onPick = null;
     this._mouse(canvas);
     new ResizeObserver(() => this.redraw()).observe(canvas);
     const tick = () => {
@@ -304,8 +306,7 @@ export class Viewer {
     gl.depthFunc(gl.LEQUAL);
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
-    const near = Math.max(0.001, this.distance / 200);
-    const vp = multiply(perspective(0.8, w / h, near, this.distance * 50 + 10), lookAt(this.eye(), this.target, [0, 0, 1]));
+    const vp = this.viewProjection(w / h);
     const sorted = [...this.layers.values()].filter((l) => l.visible).sort((a, b) => (b.alpha >= 1) - (a.alpha >= 1));
     for (const l of sorted) {
       const prog = l.kind === 'mesh' ? this.mesh : this.points;
@@ -328,6 +329,23 @@ export class Viewer {
     if (this.frames === 1 && this.onFirstFrame) this.onFirstFrame();
   }
 
+  viewProjection(aspect) {
+    const near = Math.max(0.001, this.distance / 200);
+    return multiply(perspective(0.8, aspect, near, this.distance * 50 + 10), lookAt(this.eye(), this.target, [0, 0, 1]));
+  }
+
+  /// Where world point `p` appears: [x, y] in CSS pixels of the canvas and its clip depth w,
+  /// or null behind the camera.
+  project(p) {
+    const c = this.canvas, w = c.clientWidth || 1, h = c.clientHeight || 1;
+    const m = this.viewProjection(w / h);
+    const x = m[0] * p[0] + m[4] * p[1] + m[8] * p[2] + m[12];
+    const y = m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13];
+    const ww = m[3] * p[0] + m[7] * p[1] + m[11] * p[2] + m[15];
+    if (ww <= 0) return null;
+    return [(x / ww + 1) * 0.5 * w, (1 - y / ww) * 0.5 * h, ww];
+  }
+
   /// Fraction of pixels that differ from the background (renders first).
   coverage() {
     this.render();
@@ -346,6 +364,12 @@ export class Viewer {
     let last = null, mode = null;
     c.addEventListener('contextmenu', (e) => e.preventDefault());
     c.addEventListener('pointerdown', (e) => {
+      if ((e.ctrlKey || e.altKey) && e.button === 0 && this.onPick) {
+        const r = c.getBoundingClientRect();
+        this.onPick(e.clientX - r.left, e.clientY - r.top);
+        e.preventDefault();
+        return;
+      }
       last = [e.clientX, e.clientY];
       mode = e.button === 2 || e.shiftKey ? 'pan' : 'orbit';
       c.setPointerCapture(e.pointerId);
