@@ -4,7 +4,10 @@
 //!
 //! ```sh
 //! cargo run --release -p protograsp-grade --example regrade -- DUMP \
-//!     [--only SCENE] [--set table_friction=0 --set solver_iterations=4] [--trace]
+//!     [--only SCENE] [--set table_friction=0 --set solver_iterations=4] [--force N] [--trace]
+//!
+//! `--force N` grades every task at a grip force of N newtons instead of the recorded one (the
+//! same motion: what a stronger or weaker grip alone changes).
 //! ```
 use protograsp_grade::{grade, GradeParams, GraspTask, Hand};
 use std::process::ExitCode;
@@ -25,9 +28,14 @@ fn run() -> Result<(), String> {
     let mut only: Vec<String> = Vec::new();
     let mut sets: Vec<(String, f64)> = Vec::new();
     let mut trace = false;
+    let mut force: Option<f64> = None;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--trace" => trace = true,
+            "--force" => {
+                let v = args.next().ok_or("--force needs newtons")?;
+                force = Some(v.parse().map_err(|e| format!("--force: {e}"))?);
+            }
             "--only" => only.push(args.next().ok_or("--only needs a scene name")?),
             "--set" => {
                 let kv = args.next().ok_or("--set needs key=value")?;
@@ -52,8 +60,11 @@ fn run() -> Result<(), String> {
         if !only.is_empty() && !only.iter().any(|o| o == scene) {
             continue;
         }
-        let task: GraspTask =
+        let mut task: GraspTask =
             serde_json::from_value(x["task"].clone()).map_err(|e| format!("{scene}: task: {e}"))?;
+        if let Some(f) = force {
+            task.force = f;
+        }
         let mut pv = serde_json::to_value(
             serde_json::from_value::<GradeParams>(x["params"].clone()).unwrap_or_default(),
         )

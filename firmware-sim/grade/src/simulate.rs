@@ -22,11 +22,16 @@
 //!   distal pad: proximal `F` x [`PROXIMAL_LEVER`], distal `F` x [`DISTAL_LEVER`] (both capped
 //!   at the URDF effort), twice that for the thumb in the parallel preshape, where it opposes
 //!   both fingers (the forces balance instead of the thumb being pushed open). A joint limit
-//!   at the closed pose stops an empty finger. A stalled finger keeps pressing at its torque
-//!   limit through the lift (the SDH's grasp is a position command to the closed pose under a
-//!   current limit): a finger held where it stalled, as in the first version, let go as soon
-//!   as the palm rose and the pads slid along a surface that recedes by a fraction of a
-//!   millimetre (PHYSICS.md). Hand links
+//!   at the closed pose stops an empty finger. After the closing ramp a finger keeps
+//!   pressing through the lift (the SDH's grasp is a position command to the closed pose under
+//!   a current limit): the proximal joint aims [`HOLD_LEAD`] beyond the most-closed angle it
+//!   has reached (a ratchet: it follows a surface that recedes, it does not spring back) with
+//!   its grip torque, the distal joint stays at its angle at the end of the ramp, and both
+//!   yield to a push only at [`BACKDRIVE`] times their torque. A finger held where it stalled,
+//!   as in the first version, let go as soon as the palm rose (pad forces fell from 19 N to
+//!   1-3 N within 60 ms: the pads slid along a surface that recedes by a fraction of a
+//!   millimetre); a distal joint that also pressed let a centred box sag 9.8 mm during the lift,
+//!   the fingers walking down its sides (PHYSICS.md). Hand links
 //!   collide with the object and the table, not with each other (the parallel preshape's
 //!   fingers interleave with the thumb when they close on nothing).
 //!
