@@ -378,6 +378,8 @@ fn cause_of(outcome: GraspOutcome, reason: &str) -> String {
         "dropped in the shake"
     } else if r.starts_with("moved in the hand") {
         "object moves in the hand during the lift"
+    } else if r.starts_with("slid in the hand as it left the table") {
+        "object slides in the hand as it leaves the table"
     } else if outcome == GraspOutcome::Firm {
         "firm"
     } else {
@@ -1394,6 +1396,81 @@ pub fn command(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every outcome the engine's classification can give has a cause of its own in the
+    /// summary (a new rule once fell through to "execution error").
+    #[test]
+    fn every_engine_verdict_has_its_cause() {
+        use protograsp_grade::classify::{classify, Measures};
+        let held = Measures {
+            palm_rise: 0.1,
+            object_rise: 0.099,
+            final_palm_rise: 0.1,
+            final_rise: 0.099,
+            ..Measures::default()
+        };
+        let cases = [
+            (held, "firm"),
+            (
+                Measures {
+                    approach_shift: 0.05,
+                    ..held
+                },
+                "pushed or knocked over on approach",
+            ),
+            (
+                Measures {
+                    approach_tilt: 1.0,
+                    ..held
+                },
+                "pushed or knocked over on approach",
+            ),
+            (
+                Measures {
+                    table_depth: 0.01,
+                    ..held
+                },
+                "collision with the table on approach",
+            ),
+            (
+                Measures {
+                    object_rise: 0.0,
+                    ..held
+                },
+                "not lifted",
+            ),
+            (
+                Measures {
+                    final_shift: 0.1,
+                    ..held
+                },
+                "dropped in the shake",
+            ),
+            (
+                Measures {
+                    settle_shift: 0.02,
+                    ..held
+                },
+                "object slides in the hand as it leaves the table",
+            ),
+            (
+                Measures {
+                    lift_shift: 0.008,
+                    ..held
+                },
+                "object moves in the hand during the lift",
+            ),
+        ];
+        for (m, want) in cases {
+            let (outcome, reason) = classify(&m);
+            let o = match outcome {
+                protograsp_grade::Outcome::Firm => GraspOutcome::Firm,
+                protograsp_grade::Outcome::Loose => GraspOutcome::Loose,
+                _ => GraspOutcome::Failure,
+            };
+            assert_eq!(cause_of(o, &reason), want, "{reason}");
+        }
+    }
 
     /// A link that decodes and keeps every request the host writes before passing it on.
     struct Recorder {

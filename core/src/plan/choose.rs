@@ -91,8 +91,11 @@ pub fn opened_dictionary(
 /// ([`opened_dictionary`]) and choose among those too (only those on object `target` when
 /// given). The wide fit finds poses around objects larger than the training objects, where the standard fingers would go through the visible surface; it is the
 /// fallback, not the rule, because the demonstrations were made at the standard opening.
-/// Returns every preview (the standard ones first, then the wide fit's when it ran), the index
-/// of the one to execute, and how many of the previews are the standard fit's.
+/// When the wide fit holds nothing either, the dictionary is fitted once more at the standard
+/// opening with another seed ([`RETRY_SEED`]) and twice the chains ([`retry_search`]).
+/// Returns every preview (the standard ones first, then the wide fit's and the retry's when
+/// they ran), the index of the one to execute, how many of the previews are the standard fit's
+/// and how many the wide fit's.
 #[allow(clippy::too_many_arguments)]
 pub fn choose_or_widen(
     robot: &Robot,
@@ -106,7 +109,7 @@ pub fn choose_or_widen(
     search: &Search,
     target: Option<usize>,
     progress: &dyn crate::progress::Progress,
-) -> Result<(Vec<Preview>, Option<usize>, usize), Error> {
+) -> Result<(Vec<Preview>, Option<usize>, usize, usize), Error> {
     let pv = Previewer::new(robot, scene, check, priors)?;
     let (mut previews, pick) = pv.choose(plans, start, exec);
     let n = previews.len();
@@ -114,7 +117,7 @@ pub fn choose_or_widen(
         i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
     };
     if holds(&previews, pick) {
-        return Ok((previews, pick, n));
+        return Ok((previews, pick, n, 0));
     }
     let view = match target {
         Some(k) => crate::fit::SnapshotView::of_object(scene, k),
@@ -134,16 +137,49 @@ pub fn choose_or_widen(
         .collect();
     let (more, wide_pick) = pv.choose(&wide_plans, start, exec);
     // The wide candidates are reported either way; they are chosen only when one holds.
-    if holds(&more, wide_pick) {
-        previews.extend(more);
-        return Ok((previews, wide_pick.map(|i| n + i), n));
+    let n_wide = more.len();
+    previews.extend(more);
+    if holds(&previews[n..], wide_pick) {
+        return Ok((previews, wide_pick.map(|i| n + i), n, n_wide));
+    }
+    // Still nothing: search again at the standard opening with another seed and twice the
+    // chains (a different draw of starting poses finds parts the first missed; on the dev
+    // scenes a third of the grasps came here, BENCHMARKS.md).
+    let retry = crate::fit::fit(
+        dict,
+        &view,
+        &robot.arm,
+        &candidate_params(exec.seed ^ RETRY_SEED, &retry_search(search)),
+        progress,
+    )?;
+    let retry_plans: Vec<GraspPlan> = retry
+        .plans()?
+        .into_iter()
+        .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
+        .collect();
+    let (again, retry_pick) = pv.choose(&retry_plans, start, exec);
+    let m = previews.len();
+    previews.extend(again);
+    if holds(&previews[m..], retry_pick) {
+        return Ok((previews, retry_pick.map(|i| m + i), n, n_wide));
     }
     // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
     // least friction of the surface, found now (it costs a statics run per friction step).
     pv.fill_friction_needed(&mut previews, exec.force);
     let pick = self::pick(&previews);
-    previews.extend(more);
-    Ok((previews, pick, n))
+    Ok((previews, pick, n, n_wide))
+}
+
+/// Mixed into the seed of the retry fit of [`choose_or_widen`] (any constant: it only has to
+/// differ from the first fit's).
+pub const RETRY_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// The search of the retry fit: twice the chains of `search`, the same steps.
+pub fn retry_search(search: &Search) -> Search {
+    Search {
+        chains: search.chains * 2,
+        ..*search
+    }
 }
 
 /// What to execute after [`choose_or_widen`]: the picked preview's plan with its hand joints at

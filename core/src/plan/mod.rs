@@ -169,8 +169,8 @@ pub enum Verdict {
     /// (or was selected by [`Selection::BestScore`]).
     Grasp,
     /// No candidate previews as holding, but the best bet's motion, approach and arm are
-    /// clear of everything the camera saw: it fails only in the statics on the perceived
-    /// object, whose back and mass are guesses (on the dev scenes such grasps held more often
+    /// clear of everything the camera saw and at least two fingers close on the perceived
+    /// object: it fails only in the statics on the perceived object, whose back and mass are guesses (on the dev scenes such grasps held more often
     /// than not, BENCHMARKS.md). Executed; [`GraspChoice::reasons`] say what the preview
     /// expects.
     Attempt,
@@ -187,6 +187,9 @@ pub enum FitKind {
     Standard,
     /// The refit with the fingers at [`choose::WIDE_OPENING`].
     Wide,
+    /// The second search at the standard opening when neither fit held
+    /// ([`choose::retry_search`]).
+    Retry,
 }
 
 /// One candidate the planner considered, and its verdict.
@@ -247,8 +250,8 @@ impl GraspChoice {
 
 /// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
 /// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
-/// preview the candidates and choose one ([`choose_or_widen`], refitting wider when none
-/// holds), and return it with its motion ([`plan_motion`]; every command within
+/// preview the candidates and choose one ([`choose_or_widen`], refitting wider, then once more
+/// with another seed, when none holds), and return it with its motion ([`plan_motion`]; every command within
 /// `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring plan is executed
 /// without a preview.
 pub fn plan(
@@ -331,7 +334,7 @@ pub fn plan(
         return Ok(out);
     }
     let check = path_check(scene)?;
-    let (previews, pick, standard) = choose_or_widen(
+    let (previews, pick, standard, wide) = choose_or_widen(
         robot,
         dict,
         scene,
@@ -377,8 +380,10 @@ pub fn plan(
         .map(|(i, preview)| Candidate {
             fit: if i < standard {
                 FitKind::Standard
-            } else {
+            } else if i < standard + wide {
                 FitKind::Wide
+            } else {
+                FitKind::Retry
             },
             preview,
         })

@@ -44,7 +44,8 @@
 //! When none of them previews as holding, [`super::choose::choose_or_widen`] fits the dictionary again with
 //! its fingers at [`super::choose::WIDE_OPENING`] (the fit then keeps those wider fingers out of the
 //! snapshot, which finds poses around a large object that the standard fingers would go
-//! through) and chooses among those candidates the same way.
+//! through) and chooses among those candidates the same way; when those fail too, it searches
+//! once more at the standard opening with another seed and twice the chains.
 
 use super::motion::{plan_motion, MotionOptions, MotionPlan, SceneCheck};
 use super::Robot;
@@ -221,7 +222,9 @@ pub struct Preview {
     /// sets it with the preshape.
     pub opening: f64,
     /// Whether the preview got as far as closing the fingers (motion, approach and arm
-    /// clear): only such failures are asked for the friction they would need.
+    /// clear) with at least two of them on the perceived object: only such failures are asked
+    /// for the friction they would need, and only such a best bet is an attempt
+    /// ([`super::Verdict::Attempt`]).
     #[serde(skip)]
     pub(crate) closed: bool,
 }
@@ -454,6 +457,13 @@ impl<'a> Previewer<'a> {
         // when no candidate holds ([`Previewer::fill_friction_needed`]).
         let friction_needed = (outcome != GraspOutcome::Failure).then_some(prior);
         let unseen = self.unseen(&open, &to_table.inverse().mul_pose(&wrist));
+        // At the planned pose at least two fingers on the perceived object: otherwise the
+        // grasp cannot hold whatever the surface's friction or the object's back (on the dev
+        // scenes none of the eight such attempts held in the engine, BENCHMARKS.md).
+        let on_object = closings
+            .made
+            .first()
+            .is_some_and(|c| c.fingers_in_contact() >= 2);
         Preview {
             plan: plan.clone(),
             outcome,
@@ -463,7 +473,7 @@ impl<'a> Previewer<'a> {
             unseen,
             friction_needed,
             opening: exec.opening,
-            closed: true,
+            closed: on_object,
         }
     }
 }
