@@ -288,11 +288,14 @@ def main():
     ap.add_argument("--limit", type=int, help="only the first N grasps")
     ap.add_argument("--scene-only", action="store_true", help="only each scene's own mass and friction")
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
+    ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms after the closing starts")
+    ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
     ap.add_argument("--statics", action="store_true",
                     help="check the quasi-static judge's statics (the dump's `grasps`) instead of replaying the executed grasps")
     a = ap.parse_args()
-    global MODE
+    global MODE, TRACE
     MODE = a.fingers
+    TRACE = a.trace
     d = json.load(open(a.dump))
     if not a.statics:
         return main_replay(a, d)
@@ -374,6 +377,7 @@ def main():
 #   > 5 mm or turned > 5 deg relative to the palm during lift and hold: loose; else firm).
 
 SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
+TRACE = False
 R_DT = 1.0 / 1000.0
 R_SETTLE = 0.2
 R_MAX_WAIT = 0.1
@@ -389,6 +393,11 @@ R_TABLE_MU = 0.5
 PROX_LEVER = 0.0865 + 0.0343
 DIST_LEVER = 0.0343
 HOLD_PRELOAD = 0.8
+DIST_PRELOAD = 0.0
+HOLD_DAMPING = 0.0
+HOLD_STIFFNESS = 0.01
+PROX_INERTIA = 2e-3
+DIST_INERTIA = 2e-4
 PALM_MASS = 1000.0
 CLOSED_DISTAL = {"parallel": math.radians(25.0), "cylindric": math.radians(20.0)}
 FINGERS = [("sdh_finger_12_joint", "sdh_finger_13_joint"),
@@ -539,7 +548,7 @@ def replay(x, urdf):
     for j in range(p.getNumJoints(hand)):
         info = p.getJointInfo(hand, j)
         names[info[1].decode()] = j
-        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0)
+        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
     p.changeDynamics(hand, -1, lateralFriction=1.0, restitution=0.0)
     for n in KNUCKLES:
         p.resetJointState(hand, names[n], knuckle0)
@@ -568,6 +577,7 @@ def replay(x, urdf):
              shake_shift=0.0, shake_turn=0.0)
     obj0 = None
     ref = None
+    held = None
     t = -R_SETTLE
     g = 9.81
 
@@ -617,22 +627,40 @@ def replay(x, urdf):
             p.setJointMotorControl2(hand, names[n], p.POSITION_CONTROL, targetPosition=k_now, force=100.0)
         closing = tn > t_close
         s_ramp = min(max((tn - t_close) * R_CLOSING_SPEED, 0.0), 1.0)
+        if s_ramp >= 1.0 and held is None:
+            # End of the closing ramp: every finger is held where it stalled (explicit
+            # torque from here on; the implicit velocity motors off).
+            held = []
+            for f, (prox, dist) in enumerate(FINGERS):
+                held.append((p.getJointState(hand, names[prox])[0], p.getJointState(hand, names[dist])[0]))
+                for n in (prox, dist):
+                    p.setJointMotorControl2(hand, names[n], p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
         for f, (prox, dist) in enumerate(FINGERS):
             bal = 2.0 if (preshape == "parallel" and f == 2) else 1.0
             if not closing:
                 p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL, targetPosition=-o_now, force=100.0)
                 p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL, targetPosition=o_now, force=100.0)
                 continue
+            if held is not None:
+                for n, q_h, lim, pre, inertia in ((prox, held[f][0], tau_p * bal, HOLD_PRELOAD, PROX_INERTIA),
+                                                  (dist, held[f][1], tau_d * bal, DIST_PRELOAD, DIST_INERTIA)):
+                    stiff = lim / HOLD_STIFFNESS
+                    damp = HOLD_DAMPING * 2.0 * math.sqrt(stiff * inertia)
+                    q_j, w_j = p.getJointState(hand, names[n])[:2]
+                    tau = stiff * (q_h + pre * HOLD_STIFFNESS - q_j) - damp * w_j
+                    p.setJointMotorControl2(hand, names[n], p.TORQUE_CONTROL, force=max(-lim, min(lim, tau)))
+                continue
             q_p = p.getJointState(hand, names[prox])[0]
             span = 0.0 + op
             s_f = min(max((q_p + op) / span, 0.0), 1.0) if span > 1e-6 else s_ramp
-            pre = HOLD_PRELOAD if s_ramp >= 1.0 else 1.0
             p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL,
-                                    targetPosition=-op + s_ramp * op, force=pre * tau_p * bal)
+                                    targetPosition=-op + s_ramp * op, force=tau_p * bal)
             p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL,
-                                    targetPosition=op + s_f * (closed_d - op), force=pre * tau_d * bal)
+                                    targetPosition=op + s_f * (closed_d - op), force=tau_d * bal)
         p.stepSimulation()
         t = tn
+        if TRACE and int(round(tn / R_DT)) % 20 == 0 and tn > t_close:
+            trace_line(tn - t_lift, hand, obj, table, names, rel)
         c, q = p.getBasePositionAndOrientation(obj)
         c = np.array(c)
         if obj0 is None and tn >= 0.0:
@@ -670,6 +698,24 @@ def replay(x, urdf):
     return classify_engine(m), m
 
 
+def trace_line(t, hand, obj, table, names, rel):
+    """One diagnostic line (--trace): the object in the palm frame, per hand link the normal
+    and friction force from the object, the net force of hand and table on it, the joints."""
+    rc, _ = rel()
+    cf = {}
+    fv = np.zeros(3)
+    for cp in p.getContactPoints(obj, hand):
+        a = cf.setdefault(cp[4], [0.0, 0.0])
+        a[0] += cp[9]
+        a[1] += math.hypot(cp[10], cp[12])
+        fv += cp[9] * np.array(cp[7]) + cp[10] * np.array(cp[11]) + cp[12] * np.array(cp[13])
+    ft = sum((cp[9] * np.array(cp[7]) for cp in p.getContactPoints(obj, table)), np.zeros(3))
+    js = [p.getJointState(hand, names[n])[0] for f in FINGERS for n in f]
+    print("  t-lift %6.3f  in palm (mm) %s  contacts (N, F) %s  hand on obj %s  table %s  joints (deg) %s" % (
+        t, np.round(rc * 1000, 1), {k: [round(v[0], 1), round(v[1], 1)] for k, v in sorted(cf.items())},
+        np.round(fv, 1), np.round(ft, 1), np.round(np.degrees(js), 1)))
+
+
 def classify_engine(m):
     """The rules of firmware-sim/grade/src/classify.rs (same thresholds)."""
     if m["approach_shift"] > 0.02 or m["approach_tilt"] > math.radians(15.0):
@@ -692,6 +738,8 @@ def main_replay(a, d):
     urdf = sdh_urdf(repo)
     p.connect(p.DIRECT)
     executed = d.get("executed") or []
+    if a.only:
+        executed = [x for x in executed if a.only in x["scene"]]
     if a.limit:
         executed = executed[: a.limit]
     if not executed:

@@ -1,77 +1,14 @@
 //! The engine's grades on scenes whose outcome is known from first principles.
 
-use glam::{DMat3, DQuat, DVec3};
-use protograsp::geometry::Pose;
-use protograsp::kinematics::sdh::{Preshape, DEFAULT_OPENING};
-use protograsp_grade::{grade, GradeParams, GraspTask, Hand, HandSample, ObjectSpec, Outcome};
+mod synthetic;
 
-/// The hand pointing straight down, palm frame at (x, y, h), fingers closing along world x
-/// (thumb at -x).
-fn down(x: f64, y: f64, h: f64) -> Pose {
-    let r = DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z);
-    Pose::new(DQuat::from_mat3(&r), DVec3::new(x, y, h))
-}
-
-fn cuboid(half: DVec3) -> Vec<Vec<[f64; 3]>> {
-    let mut p = Vec::new();
-    for sx in [-1.0, 1.0] {
-        for sy in [-1.0, 1.0] {
-            for sz in [-1.0, 1.0] {
-                p.push([sx * half.x, sy * half.y, sz * half.z]);
-            }
-        }
-    }
-    vec![p]
-}
-
-/// A box standing on the table with its centre at (x, y).
-fn box_at(half: DVec3, x: f64, y: f64, mass: f64, mu: f64) -> ObjectSpec {
-    ObjectSpec {
-        parts: cuboid(half),
-        pose: Pose::from_translation(DVec3::new(x, y, half.z)),
-        mass,
-        friction: mu,
-        com: None,
-    }
-}
-
-/// Straight-line approach from `from` to `to` in `secs`, sampled every 10 ms.
-fn line(from: Pose, to: Pose, secs: f64) -> Vec<HandSample> {
-    let n = (secs / 0.01).round() as usize;
-    (0..=n)
-        .map(|k| {
-            let u = k as f64 / n as f64;
-            HandSample {
-                t: u * secs,
-                palm: Pose::new(from.r.slerp(to.r, u), from.t.lerp(to.t, u)),
-                knuckle: 0.0,
-                opening: DEFAULT_OPENING,
-            }
-        })
-        .collect()
-}
-
-/// Descend 16 cm onto the grasp pose, close with 10 N, lift 10 cm.
-fn task(object: ObjectSpec, at: Pose) -> GraspTask {
-    let above = Pose::new(at.r, at.t + DVec3::Z * 0.16);
-    GraspTask {
-        object,
-        approach: line(above, at, 1.0),
-        preshape: Preshape::Parallel,
-        lift: Pose::new(at.r, at.t + DVec3::Z * 0.1),
-        force: 10.0,
-    }
-}
-
-/// The thumb and finger pads meet at hand x = -0.0095 (world x = 0.6 - 0.0095 for this
-/// orientation, thumb on the -x side).
-const PADS_X: f64 = 0.6 - 0.0095;
-const BOX: DVec3 = DVec3::new(0.025, 0.03, 0.05);
+use protograsp_grade::{grade, GradeParams, Hand, Outcome};
+use synthetic::{box_at, down, task, BOX, PADS_X};
 
 #[test]
 fn a_box_squeezed_at_its_centre_is_firm() {
     let hand = Hand::sdh().unwrap();
-    let t = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.6), down(0.6, 0.0, 0.28));
+    let t = synthetic::box_centre();
     let g = grade(&hand, &t, &GradeParams::default()).unwrap();
     assert_eq!(g.outcome, Outcome::Firm, "{} {:?}", g.reason, g.measures);
     assert_eq!(g.fingers_on_object, 3, "{g:?}");
@@ -91,7 +28,7 @@ fn a_box_squeezed_at_its_centre_is_firm() {
     );
     assert!(g.trace.len() > 100);
     // Frictionless pads cannot lift it.
-    let t0 = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.0), down(0.6, 0.0, 0.28));
+    let t0 = synthetic::box_frictionless();
     let g0 = grade(&hand, &t0, &GradeParams::default()).unwrap();
     assert_eq!(g0.outcome, Outcome::Failure, "{}", g0.reason);
     assert!(g0.reason.starts_with("not lifted"), "{}", g0.reason);
@@ -101,8 +38,7 @@ fn a_box_squeezed_at_its_centre_is_firm() {
 fn a_bar_held_at_one_end_turns() {
     let hand = Hand::sdh().unwrap();
     // A 30 cm bar lying along y, held 12 cm from its centre of mass.
-    let half = DVec3::new(0.025, 0.15, 0.05);
-    let t = task(box_at(half, PADS_X, 0.12, 0.6, 0.5), down(0.6, 0.0, 0.28));
+    let t = synthetic::bar_end();
     let g = grade(&hand, &t, &GradeParams::default()).unwrap();
     assert_ne!(g.outcome, Outcome::Firm, "{} {:?}", g.reason, g.measures);
     assert!(
@@ -112,7 +48,7 @@ fn a_bar_held_at_one_end_turns() {
     );
     assert!(!g.slips.is_empty(), "{g:?}");
     // Held at its centre instead, the same bar is firm.
-    let c = task(box_at(half, PADS_X, 0.0, 0.6, 0.5), down(0.6, 0.0, 0.28));
+    let c = synthetic::bar_centre();
     let gc = grade(&hand, &c, &GradeParams::default()).unwrap();
     assert_eq!(gc.outcome, Outcome::Firm, "{} {:?}", gc.reason, gc.measures);
 }
@@ -120,13 +56,9 @@ fn a_bar_held_at_one_end_turns() {
 #[test]
 fn a_hand_sweeping_through_the_object_pushes_it() {
     let hand = Hand::sdh().unwrap();
-    // The open hand sweeps sideways (along y) at grasp height through the box.
-    let at = down(0.6, 0.0, 0.28);
-    let from = down(0.6, -0.3, 0.28);
-    // 14 cm across the closing axis: it does not fit between the open fingers.
-    let wide = DVec3::new(0.07, 0.03, 0.05);
-    let mut t = task(box_at(wide, PADS_X, -0.15, 0.3, 0.6), at);
-    t.approach = line(from, at, 1.5);
+    // The open hand sweeps sideways (along y) at grasp height through a box 14 cm across the
+    // closing axis: it does not fit between the open fingers.
+    let t = synthetic::wide_sweep();
     let g = grade(&hand, &t, &GradeParams::default()).unwrap();
     assert_eq!(g.outcome, Outcome::Failure, "{}", g.reason);
     assert!(
@@ -173,7 +105,7 @@ fn the_same_task_gives_the_same_grade_on_one_and_two_threads() {
 #[test]
 fn bad_tasks_are_refused_with_a_reason() {
     let hand = Hand::sdh().unwrap();
-    let good = task(box_at(BOX, PADS_X, 0.0, 0.3, 0.6), down(0.6, 0.0, 0.28));
+    let good = synthetic::box_centre();
     let p = GradeParams::default();
     let mut t = good.clone();
     t.object.mass = 0.0;
