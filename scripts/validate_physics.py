@@ -290,12 +290,19 @@ def main():
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
     ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms after the closing starts")
     ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a replay constant (sensitivity runs), e.g. R_DT=0.0005 HOLD_STIFFNESS=0.005")
     ap.add_argument("--statics", action="store_true",
                     help="check the quasi-static judge's statics (the dump's `grasps`) instead of replaying the executed grasps")
     a = ap.parse_args()
     global MODE, TRACE
     MODE = a.fingers
     TRACE = a.trace
+    for kv in a.set:
+        k, _, val = kv.partition("=")
+        if k not in globals() or not k.isupper():
+            sys.exit("--set: no constant %s" % k)
+        globals()[k] = type(globals()[k])(float(val))
     d = json.load(open(a.dump))
     if not a.statics:
         return main_replay(a, d)
@@ -379,6 +386,7 @@ def main():
 SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
 TRACE = False
 R_DT = 1.0 / 1000.0
+R_SOLVER_ITERATIONS = 50
 R_SETTLE = 0.2
 R_MAX_WAIT = 0.1
 R_NEAR = 0.2
@@ -420,6 +428,10 @@ def sdh_urdf(repo):
     text = open(os.path.join(repo, SDH_URDF)).read()
     text = text.replace("package://schunk_description/", os.path.join(repo, "data/robots/schunk-sdh") + "/")
     text = re.sub(r'<link name="world"\s*/>', "", text)
+    # The frame-only links get a negligible inertial (pybullet would give them 1 kg).
+    for frame in ("sdh_grasp_link", "sdh_tip_link"):
+        text = text.replace('<link name="%s"/>' % frame, '<link name="%s"><inertial><mass value="1e-4"/>'
+                            '<inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/></inertial></link>' % frame)
     text = re.sub(r'<joint name="sdh_palm_joint".*?</joint>', "", text, flags=re.S)
     text = re.sub(r'(<link name="sdh_palm_link">\s*<inertial>).*?(</inertial>)',
                   r'\1<mass value="%g"/><origin xyz="0 0 0"/><inertia ixx="10" ixy="0" ixz="0" iyy="10" iyz="0" izz="10"/>\2' % PALM_MASS,
@@ -519,7 +531,7 @@ def replay(x, urdf):
     p.resetSimulation()
     p.setGravity(0, 0, -9.81)
     p.setTimeStep(R_DT)
-    p.setPhysicsEngineParameter(numSolverIterations=50)
+    p.setPhysicsEngineParameter(numSolverIterations=R_SOLVER_ITERATIONS)
     mu = o["friction"]
     table_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[3, 3, 0.05])
     table = p.createMultiBody(0, table_col, basePosition=[0, 0, -0.05])
@@ -768,6 +780,14 @@ def main_replay(a, d):
     print("            " + " ".join("%8s" % c for c in classes))
     for j in classes:
         print("  %-9s " % j + " ".join("%8d" % conf[j][q] for q in classes))
+    truth = [(r, x["truth"]) for r, x in zip(runs, executed) if x.get("truth")]
+    if truth:
+        def fits(out, t):
+            return out == t or (t == "not_firm" and out != "firm")
+        print("closed-form truth (%d cases): pybullet %d, rapier %d agree" % (
+            len(truth), sum(fits(r["pybullet"], t) for r, t in truth), sum(fits(r["rapier"], t) for r, t in truth)))
+        for r, t in truth:
+            r["truth"] = t
     if a.json:
         json.dump({"runs": runs, "agreement": exact / n, "success_agreement": succ / n, "confusion": conf}, open(a.json, "w"), indent=1)
 
