@@ -519,6 +519,54 @@ def sample_at(s, t):
     return pos, slerp(qa, qb, u), a["knuckle"] + u * (b["knuckle"] - a["knuckle"]), a["opening"] + u * (b["opening"] - a["opening"])
 
 
+def object_inertia(parts, mass, com=None):
+    """Centre of mass, principal moments and principal-axes quaternion (xyzw) of the object's
+    convex parts at uniform density, object frame (parts summed, as rapier sums them). The
+    task's centre of mass replaces the parts' when given (the inertia is then taken about it,
+    parallel axis theorem)."""
+    from scipy.spatial import ConvexHull
+    vol = 0.0
+    first = np.zeros(3)
+    second = np.zeros((3, 3))  # integral of x x^T over the solid
+    for part in parts:
+        pts = np.array(part, float)
+        h = ConvexHull(pts)
+        c0 = pts[h.vertices].mean(axis=0)
+        for tri in h.simplices:
+            a, b, c = pts[tri[0]] - c0, pts[tri[1]] - c0, pts[tri[2]] - c0
+            v = abs(np.dot(a, np.cross(b, c))) / 6.0
+            # Tetrahedron (c0, a, b, c): centroid and second moment (exact).
+            cen = c0 + (a + b + c) / 4.0
+            m2 = (np.outer(a, a) + np.outer(b, b) + np.outer(c, c) + np.outer(a + b + c, a + b + c)) / 20.0
+            second += v * (m2 + np.outer(c0, cen) + np.outer(cen, c0) - np.outer(c0, c0))
+            first += v * cen
+            vol += v
+    pc = first / vol
+    c = np.array(com, float) if com is not None else pc
+    rho = mass / vol
+    s2 = rho * second - mass * (np.outer(c, pc) + np.outer(pc, c)) + mass * np.outer(c, c)
+    tensor = np.trace(s2) * np.eye(3) - s2
+    w, vecs = np.linalg.eigh(tensor)
+    if np.linalg.det(vecs) < 0:
+        vecs[:, 2] = -vecs[:, 2]
+    r = vecs
+    # Rotation matrix to quaternion (xyzw).
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
+        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
+        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
+        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
+    return list(c), [max(float(x), 1e-9) for x in w], q
+
+
 def quat_angle(qa, qb):
     d = abs(float(np.dot(qa, qb)))
     return 2.0 * math.acos(min(d, 1.0))
@@ -536,20 +584,24 @@ def replay(x, urdf):
     table_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[3, 3, 0.05])
     table = p.createMultiBody(0, table_col, basePosition=[0, 0, -0.05])
     p.changeDynamics(table, -1, lateralFriction=(min(R_TABLE_MU, mu) / mu) if mu > 0 else 0.0)
-    com = o.get("com") or [0.0, 0.0, 0.0]
     opos, oq = pose_of(o["pose"])
+    com, inertia_diag, inertia_q = object_inertia(o["parts"], o["mass"], o.get("com"))
     # One convex hull per part: the first the base (object frame, inertial frame at the
-    # centre of mass, nearly all the mass), the others rigidly attached links.
+    # centre of mass and the principal axes of the parts' inertia, all but 1e-4 of the mass
+    # per other part), the others rigidly attached links with their sliver of the mass at the
+    # centre of mass.
     hulls = [p.createCollisionShape(p.GEOM_MESH, vertices=part) for part in o["parts"]]
     k = len(hulls) - 1
-    link_m = 1e-3 * o["mass"]
+    link_m = 1e-4 * o["mass"]
+    base_m = o["mass"] - k * link_m
     obj = p.createMultiBody(
-        baseMass=o["mass"] - k * link_m, baseCollisionShapeIndex=hulls[0], basePosition=opos,
-        baseOrientation=oq, baseInertialFramePosition=com,
+        baseMass=base_m, baseCollisionShapeIndex=hulls[0], basePosition=opos,
+        baseOrientation=oq, baseInertialFramePosition=com, baseInertialFrameOrientation=inertia_q,
         linkMasses=[link_m] * k, linkCollisionShapeIndices=hulls[1:], linkVisualShapeIndices=[-1] * k,
         linkPositions=[[0, 0, 0]] * k, linkOrientations=[[0, 0, 0, 1]] * k,
         linkInertialFramePositions=[com] * k, linkInertialFrameOrientations=[[0, 0, 0, 1]] * k,
         linkParentIndices=[0] * k, linkJointTypes=[p.JOINT_FIXED] * k, linkJointAxis=[[0, 0, 1]] * k)
+    p.changeDynamics(obj, -1, localInertiaDiagonal=[v * base_m / o["mass"] for v in inertia_diag])
     for j in range(-1, k):
         p.changeDynamics(obj, j, lateralFriction=mu, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
     samples = trim(task["approach"], o["parts"], opos)
