@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
 """Cross-check firmware-sim's grasp grading against an independent physics engine (pybullet).
 
-Development tool, not part of CI. Needs `pip install pybullet numpy` (pybullet 3.2.7 installs
-from a wheel here in a few seconds).
+Development tool, not part of CI. Needs `pip install pybullet numpy scipy` (pybullet 3.2.7
+installs from a wheel here in a few seconds; scipy for the objects' convex hulls' inertia).
 
     protograsp evaluate --dump-physics /tmp/grasps.json      # graded by the engine (default)
-    python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N]
+    python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N] [--only SCENE]
     python3 scripts/validate_physics.py --statics /tmp/grasps.json   # the quasi-static judge
+    # The synthetic tasks of firmware-sim/grade/tests/grade.rs, with their closed-form truth:
+    cargo run --release -p protograsp-grade --example synthetic_dump -- /tmp/synthetic.json
+    python3 scripts/validate_physics.py /tmp/synthetic.json
 
 Default: every executed grasp the rigid-body engine (rapier, firmware-sim/grade) graded is
 replayed whole in pybullet (approach, close, lift, hold, shake; see the comment above
@@ -357,31 +360,75 @@ def main():
 # ---------------------------------------------------------------------------------------------
 # Replay of whole executed grasps (default mode): the dump's "executed" entries.
 #
-# For every grasp the rigid-body engine (rapier, firmware-sim/grade) graded, the same scenario
-# is rebuilt and simulated in pybullet, independently of the rapier code, from the task alone:
+# For every grasp the rigid-body engine (rapier, firmware-sim/grade) graded, the same task is
+# rebuilt and simulated in pybullet, independently of the rapier code (its own engine, its own
+# hand model from the URDF, the same task data and the same documented rules). Every modelling
+# choice:
 #
-# * table: a box whose top is z = 0; pybullet multiplies friction coefficients, so the table's
-#   is min(0.5, mu) / mu (the documented min rule against the object), the hand's 1.0;
-# * object: one convex hull per part of the task (the same parts rapier collides with), its
-#   mass, its centre of mass; inertia is pybullet's own (from the shapes);
-# * hand: the SDH URDF itself (data/robots/schunk-sdh, its STL collision meshes, which pybullet
-#   takes as convex hulls), the palm as the base (1000 kg, gravity compensated, its velocity
-#   set every step to follow the wrist trajectory), the fingers' weight compensated;
+# * engine: pybullet (Bullet's Featherstone multibodies, sequential-impulse contacts), 1 ms
+#   steps (R_DT), 50 solver iterations (R_SOLVER_ITERATIONS), pybullet's default rigid
+#   contacts (no contactStiffness / contactDamping, no frictionAnchor, restitution 0, rolling
+#   and spinning friction 0: friction about a contact normal comes from the several points
+#   of a contact manifold, as in rapier);
+# * table: a fixed box whose top is z = 0; pybullet multiplies the two bodies' friction
+#   coefficients, so the table's is min(0.5, mu) / mu (the documented min rule against the
+#   object) and the hand's 1.0 (pad-object friction = the object's mu);
+# * object: one convex hull per part of the task (the parts rapier collides with) on one
+#   rigid multibody (the first part the base, the others fixed links with 1e-4 of the mass
+#   each at the centre of mass); its mass; its centre of mass (the task's, else the parts');
+#   its inertia computed here from the parts at uniform density (exact, `object_inertia`),
+#   given as principal moments and axes (pybullet's own would be the first part's bounding
+#   box with all the mass);
+# * hand: the SDH URDF itself (data/robots/schunk-sdh: its STL collision meshes, which
+#   pybullet takes as convex hulls; its link masses and inertias), the palm as the floating
+#   base (1000 kg, inertial frame at the palm frame, gravity compensated, its velocity set
+#   every step to reach the wrist trajectory's pose at the end of the step), the fingers'
+#   weight compensated (the hand's controller carries it); the URDF joint damping
+#   (1 N m s/rad) and all link damping set to 0: the motors are the only joint forces;
 # * motion: the task's wrist samples from the first one near the object (palm point
 #   (0, 0, 0.11) within the object's radius + 0.2 m, or below z = 0.2 m), waits cut to 0.1 s;
-#   knuckle and fingers position-servoed at the sample's preshape and opening (URDF effort);
-#   then the fingers close at 1.25 closure/s along the SDH's closing line (proximal from
-#   -opening to 0, distal from opening to 25 deg (parallel) or 20 deg (cylindric) following
-#   the finger's own proximal progress) with torque limits F x 0.121 m (proximal) and
-#   F x 0.0343 m (distal), twice for the thumb in the parallel preshape, squeeze 0.3 s, then
-#   keep pressing with 80 % of those limits; lift to the task's lift pose (0.5 m/s^2, 0.1 m/s),
-#   hold 0.5 s, shake +-1 cm at 2 Hz along world x then y (1 s each, sin^2 envelope), rest
-#   0.3 s; 1 ms steps, 50 solver iterations.
+#   on approach the knuckle and fingers are held at the sample's preshape and opening by
+#   pybullet's implicit position motors (URDF effort 100 N m); then the fingers close at
+#   1.25 closure/s along the SDH's closing line (proximal target from -opening to 0, distal
+#   from opening to 25 deg (parallel) or 20 deg (cylindric) following the finger's own
+#   proximal progress) on implicit position motors limited to F x 0.121 m (proximal) and
+#   F x 0.0343 m (distal), twice for the thumb in the parallel preshape: a finger that
+#   touches the object stalls there and presses at its limit;
+# * hold (the end of the closing ramp, 1 / 1.25 s after the closing starts; it is the
+#   stalled pose held for the last 0.3 s of the squeeze, the lift, hold and shake): every
+#   finger is held where it stalled, as the SDH's position controller with a current limit
+#   holds a stalled finger: each proximal and distal joint is a torsional spring about its
+#   stalled angle q_h, tau = K (q_h + c HOLD_STIFFNESS - q) clipped to +-limit, with
+#   K = limit / HOLD_STIFFNESS (HOLD_STIFFNESS = 0.01 rad: the spring reaches the limit
+#   0.01 rad from its rest angle), c = HOLD_PRELOAD = 0.8 for the proximal joint (it keeps
+#   squeezing with 80 % of its limit and resists a disturbance with the rest before it
+#   yields) and DIST_PRELOAD = 0 for the distal joint (held at its angle); applied as
+#   explicit joint torques (pybullet's TORQUE_CONTROL, the implicit motors off), without
+#   damping (HOLD_DAMPING = 0: at 1 ms steps a critically damped explicit spring chattered,
+#   a two-step velocity oscillation, because a distal link's effective inertia in the chain
+#   is far below its own; the contacts dissipate enough).
+#   Why: with the fingers pushing at their torque limit towards the closed pose throughout
+#   (an implicit motor whose target a stalled finger never reaches is a constant torque
+#   source) each finger's pad force is fixed by its two joint torques (J^T F = tau, one pad
+#   per finger), and nothing can change it when the load changes. On the centred box of
+#   tests/grade.rs the three pads then pushed it down into the table with 15.7 N (their
+#   friction saturated, |F_t| = mu F_n at every pad, the table carrying 18.7 N); when the
+#   lift took the table's support away the box moved down, the pads slid and the fingers
+#   were thrown open (proximal -14.5 -> -19.5 deg within 10 ms, contact lost by 20 ms):
+#   the "grip breaks in the first 50 ms of the lift" of PHYSICS.md. A held finger's pad force
+#   adapts to the load within the spring's range, as a stalled SDH finger's does;
+# * lift to the task's lift pose (0.5 m/s^2 up to 0.1 m/s), hold 0.5 s, shake +-1 cm at 2 Hz
+#   along world x then y (1 s each, sin^2 envelope), rest 0.3 s (the GradeParams defaults);
+# * measures: the object's centre of mass and orientation in the palm frame (pybullet's base
+#   position is the centre of mass), the approach push and tilt from the object's pose when
+#   the approach starts, the hand links' lowest AABB point for the table depth;
 # * classification: the documented rules of firmware-sim/grade/src/classify.rs, from the
 #   object's motion (pushed > 2 cm or tilted > 15 deg on approach, a hand link > 3 mm into the
 #   table, not lifted (< half the palm's rise at the end of the hold), dropped (> 3 cm from
 #   where the palm held it after the shake, or below half the palm's rise): failure; moved
 #   > 5 mm or turned > 5 deg relative to the palm during lift and hold: loose; else firm).
+#
+# Every constant below can be overridden for a sensitivity run: --set NAME=VALUE.
 
 SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
 TRACE = False
