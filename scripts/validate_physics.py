@@ -434,6 +434,11 @@ SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
 TRACE = False
 R_DT = 1.0 / 1000.0
 R_SOLVER_ITERATIONS = 50
+R_HOLD_SPRING = 0
+R_PRESS_TO_CLOSED = 0
+R_PRESS_FRACTION = 1.0
+R_JOINT_DAMPING = 0.0
+R_CARRY_RISE = 0.02
 R_SETTLE = 0.2
 R_MAX_WAIT = 0.1
 R_NEAR = 0.2
@@ -659,7 +664,9 @@ def replay(x, urdf):
     for j in range(p.getNumJoints(hand)):
         info = p.getJointInfo(hand, j)
         names[info[1].decode()] = j
-        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0)
+        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
+        if R_JOINT_DAMPING >= 0:
+            p.changeDynamics(hand, j, jointDamping=R_JOINT_DAMPING)
     p.changeDynamics(hand, -1, lateralFriction=1.0, restitution=0.0)
     for n in KNUCKLES:
         p.resetJointState(hand, names[n], knuckle0)
@@ -685,10 +692,12 @@ def replay(x, urdf):
     t_end = t_rest + R_REST
     kn, op = grasp["knuckle"], grasp["opening"]
     m = dict(approach_shift=0.0, approach_tilt=0.0, table_depth=0.0, lift_shift=0.0, lift_turn=0.0,
-             shake_shift=0.0, shake_turn=0.0)
+             shake_shift=0.0, shake_turn=0.0, settle_shift=0.0, settle_turn=0.0)
     obj0 = None
     ref = None
     held = None
+    carried = R_CARRY_RISE <= 0.0
+    squeezed = None
     t = -R_SETTLE
     g = 9.81
 
@@ -738,7 +747,7 @@ def replay(x, urdf):
             p.setJointMotorControl2(hand, names[n], p.POSITION_CONTROL, targetPosition=k_now, force=100.0)
         closing = tn > t_close
         s_ramp = min(max((tn - t_close) * R_CLOSING_SPEED, 0.0), 1.0)
-        if s_ramp >= 1.0 and held is None:
+        if s_ramp >= 1.0 and held is None and R_HOLD_SPRING:
             # End of the closing ramp: every finger is held where it stalled (explicit
             # torque from here on; the implicit velocity motors off).
             held = []
@@ -764,10 +773,13 @@ def replay(x, urdf):
             q_p = p.getJointState(hand, names[prox])[0]
             span = 0.0 + op
             s_f = min(max((q_p + op) / span, 0.0), 1.0) if span > 1e-6 else s_ramp
+            pre = R_PRESS_FRACTION if s_ramp >= 1.0 else 1.0
+            if s_ramp >= 1.0 and R_PRESS_TO_CLOSED:
+                s_f = 1.0
             p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL,
-                                    targetPosition=-op + s_ramp * op, force=tau_p * bal)
+                                    targetPosition=-op + s_ramp * op, force=pre * tau_p * bal)
             p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL,
-                                    targetPosition=op + s_f * (closed_d - op), force=tau_d * bal)
+                                    targetPosition=op + s_f * (closed_d - op), force=pre * tau_d * bal)
         p.stepSimulation()
         t = tn
         if TRACE and int(round(tn / R_DT)) % 20 == 0 and tn > t_close:
@@ -785,13 +797,24 @@ def replay(x, urdf):
             m["table_depth"] = max(m["table_depth"], -lo)
         if ref is None and tn + R_DT >= t_lift:
             ref = rel()
+            squeezed = ref
             palm_z0 = p.getBasePositionAndOrientation(hand)[0][2]
             obj_z0 = c[2]
         if ref is not None and tn > t_lift:
             rc, rq = rel()
+            if not carried and p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 >= R_CARRY_RISE:
+                # The object is carried: in-hand motion is measured from here; the motion
+                # since the end of the squeeze (the load passing from the table to the pads)
+                # is the settle.
+                carried = True
+                ref = (rc, rq)
+                m["settle_shift"] = float(np.linalg.norm(rc - squeezed[0]))
+                m["settle_turn"] = quat_angle(rq, squeezed[1])
             sh = float(np.linalg.norm(rc - ref[0]))
             tu = quat_angle(rq, ref[1])
-            if tn < t_shake:
+            if not carried:
+                pass
+            elif tn < t_shake:
                 m["lift_shift"] = max(m["lift_shift"], sh)
                 m["lift_turn"] = max(m["lift_turn"], tu)
             else:
@@ -828,18 +851,23 @@ def trace_line(t, hand, obj, table, names, rel):
 
 
 def classify_engine(m):
-    """The rules of firmware-sim/grade/src/classify.rs (same thresholds)."""
-    if m["approach_shift"] > 0.02 or m["approach_tilt"] > math.radians(15.0):
-        return "failure"
+    """The rules of firmware-sim/grade/src/classify.rs (same thresholds, same order): the
+    outcome and the rule that decided it (the first words of classify.rs's reasons)."""
+    if m["approach_shift"] > 0.02:
+        return "failure", "pushed away"
+    if m["approach_tilt"] > math.radians(15.0):
+        return "failure", "knocked over"
     if m["table_depth"] > 0.003:
-        return "failure"
+        return "failure", "into the table"
     if m["palm_rise"] <= 0.0 or m["object_rise"] < 0.5 * m["palm_rise"]:
-        return "failure"
+        return "failure", "not lifted"
     if m["final_shift"] > 0.03 or m["final_rise"] < 0.5 * m["final_palm_rise"]:
-        return "failure"
+        return "failure", "dropped"
     if m["lift_shift"] > 0.005 or m["lift_turn"] > math.radians(5.0):
-        return "loose"
-    return "firm"
+        return "loose", "moved in the hand"
+    if m["settle_shift"] > 0.01 or m["settle_turn"] > math.radians(10.0):
+        return "loose", "settled in the hand"
+    return "firm", "held"
 
 
 def main_replay(a, d):
@@ -859,14 +887,14 @@ def main_replay(a, d):
     runs = []
     t0 = time.time()
     for x in executed:
-        out, m = replay(x, urdf)
+        (out, why), m = replay(x, urdf)
         eng = x["grade"]["outcome"]
-        runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "rapier": eng,
-                     "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_measures": m,
-                     "rapier_measures": x["grade"]["measures"]})
-        print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: push %.1f mm, lift %.1f mm %.1f deg, rise %.1f/%.1f cm | rapier: %s" % (
-            x["scene"], x["trial"], eng, out, 1e3 * m["approach_shift"], 1e3 * m["lift_shift"],
-            math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
+        runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "split": x.get("split"),
+                     "rapier": eng, "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_reason": why,
+                     "pybullet_measures": m, "rapier_measures": x["grade"]["measures"]})
+        print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: %s (push %.1f mm, settle %.1f mm %.1f deg, lift %.1f mm %.1f deg, rise %.1f/%.1f cm) | rapier: %s" % (
+            x["scene"], x["trial"], eng, out, why, 1e3 * m["approach_shift"], 1e3 * m["settle_shift"], math.degrees(m["settle_turn"]),
+            1e3 * m["lift_shift"], math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
     n = len(runs)
     exact = sum(r["rapier"] == r["pybullet"] for r in runs)
     succ = sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in runs)
