@@ -421,7 +421,11 @@ def main():
 #   along world x then y (1 s each, sin^2 envelope), rest 0.3 s (the GradeParams defaults);
 # * measures: the object's centre of mass and orientation in the palm frame (pybullet's base
 #   position is the centre of mass), the approach push and tilt from the object's pose when
-#   the approach starts, the hand links' lowest AABB point for the table depth;
+#   the approach starts, the table depth from the hand-table penetration distance (pybullet's
+#   link AABBs overestimate a turned link's extent by up to 1 cm: they gave 8-18 mm where no
+#   link went below the table top); the in-hand motion for loose/firm from the object's pose
+#   in the palm once it is carried (the first step after the palm rose R_CARRY_RISE = 2 cm),
+#   the motion from the end of the squeeze to then the settle (loose beyond 10 mm / 10 deg);
 # * classification: the documented rules of firmware-sim/grade/src/classify.rs, from the
 #   object's motion (pushed > 2 cm or tilted > 15 deg on approach, a hand link > 3 mm into the
 #   table, not lifted (< half the palm's rise at the end of the hold), dropped (> 3 cm from
@@ -793,8 +797,12 @@ def replay(x, urdf):
             up0 = rot(list(obj0[1])) @ np.array([0, 0, 1.0])
             up = rot(list(q)) @ np.array([0, 0, 1.0])
             m["approach_tilt"] = max(m["approach_tilt"], math.acos(max(-1.0, min(1.0, float(up0 @ up)))))
-            lo = min(p.getAABB(hand, j)[0][2] for j in range(-1, p.getNumJoints(hand)))
-            m["table_depth"] = max(m["table_depth"], -lo)
+            # Depth of the hand's lowest point below the table top: the hand-table
+            # penetration (exact for convex links against the table box; pybullet's link
+            # AABBs overestimate a turned link's extent by up to a centimetre).
+            cps = p.getClosestPoints(hand, table, 0.001)
+            if cps:
+                m["table_depth"] = max(m["table_depth"], -min(cp[8] for cp in cps))
         if ref is None and tn + R_DT >= t_lift:
             ref = rel()
             squeezed = ref
