@@ -394,29 +394,32 @@ def main():
 #   proximal progress) on implicit position motors limited to F x 0.121 m (proximal) and
 #   F x 0.0343 m (distal), twice for the thumb in the parallel preshape: a finger that
 #   touches the object stalls there and presses at its limit;
-# * hold (the end of the closing ramp, 1 / 1.25 s after the closing starts; it is the
-#   stalled pose held for the last 0.3 s of the squeeze, the lift, hold and shake): every
-#   finger is held where it stalled, as the SDH's position controller with a current limit
-#   holds a stalled finger: each proximal and distal joint is a torsional spring about its
-#   stalled angle q_h, tau = K (q_h + c HOLD_STIFFNESS - q) clipped to +-limit, with
-#   K = limit / HOLD_STIFFNESS (HOLD_STIFFNESS = 0.01 rad: the spring reaches the limit
-#   0.01 rad from its rest angle), c = HOLD_PRELOAD = 0.8 for the proximal joint (it keeps
-#   squeezing with 80 % of its limit and resists a disturbance with the rest before it
-#   yields) and DIST_PRELOAD = 0 for the distal joint (held at its angle); applied as
-#   explicit joint torques (pybullet's TORQUE_CONTROL, the implicit motors off), without
-#   damping (HOLD_DAMPING = 0: at 1 ms steps a critically damped explicit spring chattered,
-#   a two-step velocity oscillation, because a distal link's effective inertia in the chain
-#   is far below its own; the contacts dissipate enough).
-#   Why: with the fingers pushing at their torque limit towards the closed pose throughout
-#   (an implicit motor whose target a stalled finger never reaches is a constant torque
-#   source) each finger's pad force is fixed by its two joint torques (J^T F = tau, one pad
-#   per finger), and nothing can change it when the load changes. On the centred box of
-#   tests/grade.rs the three pads then pushed it down into the table with 15.7 N (their
-#   friction saturated, |F_t| = mu F_n at every pad, the table carrying 18.7 N); when the
-#   lift took the table's support away the box moved down, the pads slid and the fingers
-#   were thrown open (proximal -14.5 -> -19.5 deg within 10 ms, contact lost by 20 ms):
-#   the "grip breaks in the first 50 ms of the lift" of PHYSICS.md. A held finger's pad force
-#   adapts to the load within the spring's range, as a stalled SDH finger's does;
+# * after the closing ramp (1 / 1.25 s after the closing starts; then the rest of the 0.3 s
+#   squeeze, the lift, hold and shake), default (R_HOLD_SPRING = 0): the closing motors keep
+#   pressing, as the SDH's position command to the closed pose under a current limit does (the
+#   engine's model since the coordinator's change): the proximal target stays at the end of
+#   the closing line, the distal target keeps following the finger's own proximal progress
+#   (R_PRESS_TO_CLOSED = 1: the closed distal flexion instead), both limited to
+#   R_PRESS_FRACTION = 1 of the closing torque;
+#   R_HOLD_SPRING = 1 (the engine's former model, for comparison): every finger is held where
+#   it stalled, each proximal and distal joint a torsional spring about its stalled angle q_h,
+#   tau = K (q_h + c HOLD_STIFFNESS - q) clipped to +-limit, K = limit / HOLD_STIFFNESS
+#   (HOLD_STIFFNESS = 0.01 rad), c = HOLD_PRELOAD = 0.8 for the proximal joint (it keeps
+#   squeezing with 80 % of its limit) and DIST_PRELOAD = 0 for the distal one; explicit joint
+#   torques (TORQUE_CONTROL, the implicit motors off), undamped (HOLD_DAMPING = 0: at 1 ms a
+#   critically damped explicit spring chattered, a two-step velocity oscillation, because a
+#   distal link's effective inertia in the chain is far below its own).
+#   Why the earlier replay dropped even the centred box in the first 50 ms of the lift: the
+#   URDF's joint damping (1 N m s/rad, which pybullet applies) on links of 1e-4 kg m^2 at 1 ms
+#   steps. With it the same pressing fingers (and 0.8 of the torque) threw the box away
+#   (proximal -14.5 -> -19.5 deg within 10 ms of the lift start, contact lost by 20 ms,
+#   failure); without it (R_JOINT_DAMPING = 0, the default; -1 restores the URDF's) the box is
+#   carried (firm; 6 mm of settle at the load transfer). With the URDF damping at 0.2 ms
+#   steps the lift holds (4 mm) but the shake drops it.
+#   The pressing fingers push the object down into the table during the squeeze (their tips
+#   move down as the proximal joints close, the pads' friction saturated, |F_t| = mu F_n):
+#   15.7 N on the 0.3 kg box at 10 N grip (the table carrying 18.7 N), 33 N on a 0.11 kg mug
+#   at 20 N; at the lift the friction must reverse, which is the settle;
 # * lift to the task's lift pose (0.5 m/s^2 up to 0.1 m/s), hold 0.5 s, shake +-1 cm at 2 Hz
 #   along world x then y (1 s each, sin^2 envelope), rest 0.3 s (the GradeParams defaults);
 # * measures: the object's centre of mass and orientation in the palm frame (pybullet's base
