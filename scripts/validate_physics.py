@@ -918,6 +918,15 @@ def main_replay(a, d):
     print("            " + " ".join("%8s" % c for c in classes))
     for j in classes:
         print("  %-9s " % j + " ".join("%8d" % conf[j][q] for q in classes))
+    splits = sorted({r["split"] for r in runs if r.get("split")})
+    if len(splits) > 1:
+        for sp in splits:
+            rs = [r for r in runs if r.get("split") == sp]
+            print("split %-9s %3d grasps: outcome agreement %.1f %%, success agreement %.1f %%" % (
+                sp, len(rs), 100.0 * sum(r["rapier"] == r["pybullet"] for r in rs) / len(rs),
+                100.0 * sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in rs) / len(rs)))
+    print("rapier: firm %d, loose %d, failure %d; pybullet: firm %d, loose %d, failure %d" % tuple(
+        [sum(r["rapier"] == c for r in runs) for c in classes] + [sum(r["pybullet"] == c for r in runs) for c in classes]))
     truth = [(r, x["truth"]) for r, x in zip(runs, executed) if x.get("truth")]
     if truth:
         def fits(out, t):
