@@ -441,7 +441,9 @@ SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
 TRACE = False
 R_DT = 1.0 / 1000.0
 R_SOLVER_ITERATIONS = 50
-R_HOLD_SPRING = 0
+R_HOLD_MODEL = 2
+HOLD_LEAD = 0.01
+BACKDRIVE = 2.0
 R_PRESS_TO_CLOSED = 0
 R_PRESS_FRACTION = 1.0
 R_JOINT_DAMPING = 0.0
@@ -703,8 +705,8 @@ def replay(x, urdf):
     obj0 = None
     ref = None
     held = None
+    ratchet = [-math.inf] * 3
     carried = R_CARRY_RISE <= 0.0
-    squeezed = None
     t = -R_SETTLE
     g = 9.81
 
@@ -754,7 +756,7 @@ def replay(x, urdf):
             p.setJointMotorControl2(hand, names[n], p.POSITION_CONTROL, targetPosition=k_now, force=100.0)
         closing = tn > t_close
         s_ramp = min(max((tn - t_close) * R_CLOSING_SPEED, 0.0), 1.0)
-        if s_ramp >= 1.0 and held is None and R_HOLD_SPRING:
+        if s_ramp >= 1.0 and held is None and R_HOLD_MODEL in (1, 2):
             # End of the closing ramp: every finger is held where it stalled (explicit
             # torque from here on; the implicit velocity motors off).
             held = []
@@ -767,6 +769,22 @@ def replay(x, urdf):
             if not closing:
                 p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL, targetPosition=-o_now, force=100.0)
                 p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL, targetPosition=o_now, force=100.0)
+                continue
+            if held is not None and R_HOLD_MODEL == 2:
+                # Closed (the engine's model since 9e0759a, mirrored): the proximal joint
+                # presses with its closing torque at HOLD_LEAD ahead of the most-closed angle
+                # it has reached (it follows a receding surface), the distal one stays at its
+                # angle at the end of the ramp; both are springs of stiffness limit / HOLD_LEAD
+                # and yield to a push only at BACKDRIVE times their limit.
+                q_j = p.getJointState(hand, names[prox])[0]
+                ratchet[f] = max(ratchet[f], q_j)
+                lim = tau_p * bal
+                tau = lim / HOLD_LEAD * (ratchet[f] + HOLD_LEAD - q_j)
+                p.setJointMotorControl2(hand, names[prox], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
+                q_j = p.getJointState(hand, names[dist])[0]
+                lim = tau_d * bal
+                tau = lim / HOLD_LEAD * (held[f][1] - q_j)
+                p.setJointMotorControl2(hand, names[dist], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
                 continue
             if held is not None:
                 for n, q_h, lim, pre, inertia in ((prox, held[f][0], tau_p * bal, HOLD_PRELOAD, PROX_INERTIA),
@@ -808,23 +826,20 @@ def replay(x, urdf):
                 m["table_depth"] = max(m["table_depth"], -min(cp[8] for cp in cps))
         if ref is None and tn + R_DT >= t_lift:
             ref = rel()
-            squeezed = ref
             palm_z0 = p.getBasePositionAndOrientation(hand)[0][2]
             obj_z0 = c[2]
         if ref is not None and tn > t_lift:
             rc, rq = rel()
             if not carried and p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 >= R_CARRY_RISE:
-                # The object is carried: in-hand motion is measured from here; the motion
-                # since the end of the squeeze (the load passing from the table to the pads)
-                # is the settle.
+                # The object is carried: in-hand motion is measured from here.
                 carried = True
                 ref = (rc, rq)
-                m["settle_shift"] = float(np.linalg.norm(rc - squeezed[0]))
-                m["settle_turn"] = quat_angle(rq, squeezed[1])
             sh = float(np.linalg.norm(rc - ref[0]))
             tu = quat_angle(rq, ref[1])
             if not carried:
-                pass
+                # The load passing from the table to the pads: the settle.
+                m["settle_shift"] = max(m["settle_shift"], sh)
+                m["settle_turn"] = max(m["settle_turn"], tu)
             elif tn < t_shake:
                 m["lift_shift"] = max(m["lift_shift"], sh)
                 m["lift_turn"] = max(m["lift_turn"], tu)
@@ -874,10 +889,10 @@ def classify_engine(m):
         return "failure", "not lifted"
     if m["final_shift"] > 0.03 or m["final_rise"] < 0.5 * m["final_palm_rise"]:
         return "failure", "dropped"
+    if m["settle_shift"] > 0.01 or m["settle_turn"] > math.radians(10.0):
+        return "loose", "slid in the hand as it left the table"
     if m["lift_shift"] > 0.005 or m["lift_turn"] > math.radians(5.0):
         return "loose", "moved in the hand"
-    if m["settle_shift"] > 0.01 or m["settle_turn"] > math.radians(10.0):
-        return "loose", "settled in the hand"
     return "firm", "held"
 
 
