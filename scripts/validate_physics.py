@@ -444,10 +444,14 @@ R_SOLVER_ITERATIONS = 50
 R_HOLD_MODEL = 2
 HOLD_LEAD = 0.01
 BACKDRIVE = 2.0
+R_MOTOR_DAMPING = 0.0
+ENGINE_PROX_INERTIA = 8e-4
+ENGINE_DIST_INERTIA = 2e-4
 R_PRESS_TO_CLOSED = 0
 R_PRESS_FRACTION = 1.0
 R_JOINT_DAMPING = 0.0
 R_CARRY_RISE = 0.02
+MEASURE_PERIOD = 0.01
 R_SETTLE = 0.2
 R_MAX_WAIT = 0.1
 R_NEAR = 0.2
@@ -468,6 +472,7 @@ HOLD_STIFFNESS = 0.01
 PROX_INERTIA = 2e-3
 DIST_INERTIA = 2e-4
 PALM_MASS = 1000.0
+MAX_OPENING = math.radians(80.0)
 CLOSED_DISTAL = {"parallel": math.radians(25.0), "cylindric": math.radians(20.0)}
 FINGERS = [("sdh_finger_12_joint", "sdh_finger_13_joint"),
            ("sdh_finger_22_joint", "sdh_finger_23_joint"),
@@ -677,6 +682,10 @@ def replay(x, urdf):
         if R_JOINT_DAMPING >= 0:
             p.changeDynamics(hand, j, jointDamping=R_JOINT_DAMPING)
     p.changeDynamics(hand, -1, lateralFriction=1.0, restitution=0.0)
+    # The engine's proximal limits: an empty finger stops at the end of the closing line
+    # (the URDF allows +-90 degrees; a closed finger's ratchet would otherwise keep closing).
+    for prox, _ in FINGERS:
+        p.changeDynamics(hand, names[prox], jointLowerLimit=-MAX_OPENING - 0.2, jointUpperLimit=0.0)
     for n in KNUCKLES:
         p.resetJointState(hand, names[n], knuckle0)
     for prox, dist in FINGERS:
@@ -704,6 +713,9 @@ def replay(x, urdf):
              shake_shift=0.0, shake_turn=0.0, settle_shift=0.0, settle_turn=0.0)
     obj0 = None
     ref = None
+    next_measure = math.inf
+    # The object's up axis (object frame z) in its inertial frame.
+    inertial_up = rot(inertia_q).T @ np.array([0, 0, 1.0])
     held = None
     ratchet = [-math.inf] * 3
     carried = R_CARRY_RISE <= 0.0
@@ -776,14 +788,18 @@ def replay(x, urdf):
                 # it has reached (it follows a receding surface), the distal one stays at its
                 # angle at the end of the ramp; both are springs of stiffness limit / HOLD_LEAD
                 # and yield to a push only at BACKDRIVE times their limit.
-                q_j = p.getJointState(hand, names[prox])[0]
+                # R_MOTOR_DAMPING = 1 adds the engine's motor damping, 2 sqrt(K I) with its
+                # rough link inertias (ENGINE_PROX_INERTIA, ENGINE_DIST_INERTIA), explicitly.
+                q_j, w_j = p.getJointState(hand, names[prox])[:2]
                 ratchet[f] = max(ratchet[f], q_j)
                 lim = tau_p * bal
-                tau = lim / HOLD_LEAD * (ratchet[f] + HOLD_LEAD - q_j)
+                k_s = lim / HOLD_LEAD
+                tau = k_s * (ratchet[f] + HOLD_LEAD - q_j) - R_MOTOR_DAMPING * 2.0 * math.sqrt(k_s * ENGINE_PROX_INERTIA) * w_j
                 p.setJointMotorControl2(hand, names[prox], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
-                q_j = p.getJointState(hand, names[dist])[0]
+                q_j, w_j = p.getJointState(hand, names[dist])[:2]
                 lim = tau_d * bal
-                tau = lim / HOLD_LEAD * (held[f][1] - q_j)
+                k_s = lim / HOLD_LEAD
+                tau = k_s * (held[f][1] - q_j) - R_MOTOR_DAMPING * 2.0 * math.sqrt(k_s * ENGINE_DIST_INERTIA) * w_j
                 p.setJointMotorControl2(hand, names[dist], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
                 continue
             if held is not None:
@@ -815,8 +831,11 @@ def replay(x, urdf):
             obj0 = (c, np.array(q))
         if 0.0 <= tn <= t_close and obj0 is not None:
             m["approach_shift"] = max(m["approach_shift"], float(np.linalg.norm(c - obj0[0])))
-            up0 = rot(list(obj0[1])) @ np.array([0, 0, 1.0])
-            up = rot(list(q)) @ np.array([0, 0, 1.0])
+            # The object frame's up axis (pybullet's base orientation is the inertial frame's,
+            # whose principal axes are not the object's: a box turning about the vertical
+            # would tilt its horizontal principal axis).
+            up0 = rot(list(obj0[1])) @ inertial_up
+            up = rot(list(q)) @ inertial_up
             m["approach_tilt"] = max(m["approach_tilt"], math.acos(max(-1.0, min(1.0, float(up0 @ up)))))
             # Depth of the hand's lowest point below the table top: the hand-table
             # penetration (exact for convex links against the table box; pybullet's link
@@ -828,9 +847,12 @@ def replay(x, urdf):
             ref = rel()
             palm_z0 = p.getBasePositionAndOrientation(hand)[0][2]
             obj_z0 = c[2]
-        if ref is not None and tn > t_lift:
+            next_measure = tn + MEASURE_PERIOD
+        if ref is not None and tn > t_lift and tn + 1e-9 >= next_measure:
+            # Sampled every MEASURE_PERIOD from the end of the squeeze, as the engine does.
+            next_measure += MEASURE_PERIOD
             rc, rq = rel()
-            if not carried and p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 >= R_CARRY_RISE:
+            if not carried and (p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 >= R_CARRY_RISE or tn > t_hold):
                 # The object is carried: in-hand motion is measured from here.
                 carried = True
                 ref = (rc, rq)
@@ -846,7 +868,7 @@ def replay(x, urdf):
             else:
                 m["shake_shift"] = max(m["shake_shift"], sh)
                 m["shake_turn"] = max(m["shake_turn"], tu)
-            if tn - R_DT < t_shake <= tn:
+            if t_hold <= tn < t_shake <= tn + MEASURE_PERIOD:
                 m["palm_rise"] = p.getBasePositionAndOrientation(hand)[0][2] - palm_z0
                 m["object_rise"] = c[2] - obj_z0
     rc, rq = rel()
