@@ -292,6 +292,7 @@ def main():
     ap.add_argument("--scene-only", action="store_true", help="only each scene's own mass and friction")
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
     ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms after the closing starts")
+    ap.add_argument("--jobs", type=int, default=1, help="replay in this many processes (results identical to one)")
     ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a replay constant (sensitivity runs), e.g. R_DT=0.0005 HOLD_STIFFNESS=0.005")
@@ -918,12 +919,34 @@ def classify_engine(m):
     return "firm", "held"
 
 
+# The engine's GradeParams defaults the replay's constants stand for (a dump graded otherwise
+# is replayed with the defaults anyway, and warned about).
+ENGINE_DEFAULTS = {"dt": 0.002, "settle": 0.2, "max_wait": 0.1, "closing_speed": 1.25, "squeeze": 0.3,
+                   "lift_acceleration": 0.5, "lift_speed": 0.1, "hold": 0.5, "shake_amplitude": 0.01,
+                   "shake_frequency": 2.0, "shake_duration": 1.0, "rest": 0.3, "table_friction": 0.5, "gravity": 9.81}
+
+
+def _worker_init():
+    p.connect(p.DIRECT)
+
+
+def _replay_one(args):
+    x, urdf = args
+    return replay(x, urdf)
+
+
+def _print_run(x, res, m):
+    out, why = res
+    print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: %s (push %.1f mm, settle %.1f mm %.1f deg, lift %.1f mm %.1f deg, rise %.1f/%.1f cm) | rapier: %s" % (
+        x["scene"], x["trial"], x["grade"]["outcome"], out, why, 1e3 * m["approach_shift"], 1e3 * m["settle_shift"], math.degrees(m["settle_turn"]),
+        1e3 * m["lift_shift"], math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
+
+
 def main_replay(a, d):
     import os
     import time
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     urdf = sdh_urdf(repo)
-    p.connect(p.DIRECT)
     executed = d.get("executed") or []
     if a.only:
         executed = [x for x in executed if a.only in x["scene"]]
@@ -935,14 +958,26 @@ def main_replay(a, d):
     runs = []
     t0 = time.time()
     for x in executed:
-        (out, why), m = replay(x, urdf)
+        differ = {k: v for k, v in (x.get("params") or {}).items() if k in ENGINE_DEFAULTS and abs(v - ENGINE_DEFAULTS[k]) > 1e-12}
+        if differ:
+            print("warning: %s run %d was graded with non-default settings %s; the replay uses the defaults" % (x["scene"], x["trial"], differ))
+    if a.jobs > 1:
+        import multiprocessing
+        with multiprocessing.get_context("fork").Pool(a.jobs, initializer=_worker_init) as pool:
+            results = pool.map(_replay_one, [(x, urdf) for x in executed], chunksize=1)
+    else:
+        p.connect(p.DIRECT)
+        results = []
+        for x in executed:
+            results.append(_replay_one((x, urdf)))
+            _print_run(x, *results[-1])
+    for x, ((out, why), m) in zip(executed, results):
+        if a.jobs > 1:
+            _print_run(x, (out, why), m)
         eng = x["grade"]["outcome"]
         runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "split": x.get("split"),
                      "rapier": eng, "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_reason": why,
                      "pybullet_measures": m, "rapier_measures": x["grade"]["measures"]})
-        print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: %s (push %.1f mm, settle %.1f mm %.1f deg, lift %.1f mm %.1f deg, rise %.1f/%.1f cm) | rapier: %s" % (
-            x["scene"], x["trial"], eng, out, why, 1e3 * m["approach_shift"], 1e3 * m["settle_shift"], math.degrees(m["settle_turn"]),
-            1e3 * m["lift_shift"], math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
     n = len(runs)
     exact = sum(r["rapier"] == r["pybullet"] for r in runs)
     succ = sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in runs)
@@ -964,6 +999,23 @@ def main_replay(a, d):
                 100.0 * sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in rs) / len(rs)))
     print("rapier: firm %d, loose %d, failure %d; pybullet: firm %d, loose %d, failure %d" % tuple(
         [sum(r["rapier"] == c for r in runs) for c in classes] + [sum(r["pybullet"] == c for r in runs) for c in classes]))
+    # Disagreements by the rules that decided them (rapier's reason up to its colon).
+    pairs = {}
+    for r in runs:
+        if r["rapier"] != r["pybullet"]:
+            k = (r["rapier"], r["rapier_reason"].split(":")[0], r["pybullet"], r["pybullet_reason"])
+            pairs[k] = pairs.get(k, 0) + 1
+    if pairs:
+        print("disagreements by rule (rapier outcome: rule -> pybullet outcome: rule):")
+        for k, c in sorted(pairs.items(), key=lambda kv: -kv[1]):
+            print("  %3d  %s: %s -> %s: %s" % ((c,) + k))
+    objs = sorted({r["object"] for r in runs if r.get("object")})
+    if len(objs) > 1:
+        print("per object: grasps, outcome agreement, success agreement")
+        for o in objs:
+            rs = [r for r in runs if r.get("object") == o]
+            print("  %-28s %3d  %3d  %3d" % (o, len(rs), sum(r["rapier"] == r["pybullet"] for r in rs),
+                                           sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in rs)))
     truth = [(r, x["truth"]) for r, x in zip(runs, executed) if x.get("truth")]
     if truth:
         def fits(out, t):
