@@ -6,6 +6,7 @@ installs from a wheel here in a few seconds; scipy for the objects' convex hulls
 
     protograsp evaluate --dump-physics /tmp/grasps.json      # graded by the engine (default)
     python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N] [--only SCENE]
+        [--split test] [--jobs 2] [--set NAME=VALUE]
     python3 scripts/validate_physics.py --statics /tmp/grasps.json   # the quasi-static judge
     # The synthetic tasks of firmware-sim/grade/tests/grade.rs, with their closed-form truth:
     cargo run --release -p protograsp-grade --example synthetic_dump -- /tmp/synthetic.json
@@ -293,6 +294,7 @@ def main():
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
     ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms after the closing starts")
     ap.add_argument("--jobs", type=int, default=1, help="replay in this many processes (results identical to one)")
+    ap.add_argument("--split", help="replay only the executed grasps of this split (dev, test)")
     ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a replay constant (sensitivity runs), e.g. R_DT=0.0005 HOLD_STIFFNESS=0.005")
@@ -948,6 +950,8 @@ def main_replay(a, d):
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     urdf = sdh_urdf(repo)
     executed = d.get("executed") or []
+    if a.split:
+        executed = [x for x in executed if x.get("split") == a.split]
     if a.only:
         executed = [x for x in executed if a.only in x["scene"]]
     if a.limit:
