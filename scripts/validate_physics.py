@@ -292,7 +292,7 @@ def main():
     ap.add_argument("--limit", type=int, help="only the first N grasps")
     ap.add_argument("--scene-only", action="store_true", help="only each scene's own mass and friction")
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
-    ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms after the closing starts")
+    ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms from the start of the approach")
     ap.add_argument("--jobs", type=int, default=1, help="replay in this many processes (results identical to one)")
     ap.add_argument("--split", help="replay only the executed grasps of this split (dev, test)")
     ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
@@ -826,7 +826,7 @@ def replay(x, urdf):
                                     targetPosition=op + s_f * (closed_d - op), force=pre * tau_d * bal)
         p.stepSimulation()
         t = tn
-        if TRACE and int(round(tn / R_DT)) % 20 == 0 and tn > t_close:
+        if TRACE and int(round(tn / R_DT)) % 20 == 0 and tn >= 0.0:
             trace_line(tn - t_lift, hand, obj, table, names, rel)
         c, q = p.getBasePositionAndOrientation(obj)
         c = np.array(c)
