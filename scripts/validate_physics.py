@@ -398,13 +398,21 @@ def main():
 #   F x 0.0343 m (distal), twice for the thumb in the parallel preshape: a finger that
 #   touches the object stalls there and presses at its limit;
 # * after the closing ramp (1 / 1.25 s after the closing starts; then the rest of the 0.3 s
-#   squeeze, the lift, hold and shake), default (R_HOLD_SPRING = 0): the closing motors keep
-#   pressing, as the SDH's position command to the closed pose under a current limit does (the
-#   engine's model since the coordinator's change): the proximal target stays at the end of
-#   the closing line, the distal target keeps following the finger's own proximal progress
-#   (R_PRESS_TO_CLOSED = 1: the closed distal flexion instead), both limited to
-#   R_PRESS_FRACTION = 1 of the closing torque;
-#   R_HOLD_SPRING = 1 (the engine's former model, for comparison): every finger is held where
+#   squeeze, the lift, hold and shake), default R_HOLD_MODEL = 2, the engine's model since
+#   9e0759a, as explicit joint torques (TORQUE_CONTROL, the implicit motors off): the proximal
+#   joint presses with its closing torque limit L at HOLD_LEAD = 0.01 rad ahead of the most-closed
+#   angle it has reached since the ramp ended (a ratchet: it follows a receding surface),
+#   tau = (L / HOLD_LEAD) (q_max + HOLD_LEAD - q); the distal joint is a spring of the same
+#   stiffness about its angle at the end of the ramp; both clipped to +-BACKDRIVE L
+#   (BACKDRIVE = 2: a push opens a closed finger only at twice its torque); the proximal joint
+#   stops at the closed pose (limit 0) as in the engine. The engine's motors also damp,
+#   2 sqrt(K I); R_MOTOR_DAMPING = 1 adds that explicitly, which at 1 ms steps is unstable on
+#   the light links (2 of 4 test grasps thrown; firm again at 0.25 ms), so it is off.
+#   R_HOLD_MODEL = 0 (an earlier variant): the closing motors keep pressing, the proximal
+#   target at the end of the closing line, the distal target following the finger's own
+#   proximal progress (R_PRESS_TO_CLOSED = 1: the closed distal flexion instead), both limited
+#   to R_PRESS_FRACTION = 1 of the closing torque;
+#   R_HOLD_MODEL = 1 (the engine's first model, for comparison): every finger is held where
 #   it stalled, each proximal and distal joint a torsional spring about its stalled angle q_h,
 #   tau = K (q_h + c HOLD_STIFFNESS - q) clipped to +-limit, K = limit / HOLD_STIFFNESS
 #   (HOLD_STIFFNESS = 0.01 rad), c = HOLD_PRELOAD = 0.8 for the proximal joint (it keeps
@@ -430,8 +438,11 @@ def main():
 #   the approach starts, the table depth from the hand-table penetration distance (pybullet's
 #   link AABBs overestimate a turned link's extent by up to 1 cm: they gave 8-18 mm where no
 #   link went below the table top); the in-hand motion for loose/firm from the object's pose
-#   in the palm once it is carried (the first step after the palm rose R_CARRY_RISE = 2 cm),
-#   the motion from the end of the squeeze to then the settle (loose beyond 10 mm / 10 deg);
+#   in the palm once it is carried (the first sample after the palm rose R_CARRY_RISE = 2 cm,
+#   or the hold), the motion from the end of the squeeze to then the settle (loose beyond
+#   10 mm / 10 deg); sampled every MEASURE_PERIOD = 10 ms from the end of the squeeze, as the
+#   engine does; the tilt is the object frame's up axis (pybullet's base orientation is the
+#   inertial frame's, the principal axes);
 # * classification: the documented rules of firmware-sim/grade/src/classify.rs, from the
 #   object's motion (pushed > 2 cm or tilted > 15 deg on approach, a hand link > 3 mm into the
 #   table, not lifted (< half the palm's rise at the end of the hold), dropped (> 3 cm from
