@@ -1,12 +1,16 @@
 #!/usr/bin/env python3
 """Cross-check firmware-sim's grasp grading against an independent physics engine (pybullet).
 
-Development tool, not part of CI. Needs `pip install pybullet numpy` (pybullet 3.2.7 installs
-from a wheel here in a few seconds).
+Development tool, not part of CI. Needs `pip install pybullet numpy scipy` (pybullet 3.2.7
+installs from a wheel here in a few seconds; scipy for the objects' convex hulls' inertia).
 
     protograsp evaluate --dump-physics /tmp/grasps.json      # graded by the engine (default)
-    python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N]
+    python3 scripts/validate_physics.py /tmp/grasps.json [--json OUT] [--limit N] [--only SCENE]
+        [--split test] [--jobs 2] [--set NAME=VALUE]
     python3 scripts/validate_physics.py --statics /tmp/grasps.json   # the quasi-static judge
+    # The synthetic tasks of firmware-sim/grade/tests/grade.rs, with their closed-form truth:
+    cargo run --release -p protograsp-grade --example synthetic_dump -- /tmp/synthetic.json
+    python3 scripts/validate_physics.py /tmp/synthetic.json
 
 Default: every executed grasp the rigid-body engine (rapier, firmware-sim/grade) graded is
 replayed whole in pybullet (approach, close, lift, hold, shake; see the comment above
@@ -288,11 +292,23 @@ def main():
     ap.add_argument("--limit", type=int, help="only the first N grasps")
     ap.add_argument("--scene-only", action="store_true", help="only each scene's own mass and friction")
     ap.add_argument("--fingers", choices=["held", "force"], default="held", help="finger model of --statics (see the docs)")
+    ap.add_argument("--trace", action="store_true", help="print the replay's contacts every 20 ms from the start of the approach")
+    ap.add_argument("--jobs", type=int, default=1, help="replay in this many processes (results identical to one)")
+    ap.add_argument("--split", help="replay only the executed grasps of this split (dev, test)")
+    ap.add_argument("--only", help="replay only the executed grasps whose scene contains this")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a replay constant (sensitivity runs), e.g. R_DT=0.0005 HOLD_STIFFNESS=0.005")
     ap.add_argument("--statics", action="store_true",
                     help="check the quasi-static judge's statics (the dump's `grasps`) instead of replaying the executed grasps")
     a = ap.parse_args()
-    global MODE
+    global MODE, TRACE
     MODE = a.fingers
+    TRACE = a.trace
+    for kv in a.set:
+        k, _, val = kv.partition("=")
+        if k not in globals() or not k.isupper():
+            sys.exit("--set: no constant %s" % k)
+        globals()[k] = type(globals()[k])(float(val))
     d = json.load(open(a.dump))
     if not a.statics:
         return main_replay(a, d)
@@ -347,34 +363,109 @@ def main():
 # ---------------------------------------------------------------------------------------------
 # Replay of whole executed grasps (default mode): the dump's "executed" entries.
 #
-# For every grasp the rigid-body engine (rapier, firmware-sim/grade) graded, the same scenario
-# is rebuilt and simulated in pybullet, independently of the rapier code, from the task alone:
+# For every grasp the rigid-body engine (rapier, firmware-sim/grade) graded, the same task is
+# rebuilt and simulated in pybullet, independently of the rapier code (its own engine, its own
+# hand model from the URDF, the same task data and the same documented rules). Every modelling
+# choice:
 #
-# * table: a box whose top is z = 0; pybullet multiplies friction coefficients, so the table's
-#   is min(0.5, mu) / mu (the documented min rule against the object), the hand's 1.0;
-# * object: one convex hull per part of the task (the same parts rapier collides with), its
-#   mass, its centre of mass; inertia is pybullet's own (from the shapes);
-# * hand: the SDH URDF itself (data/robots/schunk-sdh, its STL collision meshes, which pybullet
-#   takes as convex hulls), the palm as the base (1000 kg, gravity compensated, its velocity
-#   set every step to follow the wrist trajectory), the fingers' weight compensated;
+# * engine: pybullet (Bullet's Featherstone multibodies, sequential-impulse contacts), 1 ms
+#   steps (R_DT), 50 solver iterations (R_SOLVER_ITERATIONS), pybullet's default rigid
+#   contacts (no contactStiffness / contactDamping, no frictionAnchor, restitution 0, rolling
+#   and spinning friction 0: friction about a contact normal comes from the several points
+#   of a contact manifold, as in rapier);
+# * table: a fixed box whose top is z = 0; pybullet multiplies the two bodies' friction
+#   coefficients, so the table's is min(0.5, mu) / mu (the documented min rule against the
+#   object) and the hand's 1.0 (pad-object friction = the object's mu);
+# * object: one convex hull per part of the task (the parts rapier collides with) on one
+#   rigid multibody (the first part the base, the others fixed links with 1e-4 of the mass
+#   each at the centre of mass); its mass; its centre of mass (the task's, else the parts');
+#   its inertia computed here from the parts at uniform density (exact, `object_inertia`),
+#   given as principal moments and axes (pybullet's own would be the first part's bounding
+#   box with all the mass);
+# * hand: the SDH URDF itself (data/robots/schunk-sdh: its STL collision meshes, which
+#   pybullet takes as convex hulls; its link masses and inertias), the palm as the floating
+#   base (1000 kg, inertial frame at the palm frame, gravity compensated, its velocity set
+#   every step to reach the wrist trajectory's pose at the end of the step), the fingers'
+#   weight compensated (the hand's controller carries it); the URDF joint damping
+#   (1 N m s/rad) and all link damping set to 0: the motors are the only joint forces;
 # * motion: the task's wrist samples from the first one near the object (palm point
 #   (0, 0, 0.11) within the object's radius + 0.2 m, or below z = 0.2 m), waits cut to 0.1 s;
-#   knuckle and fingers position-servoed at the sample's preshape and opening (URDF effort);
-#   then the fingers close at 1.25 closure/s along the SDH's closing line (proximal from
-#   -opening to 0, distal from opening to 25 deg (parallel) or 20 deg (cylindric) following
-#   the finger's own proximal progress) with torque limits F x 0.121 m (proximal) and
-#   F x 0.0343 m (distal), twice for the thumb in the parallel preshape, squeeze 0.3 s, then
-#   keep pressing with 80 % of those limits; lift to the task's lift pose (0.5 m/s^2, 0.1 m/s),
-#   hold 0.5 s, shake +-1 cm at 2 Hz along world x then y (1 s each, sin^2 envelope), rest
-#   0.3 s; 1 ms steps, 50 solver iterations.
+#   on approach the knuckle and fingers are held at the sample's preshape and opening by
+#   pybullet's implicit position motors (URDF effort 100 N m); then the fingers close at
+#   1.25 closure/s along the SDH's closing line (proximal target from -opening to 0, distal
+#   from opening to 25 deg (parallel) or 20 deg (cylindric) following the finger's own
+#   proximal progress) on implicit position motors limited to F x 0.121 m (proximal) and
+#   F x 0.0343 m (distal), twice for the thumb in the parallel preshape: a finger that
+#   touches the object stalls there and presses at its limit;
+# * after the closing ramp (1 / 1.25 s after the closing starts; then the rest of the 0.3 s
+#   squeeze, the lift, hold and shake), default R_HOLD_MODEL = 2, the engine's model since
+#   9e0759a, as explicit joint torques (TORQUE_CONTROL, the implicit motors off): the proximal
+#   joint presses with its closing torque limit L at HOLD_LEAD = 0.01 rad ahead of the most-closed
+#   angle it has reached since the ramp ended (a ratchet: it follows a receding surface),
+#   tau = (L / HOLD_LEAD) (q_max + HOLD_LEAD - q); the distal joint is a spring of the same
+#   stiffness about its angle at the end of the ramp; both clipped to +-BACKDRIVE L
+#   (BACKDRIVE = 2: a push opens a closed finger only at twice its torque); the proximal joint
+#   stops at the closed pose (limit 0) as in the engine. The engine's motors also damp,
+#   2 sqrt(K I); R_MOTOR_DAMPING = 1 adds that explicitly, which at 1 ms steps is unstable on
+#   the light links (2 of 4 test grasps thrown; firm again at 0.25 ms), so it is off.
+#   R_HOLD_MODEL = 0 (an earlier variant): the closing motors keep pressing, the proximal
+#   target at the end of the closing line, the distal target following the finger's own
+#   proximal progress (R_PRESS_TO_CLOSED = 1: the closed distal flexion instead), both limited
+#   to R_PRESS_FRACTION = 1 of the closing torque;
+#   R_HOLD_MODEL = 1 (the engine's first model, for comparison): every finger is held where
+#   it stalled, each proximal and distal joint a torsional spring about its stalled angle q_h,
+#   tau = K (q_h + c HOLD_STIFFNESS - q) clipped to +-limit, K = limit / HOLD_STIFFNESS
+#   (HOLD_STIFFNESS = 0.01 rad), c = HOLD_PRELOAD = 0.8 for the proximal joint (it keeps
+#   squeezing with 80 % of its limit) and DIST_PRELOAD = 0 for the distal one; explicit joint
+#   torques (TORQUE_CONTROL, the implicit motors off), undamped (HOLD_DAMPING = 0: at 1 ms a
+#   critically damped explicit spring chattered, a two-step velocity oscillation, because a
+#   distal link's effective inertia in the chain is far below its own).
+#   Why the earlier replay dropped even the centred box in the first 50 ms of the lift: the
+#   URDF's joint damping (1 N m s/rad, which pybullet applies) on links of 1e-4 kg m^2 at 1 ms
+#   steps. With it the same pressing fingers (and 0.8 of the torque) threw the box away
+#   (proximal -14.5 -> -19.5 deg within 10 ms of the lift start, contact lost by 20 ms,
+#   failure); without it (R_JOINT_DAMPING = 0, the default; -1 restores the URDF's) the box is
+#   carried (firm; 6 mm of settle at the load transfer). With the URDF damping at 0.2 ms
+#   steps the lift holds (4 mm) but the shake drops it.
+#   The pressing fingers push the object down into the table during the squeeze (their tips
+#   move down as the proximal joints close, the pads' friction saturated, |F_t| = mu F_n):
+#   15.7 N on the 0.3 kg box at 10 N grip (the table carrying 18.7 N), 33 N on a 0.11 kg mug
+#   at 20 N; at the lift the friction must reverse, which is the settle;
+# * lift to the task's lift pose (0.5 m/s^2 up to 0.1 m/s), hold 0.5 s, shake +-1 cm at 2 Hz
+#   along world x then y (1 s each, sin^2 envelope), rest 0.3 s (the GradeParams defaults);
+# * measures: the object's centre of mass and orientation in the palm frame (pybullet's base
+#   position is the centre of mass), the approach push and tilt from the object's pose when
+#   the approach starts, the table depth from the hand-table penetration distance (pybullet's
+#   link AABBs overestimate a turned link's extent by up to 1 cm: they gave 8-18 mm where no
+#   link went below the table top); the in-hand motion for loose/firm from the object's pose
+#   in the palm once it is carried (the first sample after the palm rose R_CARRY_RISE = 2 cm,
+#   or the hold), the motion from the end of the squeeze to then the settle (loose beyond
+#   10 mm / 10 deg); sampled every MEASURE_PERIOD = 10 ms from the end of the squeeze, as the
+#   engine does; the tilt is the object frame's up axis (pybullet's base orientation is the
+#   inertial frame's, the principal axes);
 # * classification: the documented rules of firmware-sim/grade/src/classify.rs, from the
 #   object's motion (pushed > 2 cm or tilted > 15 deg on approach, a hand link > 3 mm into the
 #   table, not lifted (< half the palm's rise at the end of the hold), dropped (> 3 cm from
 #   where the palm held it after the shake, or below half the palm's rise): failure; moved
 #   > 5 mm or turned > 5 deg relative to the palm during lift and hold: loose; else firm).
+#
+# Every constant below can be overridden for a sensitivity run: --set NAME=VALUE.
 
 SDH_URDF = "data/robots/schunk-sdh/sdh_expanded.urdf"
+TRACE = False
 R_DT = 1.0 / 1000.0
+R_SOLVER_ITERATIONS = 50
+R_HOLD_MODEL = 2
+HOLD_LEAD = 0.01
+BACKDRIVE = 2.0
+R_MOTOR_DAMPING = 0.0
+ENGINE_PROX_INERTIA = 8e-4
+ENGINE_DIST_INERTIA = 2e-4
+R_PRESS_TO_CLOSED = 0
+R_PRESS_FRACTION = 1.0
+R_JOINT_DAMPING = 0.0
+R_CARRY_RISE = 0.02
+MEASURE_PERIOD = 0.01
 R_SETTLE = 0.2
 R_MAX_WAIT = 0.1
 R_NEAR = 0.2
@@ -389,7 +480,13 @@ R_TABLE_MU = 0.5
 PROX_LEVER = 0.0865 + 0.0343
 DIST_LEVER = 0.0343
 HOLD_PRELOAD = 0.8
+DIST_PRELOAD = 0.0
+HOLD_DAMPING = 0.0
+HOLD_STIFFNESS = 0.01
+PROX_INERTIA = 2e-3
+DIST_INERTIA = 2e-4
 PALM_MASS = 1000.0
+MAX_OPENING = math.radians(80.0)
 CLOSED_DISTAL = {"parallel": math.radians(25.0), "cylindric": math.radians(20.0)}
 FINGERS = [("sdh_finger_12_joint", "sdh_finger_13_joint"),
            ("sdh_finger_22_joint", "sdh_finger_23_joint"),
@@ -411,6 +508,10 @@ def sdh_urdf(repo):
     text = open(os.path.join(repo, SDH_URDF)).read()
     text = text.replace("package://schunk_description/", os.path.join(repo, "data/robots/schunk-sdh") + "/")
     text = re.sub(r'<link name="world"\s*/>', "", text)
+    # The frame-only links get a negligible inertial (pybullet would give them 1 kg).
+    for frame in ("sdh_grasp_link", "sdh_tip_link"):
+        text = text.replace('<link name="%s"/>' % frame, '<link name="%s"><inertial><mass value="1e-4"/>'
+                            '<inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/></inertial></link>' % frame)
     text = re.sub(r'<joint name="sdh_palm_joint".*?</joint>', "", text, flags=re.S)
     text = re.sub(r'(<link name="sdh_palm_link">\s*<inertial>).*?(</inertial>)',
                   r'\1<mass value="%g"/><origin xyz="0 0 0"/><inertia ixx="10" ixy="0" ixz="0" iyy="10" iyz="0" izz="10"/>\2' % PALM_MASS,
@@ -498,6 +599,54 @@ def sample_at(s, t):
     return pos, slerp(qa, qb, u), a["knuckle"] + u * (b["knuckle"] - a["knuckle"]), a["opening"] + u * (b["opening"] - a["opening"])
 
 
+def object_inertia(parts, mass, com=None):
+    """Centre of mass, principal moments and principal-axes quaternion (xyzw) of the object's
+    convex parts at uniform density, object frame (parts summed, as rapier sums them). The
+    task's centre of mass replaces the parts' when given (the inertia is then taken about it,
+    parallel axis theorem)."""
+    from scipy.spatial import ConvexHull
+    vol = 0.0
+    first = np.zeros(3)
+    second = np.zeros((3, 3))  # integral of x x^T over the solid
+    for part in parts:
+        pts = np.array(part, float)
+        h = ConvexHull(pts)
+        c0 = pts[h.vertices].mean(axis=0)
+        for tri in h.simplices:
+            a, b, c = pts[tri[0]] - c0, pts[tri[1]] - c0, pts[tri[2]] - c0
+            v = abs(np.dot(a, np.cross(b, c))) / 6.0
+            # Tetrahedron (c0, a, b, c): centroid and second moment (exact).
+            cen = c0 + (a + b + c) / 4.0
+            m2 = (np.outer(a, a) + np.outer(b, b) + np.outer(c, c) + np.outer(a + b + c, a + b + c)) / 20.0
+            second += v * (m2 + np.outer(c0, cen) + np.outer(cen, c0) - np.outer(c0, c0))
+            first += v * cen
+            vol += v
+    pc = first / vol
+    c = np.array(com, float) if com is not None else pc
+    rho = mass / vol
+    s2 = rho * second - mass * (np.outer(c, pc) + np.outer(pc, c)) + mass * np.outer(c, c)
+    tensor = np.trace(s2) * np.eye(3) - s2
+    w, vecs = np.linalg.eigh(tensor)
+    if np.linalg.det(vecs) < 0:
+        vecs[:, 2] = -vecs[:, 2]
+    r = vecs
+    # Rotation matrix to quaternion (xyzw).
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
+        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
+    elif r[1, 1] > r[2, 2]:
+        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
+        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+    else:
+        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
+        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
+    return list(c), [max(float(x), 1e-9) for x in w], q
+
+
 def quat_angle(qa, qb):
     d = abs(float(np.dot(qa, qb)))
     return 2.0 * math.acos(min(d, 1.0))
@@ -510,25 +659,29 @@ def replay(x, urdf):
     p.resetSimulation()
     p.setGravity(0, 0, -9.81)
     p.setTimeStep(R_DT)
-    p.setPhysicsEngineParameter(numSolverIterations=50)
+    p.setPhysicsEngineParameter(numSolverIterations=R_SOLVER_ITERATIONS)
     mu = o["friction"]
     table_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[3, 3, 0.05])
     table = p.createMultiBody(0, table_col, basePosition=[0, 0, -0.05])
     p.changeDynamics(table, -1, lateralFriction=(min(R_TABLE_MU, mu) / mu) if mu > 0 else 0.0)
-    com = o.get("com") or [0.0, 0.0, 0.0]
     opos, oq = pose_of(o["pose"])
+    com, inertia_diag, inertia_q = object_inertia(o["parts"], o["mass"], o.get("com"))
     # One convex hull per part: the first the base (object frame, inertial frame at the
-    # centre of mass, nearly all the mass), the others rigidly attached links.
+    # centre of mass and the principal axes of the parts' inertia, all but 1e-4 of the mass
+    # per other part), the others rigidly attached links with their sliver of the mass at the
+    # centre of mass.
     hulls = [p.createCollisionShape(p.GEOM_MESH, vertices=part) for part in o["parts"]]
     k = len(hulls) - 1
-    link_m = 1e-3 * o["mass"]
+    link_m = 1e-4 * o["mass"]
+    base_m = o["mass"] - k * link_m
     obj = p.createMultiBody(
-        baseMass=o["mass"] - k * link_m, baseCollisionShapeIndex=hulls[0], basePosition=opos,
-        baseOrientation=oq, baseInertialFramePosition=com,
+        baseMass=base_m, baseCollisionShapeIndex=hulls[0], basePosition=opos,
+        baseOrientation=oq, baseInertialFramePosition=com, baseInertialFrameOrientation=inertia_q,
         linkMasses=[link_m] * k, linkCollisionShapeIndices=hulls[1:], linkVisualShapeIndices=[-1] * k,
         linkPositions=[[0, 0, 0]] * k, linkOrientations=[[0, 0, 0, 1]] * k,
         linkInertialFramePositions=[com] * k, linkInertialFrameOrientations=[[0, 0, 0, 1]] * k,
         linkParentIndices=[0] * k, linkJointTypes=[p.JOINT_FIXED] * k, linkJointAxis=[[0, 0, 1]] * k)
+    p.changeDynamics(obj, -1, localInertiaDiagonal=[v * base_m / o["mass"] for v in inertia_diag])
     for j in range(-1, k):
         p.changeDynamics(obj, j, lateralFriction=mu, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
     samples = trim(task["approach"], o["parts"], opos)
@@ -539,8 +692,14 @@ def replay(x, urdf):
     for j in range(p.getNumJoints(hand)):
         info = p.getJointInfo(hand, j)
         names[info[1].decode()] = j
-        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0)
+        p.changeDynamics(hand, j, lateralFriction=1.0, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
+        if R_JOINT_DAMPING >= 0:
+            p.changeDynamics(hand, j, jointDamping=R_JOINT_DAMPING)
     p.changeDynamics(hand, -1, lateralFriction=1.0, restitution=0.0)
+    # The engine's proximal limits: an empty finger stops at the end of the closing line
+    # (the URDF allows +-90 degrees; a closed finger's ratchet would otherwise keep closing).
+    for prox, _ in FINGERS:
+        p.changeDynamics(hand, names[prox], jointLowerLimit=-MAX_OPENING - 0.2, jointUpperLimit=0.0)
     for n in KNUCKLES:
         p.resetJointState(hand, names[n], knuckle0)
     for prox, dist in FINGERS:
@@ -565,9 +724,15 @@ def replay(x, urdf):
     t_end = t_rest + R_REST
     kn, op = grasp["knuckle"], grasp["opening"]
     m = dict(approach_shift=0.0, approach_tilt=0.0, table_depth=0.0, lift_shift=0.0, lift_turn=0.0,
-             shake_shift=0.0, shake_turn=0.0)
+             shake_shift=0.0, shake_turn=0.0, settle_shift=0.0, settle_turn=0.0)
     obj0 = None
     ref = None
+    next_measure = math.inf
+    # The object's up axis (object frame z) in its inertial frame.
+    inertial_up = rot(inertia_q).T @ np.array([0, 0, 1.0])
+    held = None
+    ratchet = [-math.inf] * 3
+    carried = R_CARRY_RISE <= 0.0
     t = -R_SETTLE
     g = 9.81
 
@@ -617,48 +782,107 @@ def replay(x, urdf):
             p.setJointMotorControl2(hand, names[n], p.POSITION_CONTROL, targetPosition=k_now, force=100.0)
         closing = tn > t_close
         s_ramp = min(max((tn - t_close) * R_CLOSING_SPEED, 0.0), 1.0)
+        if s_ramp >= 1.0 and held is None and R_HOLD_MODEL in (1, 2):
+            # End of the closing ramp: every finger is held where it stalled (explicit
+            # torque from here on; the implicit velocity motors off).
+            held = []
+            for f, (prox, dist) in enumerate(FINGERS):
+                held.append((p.getJointState(hand, names[prox])[0], p.getJointState(hand, names[dist])[0]))
+                for n in (prox, dist):
+                    p.setJointMotorControl2(hand, names[n], p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
         for f, (prox, dist) in enumerate(FINGERS):
             bal = 2.0 if (preshape == "parallel" and f == 2) else 1.0
             if not closing:
                 p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL, targetPosition=-o_now, force=100.0)
                 p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL, targetPosition=o_now, force=100.0)
                 continue
+            if held is not None and R_HOLD_MODEL == 2:
+                # Closed (the engine's model since 9e0759a, mirrored): the proximal joint
+                # presses with its closing torque at HOLD_LEAD ahead of the most-closed angle
+                # it has reached (it follows a receding surface), the distal one stays at its
+                # angle at the end of the ramp; both are springs of stiffness limit / HOLD_LEAD
+                # and yield to a push only at BACKDRIVE times their limit.
+                # R_MOTOR_DAMPING = 1 adds the engine's motor damping, 2 sqrt(K I) with its
+                # rough link inertias (ENGINE_PROX_INERTIA, ENGINE_DIST_INERTIA), explicitly.
+                q_j, w_j = p.getJointState(hand, names[prox])[:2]
+                ratchet[f] = max(ratchet[f], q_j)
+                lim = tau_p * bal
+                k_s = lim / HOLD_LEAD
+                tau = k_s * (ratchet[f] + HOLD_LEAD - q_j) - R_MOTOR_DAMPING * 2.0 * math.sqrt(k_s * ENGINE_PROX_INERTIA) * w_j
+                p.setJointMotorControl2(hand, names[prox], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
+                q_j, w_j = p.getJointState(hand, names[dist])[:2]
+                lim = tau_d * bal
+                k_s = lim / HOLD_LEAD
+                tau = k_s * (held[f][1] - q_j) - R_MOTOR_DAMPING * 2.0 * math.sqrt(k_s * ENGINE_DIST_INERTIA) * w_j
+                p.setJointMotorControl2(hand, names[dist], p.TORQUE_CONTROL, force=max(-BACKDRIVE * lim, min(BACKDRIVE * lim, tau)))
+                continue
+            if held is not None:
+                for n, q_h, lim, pre, inertia in ((prox, held[f][0], tau_p * bal, HOLD_PRELOAD, PROX_INERTIA),
+                                                  (dist, held[f][1], tau_d * bal, DIST_PRELOAD, DIST_INERTIA)):
+                    stiff = lim / HOLD_STIFFNESS
+                    damp = HOLD_DAMPING * 2.0 * math.sqrt(stiff * inertia)
+                    q_j, w_j = p.getJointState(hand, names[n])[:2]
+                    tau = stiff * (q_h + pre * HOLD_STIFFNESS - q_j) - damp * w_j
+                    p.setJointMotorControl2(hand, names[n], p.TORQUE_CONTROL, force=max(-lim, min(lim, tau)))
+                continue
             q_p = p.getJointState(hand, names[prox])[0]
             span = 0.0 + op
             s_f = min(max((q_p + op) / span, 0.0), 1.0) if span > 1e-6 else s_ramp
-            pre = HOLD_PRELOAD if s_ramp >= 1.0 else 1.0
+            pre = R_PRESS_FRACTION if s_ramp >= 1.0 else 1.0
+            if s_ramp >= 1.0 and R_PRESS_TO_CLOSED:
+                s_f = 1.0
             p.setJointMotorControl2(hand, names[prox], p.POSITION_CONTROL,
                                     targetPosition=-op + s_ramp * op, force=pre * tau_p * bal)
             p.setJointMotorControl2(hand, names[dist], p.POSITION_CONTROL,
                                     targetPosition=op + s_f * (closed_d - op), force=pre * tau_d * bal)
         p.stepSimulation()
         t = tn
+        if TRACE and int(round(tn / R_DT)) % 20 == 0 and tn >= 0.0:
+            trace_line(tn - t_lift, hand, obj, table, names, rel)
         c, q = p.getBasePositionAndOrientation(obj)
         c = np.array(c)
         if obj0 is None and tn >= 0.0:
             obj0 = (c, np.array(q))
         if 0.0 <= tn <= t_close and obj0 is not None:
             m["approach_shift"] = max(m["approach_shift"], float(np.linalg.norm(c - obj0[0])))
-            up0 = rot(list(obj0[1])) @ np.array([0, 0, 1.0])
-            up = rot(list(q)) @ np.array([0, 0, 1.0])
+            # The object frame's up axis (pybullet's base orientation is the inertial frame's,
+            # whose principal axes are not the object's: a box turning about the vertical
+            # would tilt its horizontal principal axis).
+            up0 = rot(list(obj0[1])) @ inertial_up
+            up = rot(list(q)) @ inertial_up
             m["approach_tilt"] = max(m["approach_tilt"], math.acos(max(-1.0, min(1.0, float(up0 @ up)))))
-            lo = min(p.getAABB(hand, j)[0][2] for j in range(-1, p.getNumJoints(hand)))
-            m["table_depth"] = max(m["table_depth"], -lo)
+            # Depth of the hand's lowest point below the table top: the hand-table
+            # penetration (exact for convex links against the table box; pybullet's link
+            # AABBs overestimate a turned link's extent by up to a centimetre).
+            cps = p.getClosestPoints(hand, table, 0.001)
+            if cps:
+                m["table_depth"] = max(m["table_depth"], -min(cp[8] for cp in cps))
         if ref is None and tn + R_DT >= t_lift:
             ref = rel()
             palm_z0 = p.getBasePositionAndOrientation(hand)[0][2]
             obj_z0 = c[2]
-        if ref is not None and tn > t_lift:
+            next_measure = tn + MEASURE_PERIOD
+        if ref is not None and tn > t_lift and tn + 1e-9 >= next_measure:
+            # Sampled every MEASURE_PERIOD from the end of the squeeze, as the engine does.
+            next_measure += MEASURE_PERIOD
             rc, rq = rel()
+            if not carried and (p.getBasePositionAndOrientation(hand)[0][2] - palm_z0 >= R_CARRY_RISE or tn > t_hold):
+                # The object is carried: in-hand motion is measured from here.
+                carried = True
+                ref = (rc, rq)
             sh = float(np.linalg.norm(rc - ref[0]))
             tu = quat_angle(rq, ref[1])
-            if tn < t_shake:
+            if not carried:
+                # The load passing from the table to the pads: the settle.
+                m["settle_shift"] = max(m["settle_shift"], sh)
+                m["settle_turn"] = max(m["settle_turn"], tu)
+            elif tn < t_shake:
                 m["lift_shift"] = max(m["lift_shift"], sh)
                 m["lift_turn"] = max(m["lift_turn"], tu)
             else:
                 m["shake_shift"] = max(m["shake_shift"], sh)
                 m["shake_turn"] = max(m["shake_turn"], tu)
-            if tn - R_DT < t_shake <= tn:
+            if t_hold <= tn < t_shake <= tn + MEASURE_PERIOD:
                 m["palm_rise"] = p.getBasePositionAndOrientation(hand)[0][2] - palm_z0
                 m["object_rise"] = c[2] - obj_z0
     rc, rq = rel()
@@ -670,19 +894,65 @@ def replay(x, urdf):
     return classify_engine(m), m
 
 
+def trace_line(t, hand, obj, table, names, rel):
+    """One diagnostic line (--trace): the object in the palm frame, per hand link the normal
+    and friction force from the object, the net force of hand and table on it, the joints."""
+    rc, _ = rel()
+    cf = {}
+    fv = np.zeros(3)
+    for cp in p.getContactPoints(obj, hand):
+        a = cf.setdefault(cp[4], [0.0, 0.0])
+        a[0] += cp[9]
+        a[1] += math.hypot(cp[10], cp[12])
+        fv += cp[9] * np.array(cp[7]) + cp[10] * np.array(cp[11]) + cp[12] * np.array(cp[13])
+    ft = sum((cp[9] * np.array(cp[7]) for cp in p.getContactPoints(obj, table)), np.zeros(3))
+    js = [p.getJointState(hand, names[n])[0] for f in FINGERS for n in f]
+    print("  t-lift %6.3f  in palm (mm) %s  contacts (N, F) %s  hand on obj %s  table %s  joints (deg) %s" % (
+        t, np.round(rc * 1000, 1), {k: [round(v[0], 1), round(v[1], 1)] for k, v in sorted(cf.items())},
+        np.round(fv, 1), np.round(ft, 1), np.round(np.degrees(js), 1)))
+
+
 def classify_engine(m):
-    """The rules of firmware-sim/grade/src/classify.rs (same thresholds)."""
-    if m["approach_shift"] > 0.02 or m["approach_tilt"] > math.radians(15.0):
-        return "failure"
+    """The rules of firmware-sim/grade/src/classify.rs (same thresholds, same order): the
+    outcome and the rule that decided it (the first words of classify.rs's reasons)."""
+    if m["approach_shift"] > 0.02:
+        return "failure", "pushed away"
+    if m["approach_tilt"] > math.radians(15.0):
+        return "failure", "knocked over"
     if m["table_depth"] > 0.003:
-        return "failure"
+        return "failure", "into the table"
     if m["palm_rise"] <= 0.0 or m["object_rise"] < 0.5 * m["palm_rise"]:
-        return "failure"
+        return "failure", "not lifted"
     if m["final_shift"] > 0.03 or m["final_rise"] < 0.5 * m["final_palm_rise"]:
-        return "failure"
+        return "failure", "dropped"
+    if m["settle_shift"] > 0.01 or m["settle_turn"] > math.radians(10.0):
+        return "loose", "slid in the hand as it left the table"
     if m["lift_shift"] > 0.005 or m["lift_turn"] > math.radians(5.0):
-        return "loose"
-    return "firm"
+        return "loose", "moved in the hand"
+    return "firm", "held"
+
+
+# The engine's GradeParams defaults the replay's constants stand for (a dump graded otherwise
+# is replayed with the defaults anyway, and warned about).
+ENGINE_DEFAULTS = {"dt": 0.002, "settle": 0.2, "max_wait": 0.1, "closing_speed": 1.25, "squeeze": 0.3,
+                   "lift_acceleration": 0.5, "lift_speed": 0.1, "hold": 0.5, "shake_amplitude": 0.01,
+                   "shake_frequency": 2.0, "shake_duration": 1.0, "rest": 0.3, "table_friction": 0.5, "gravity": 9.81}
+
+
+def _worker_init():
+    p.connect(p.DIRECT)
+
+
+def _replay_one(args):
+    x, urdf = args
+    return replay(x, urdf)
+
+
+def _print_run(x, res, m):
+    out, why = res
+    print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: %s (push %.1f mm, settle %.1f mm %.1f deg, lift %.1f mm %.1f deg, rise %.1f/%.1f cm) | rapier: %s" % (
+        x["scene"], x["trial"], x["grade"]["outcome"], out, why, 1e3 * m["approach_shift"], 1e3 * m["settle_shift"], math.degrees(m["settle_turn"]),
+        1e3 * m["lift_shift"], math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
 
 
 def main_replay(a, d):
@@ -690,8 +960,11 @@ def main_replay(a, d):
     import time
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     urdf = sdh_urdf(repo)
-    p.connect(p.DIRECT)
     executed = d.get("executed") or []
+    if a.split:
+        executed = [x for x in executed if x.get("split") == a.split]
+    if a.only:
+        executed = [x for x in executed if a.only in x["scene"]]
     if a.limit:
         executed = executed[: a.limit]
     if not executed:
@@ -700,14 +973,26 @@ def main_replay(a, d):
     runs = []
     t0 = time.time()
     for x in executed:
-        out, m = replay(x, urdf)
+        differ = {k: v for k, v in (x.get("params") or {}).items() if k in ENGINE_DEFAULTS and abs(v - ENGINE_DEFAULTS[k]) > 1e-12}
+        if differ:
+            print("warning: %s run %d was graded with non-default settings %s; the replay uses the defaults" % (x["scene"], x["trial"], differ))
+    if a.jobs > 1:
+        import multiprocessing
+        with multiprocessing.get_context("fork").Pool(a.jobs, initializer=_worker_init) as pool:
+            results = pool.map(_replay_one, [(x, urdf) for x in executed], chunksize=1)
+    else:
+        p.connect(p.DIRECT)
+        results = []
+        for x in executed:
+            results.append(_replay_one((x, urdf)))
+            _print_run(x, *results[-1])
+    for x, ((out, why), m) in zip(executed, results):
+        if a.jobs > 1:
+            _print_run(x, (out, why), m)
         eng = x["grade"]["outcome"]
-        runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "rapier": eng,
-                     "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_measures": m,
-                     "rapier_measures": x["grade"]["measures"]})
-        print("%-28s run %d  rapier %-7s pybullet %-7s  pybullet: push %.1f mm, lift %.1f mm %.1f deg, rise %.1f/%.1f cm | rapier: %s" % (
-            x["scene"], x["trial"], eng, out, 1e3 * m["approach_shift"], 1e3 * m["lift_shift"],
-            math.degrees(m["lift_turn"]), 100 * m["object_rise"], 100 * m["palm_rise"], x["grade"]["reason"]), flush=True)
+        runs.append({"scene": x["scene"], "trial": x["trial"], "object": x.get("object"), "split": x.get("split"),
+                     "rapier": eng, "pybullet": out, "rapier_reason": x["grade"]["reason"], "pybullet_reason": why,
+                     "pybullet_measures": m, "rapier_measures": x["grade"]["measures"]})
     n = len(runs)
     exact = sum(r["rapier"] == r["pybullet"] for r in runs)
     succ = sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in runs)
@@ -720,6 +1005,40 @@ def main_replay(a, d):
     print("            " + " ".join("%8s" % c for c in classes))
     for j in classes:
         print("  %-9s " % j + " ".join("%8d" % conf[j][q] for q in classes))
+    splits = sorted({r["split"] for r in runs if r.get("split")})
+    if len(splits) > 1:
+        for sp in splits:
+            rs = [r for r in runs if r.get("split") == sp]
+            print("split %-9s %3d grasps: outcome agreement %.1f %%, success agreement %.1f %%" % (
+                sp, len(rs), 100.0 * sum(r["rapier"] == r["pybullet"] for r in rs) / len(rs),
+                100.0 * sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in rs) / len(rs)))
+    print("rapier: firm %d, loose %d, failure %d; pybullet: firm %d, loose %d, failure %d" % tuple(
+        [sum(r["rapier"] == c for r in runs) for c in classes] + [sum(r["pybullet"] == c for r in runs) for c in classes]))
+    # Disagreements by the rules that decided them (rapier's reason up to its colon).
+    pairs = {}
+    for r in runs:
+        if r["rapier"] != r["pybullet"]:
+            k = (r["rapier"], r["rapier_reason"].split(":")[0], r["pybullet"], r["pybullet_reason"])
+            pairs[k] = pairs.get(k, 0) + 1
+    if pairs:
+        print("disagreements by rule (rapier outcome: rule -> pybullet outcome: rule):")
+        for k, c in sorted(pairs.items(), key=lambda kv: -kv[1]):
+            print("  %3d  %s: %s -> %s: %s" % ((c,) + k))
+    objs = sorted({r["object"] for r in runs if r.get("object")})
+    if len(objs) > 1:
+        print("per object: grasps, outcome agreement, success agreement")
+        for o in objs:
+            rs = [r for r in runs if r.get("object") == o]
+            print("  %-28s %3d  %3d  %3d" % (o, len(rs), sum(r["rapier"] == r["pybullet"] for r in rs),
+                                           sum((r["rapier"] != "failure") == (r["pybullet"] != "failure") for r in rs)))
+    truth = [(r, x["truth"]) for r, x in zip(runs, executed) if x.get("truth")]
+    if truth:
+        def fits(out, t):
+            return out == t or (t == "not_firm" and out != "firm")
+        print("closed-form truth (%d cases): pybullet %d, rapier %d agree" % (
+            len(truth), sum(fits(r["pybullet"], t) for r, t in truth), sum(fits(r["rapier"], t) for r, t in truth)))
+        for r, t in truth:
+            r["truth"] = t
     if a.json:
         json.dump({"runs": runs, "agreement": exact / n, "success_agreement": succ / n, "confusion": conf}, open(a.json, "w"), indent=1)
 
