@@ -14,7 +14,9 @@
 // (web/tests/data/mug_grade.json); saves screenshots under target/e2e/ and prints their paths
 // and the measured figures (target/e2e/metrics.json). E2E_LEARN=1 also learns the shipped
 // demos in the page; E2E_PLANS=1 compares the page's plans with `protograsp plan --json` on
-// five snapshots (two rendered, three real clouds from ../shared/data/clouds).
+// six snapshots (three rendered, one of them with two objects, planned with and without
+// `--target`; three real clouds from ../shared/data/clouds) and checks the page's &target=
+// link parameter and its target picker against `protograsp plan --target`.
 
 import { chromium } from 'playwright-core';
 import { spawn, spawnSync } from 'node:child_process';
@@ -382,28 +384,74 @@ try {
         { file: join(shared, 'mosd/learn0.pcd'), camera: null },
         { file: join(shared, 'mosd/test31.pcd'), camera: null },
       ];
+      // A two-object scene (the first that `protograsp scenes generate` draws with two objects
+      // from the default pool, rendered with the Kinect model): planned without a target and
+      // with the other object's centre as the target (`--target`, the plan op's `target`).
+      const scenesDir = join(OUT, 'two-objects');
+      const gen = spawnSync(cliPlan, ['scenes', 'generate', '--pool', join(ROOT, 'data/pools/default.json'), '--seed', '0', '--count', '1', '--objects', '2', '--split', 'dev', '--out', scenesDir], { encoding: 'utf8' });
+      check(gen.status === 0, 'the two-object snapshot renders', gen.stderr.slice(0, 200));
+      let two = null;
+      if (gen.status === 0) {
+        const sc = JSON.parse(readFileSync(join(scenesDir, 'dev.json'), 'utf8')).scenes[0];
+        two = { file: join(scenesDir, sc.snapshot), camera: sc.camera_pose.join(','), objects: [sc.pose.slice(0, 3), sc.others[0].pose.slice(0, 3)], name: sc.name };
+        snaps.push({ file: two.file, camera: two.camera });
+        snaps.push({ file: two.file, camera: two.camera, target: two.objects[1] });
+        snaps.push({ file: two.file, camera: two.camera, target: two.objects[0] });
+      }
       if (!existsSync(shared)) console.log('note: ../shared/data/clouds is absent: the three real clouds are skipped');
       await pp.route('**/e2e-files/**', (route) => route.fulfill({ path: decodeURIComponent(new URL(route.request().url()).pathname.replace(/^\/e2e-files/, '')) }));
       metrics.plans = [];
       for (const s of snaps.filter((x) => existsSync(x.file))) {
         const name = s.file.split('/').pop();
-        const page = await pp.evaluate(async ({ url, name, camera }) => {
+        const page = await pp.evaluate(async ({ url, name, camera, target }) => {
           const b = await (await fetch(url)).blob();
           const t = performance.now();
           try {
-            const r = await window.protograsp.worker.call('plan', { bytes: b, name, dict: window.protograsp.review.dict.bytes, cameraPose: camera, seed: 0, start: null });
+            const r = await window.protograsp.worker.call('plan', { bytes: b, name, dict: window.protograsp.review.dict.bytes, cameraPose: camera, seed: 0, start: null, target });
             return { json: r.choiceJson, seconds: (performance.now() - t) / 1000 };
           } catch (e) { return { error: String(e.message || e), seconds: (performance.now() - t) / 1000 }; }
-        }, { url: `${server.url}e2e-files${s.file}`, name, camera: s.camera ? s.camera.split(',').map(Number) : null });
-        const args = ['plan', s.file, '--dict', join(WWW, 'assets/dictionary.json'), '--seed', '0', '--json', ...(s.camera ? [`--camera-pose=${s.camera}`] : [])];
+        }, { url: `${server.url}e2e-files${s.file}`, name, camera: s.camera ? s.camera.split(',').map(Number) : null, target: s.target || null });
+        const args = ['plan', s.file, '--dict', join(WWW, 'assets/dictionary.json'), '--seed', '0', '--json', ...(s.camera ? [`--camera-pose=${s.camera}`] : []), ...(s.target ? [`--target=${s.target.join(',')}`] : [])];
         const t = Date.now();
         const out = spawnSync(cliPlan, args, { encoding: 'utf8', maxBuffer: 1 << 28 });
         const cliSeconds = (Date.now() - t) / 1000;
         // A refusal is compared too: the same message from both.
         const same = page.json !== undefined ? out.stdout.trim() === `{"choice":${page.json}}` : out.status !== 0 && out.stderr.includes(page.error.split(': ').slice(1).join(': '));
         const verdict = page.json ? JSON.parse(page.json).verdict : `error: ${page.error}`;
-        check(same, `plan of ${name}: the page's equals \`protograsp plan --json\``, `${verdict}; page ${page.seconds.toFixed(1)} s, CLI ${cliSeconds.toFixed(1)} s`);
-        metrics.plans.push({ snapshot: name, identical: same, verdict, pageSeconds: Number(page.seconds.toFixed(2)), cliSeconds });
+        const what = s.target ? `${name} --target=${s.target.map((v) => v.toFixed(3)).join(',')}` : name;
+        check(same, `plan of ${what}: the page's equals \`protograsp plan --json\``, `${verdict}; page ${page.seconds.toFixed(1)} s, CLI ${cliSeconds.toFixed(1)} s`);
+        metrics.plans.push({ snapshot: name, target: s.target || null, identical: same, verdict, pageSeconds: Number(page.seconds.toFixed(2)), cliSeconds });
+        if (s.target && page.json) s.json = page.json;
+      }
+      // The targets chose different objects: the two targeted plans differ.
+      const aimed = snaps.filter((x) => x.target && x.json);
+      if (aimed.length === 2) check(aimed[0].json !== aimed[1].json, 'the two targets give different plans on the two-object snapshot');
+      // The page's link parameter &target=x,y,z plans as `--target`, and so does the object
+      // picked in the panel.
+      if (two) {
+        const cliTarget = (t) => {
+          const out = spawnSync(cliPlan, ['plan', two.file, '--dict', join(WWW, 'assets/dictionary.json'), '--seed', '0', '--json', `--camera-pose=${two.camera}`, `--target=${t.join(',')}`], { encoding: 'utf8', maxBuffer: 1 << 28 });
+          return out.stdout.trim();
+        };
+        const url = `${server.url}index.html?cloud=${encodeURIComponent(`e2e-files${two.file}`)}&dict=assets/dictionary.json&fit=1&plan=1&camera=${two.camera}&target=${two.objects[1].join(',')}`;
+        await pp.goto(url);
+        await pp.waitForFunction(() => window.protograsp?.lastResult?.planJson || document.body.dataset.state === 'error', null, { timeout: 300000, polling: 200 });
+        await pwait(['done', 'error'], 60000);
+        const lt = await pp.evaluate(() => window.protograsp.lastResult);
+        check(JSON.stringify(lt?.target) === JSON.stringify(two.objects[1]), 'the link parameter &target= is what the page planned for', JSON.stringify(lt?.target));
+        check(lt?.planJson && cliTarget(two.objects[1]) === `{"choice":${lt.planJson}}`, 'the page with &target= plans exactly as `protograsp plan --target`', `${two.name}, ${lt?.plan?.verdict}`);
+        // Pick the other object in the panel, plan again.
+        const opts = await pp.evaluate(() => [...document.getElementById('target-object').options].map((o) => ({ value: o.value, selected: o.selected })));
+        check(opts.length === 3 && opts.some((o) => o.selected && o.value), 'the two segmented objects are offered as targets, the link\'s one selected', JSON.stringify(opts));
+        const pick = opts.find((o) => o.value && !o.selected);
+        if (pick) {
+          await pp.selectOption('#target-object', pick.value);
+          await pp.evaluate(() => document.getElementById('plan').click());
+          await pp.waitForFunction((v) => window.protograsp.lastResult?.target?.join(' ') === v.split(' ').map(Number).join(' ') && ['done', 'error'].includes(document.body.dataset.state), pick.value, { timeout: 300000, polling: 200 });
+          const lp = await pp.evaluate(() => window.protograsp.lastResult);
+          const t = pick.value.split(' ').map(Number);
+          check(lp.planJson !== lt.planJson && cliTarget(t) === `{"choice":${lp.planJson}}`, 'the object picked in the panel plans exactly as `protograsp plan --target` on its centroid, another plan', pick.value);
+        }
       }
     }
     check(perrors.length === 0, 'no page errors while planning and simulating', perrors.join(' | '));
