@@ -5,11 +5,13 @@
 //
 //   node tests/e2e/sim-bench.mjs [PKG_DIR] [RUNS]      (after scripts/build-web)
 //
-// Prints one line per run (seconds inside the wasm call) and exits non-zero when a grade
-// differs. `node --cpu-prof tests/e2e/sim-bench.mjs` writes a profile with the wasm functions'
+// Prints one line per run (seconds inside the wasm call, and the SHA-256 of the whole answer:
+// grade, trace and frames, so that two builds can be compared beyond the grade) and exits
+// non-zero when a grade differs from the native one (GRADE=FILE: another recorded grade). `node --cpu-prof tests/e2e/sim-bench.mjs` writes a profile with the wasm functions'
 // names (the module keeps its name section).
 
 import { readFileSync } from 'node:fs';
+import { createHash } from 'node:crypto';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
 
@@ -25,7 +27,7 @@ const choice = JSON.parse(readFileSync(join(ROOT, 'web/tests/data/mug_plan.json'
 const exec = JSON.stringify({ grasp: choice.grasp, motion: choice.motion });
 const mesh = readFileSync(join(ROOT, 'www/assets/meshes/ycb-novel/mug.ply'));
 const coll = readFileSync(join(ROOT, 'www/assets/meshes/ycb-novel/mug_collision.obj'));
-const native = JSON.stringify(JSON.parse(readFileSync(join(ROOT, 'web/tests/data/mug_grade.json'), 'utf8')));
+const native = JSON.stringify(JSON.parse(readFileSync(process.env.GRADE || join(ROOT, 'web/tests/data/mug_grade.json'), 'utf8')));
 let bad = 0;
 for (let i = 0; i < runs; i++) {
   const t = performance.now();
@@ -34,6 +36,7 @@ for (let i = 0; i < runs; i++) {
   const g = JSON.parse(json).grade;
   const same = JSON.stringify(g) === native;
   if (!same) bad++;
-  console.log(`run ${i}: ${s.toFixed(3)} s, ${g.steps} steps, ${g.outcome}: ${g.reason}; ${same ? 'equals' : 'DIFFERS from'} web/tests/data/mug_grade.json`);
+  const sha = createHash('sha256').update(json).digest('hex').slice(0, 16);
+  console.log(`run ${i}: ${s.toFixed(3)} s, ${g.steps} steps, ${g.outcome}: ${g.reason}; answer sha256 ${sha}; ${same ? 'equals' : 'DIFFERS from'} ${process.env.GRADE || 'web/tests/data/mug_grade.json'}`);
 }
 process.exit(bad ? 1 : 0);
