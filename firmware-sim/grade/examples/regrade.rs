@@ -88,8 +88,11 @@ fn run() -> Result<(), String> {
             same += 1;
         }
         println!(
-            "{scene:32} {was:8} -> {:8} fingers {} rise {:5.1}/{:4.1} cm  in hand {:5.1} mm {:4.1} deg  [{}] {:.1} s  (quasi-static {})",
+            "{scene:32} {was:8} -> {:8} approach {:4.1} mm {:4.1} deg, {} pushes  fingers {} rise {:5.1}/{:4.1} cm  in hand {:5.1} mm {:4.1} deg  [{}] {:.1} s  (quasi-static {})",
             g.outcome.name(),
+            1000.0 * g.measures.approach_shift,
+            g.measures.approach_tilt.to_degrees(),
+            g.pushes.len(),
             g.fingers_on_object,
             100.0 * g.measures.object_rise,
             100.0 * g.measures.palm_rise,
