@@ -1354,14 +1354,7 @@ pub fn physics_dump(e: &Evaluation, force: f64) -> Result<serde_json::Value, Err
                 "object": r.object,
                 "task": x.task,
                 "params": protograsp_grade::GradeParams::default(),
-                "grade": {
-                    "outcome": g.outcome.name(),
-                    "reason": g.reason,
-                    "measures": g.measures,
-                    "pushes": g.pushes,
-                    "slips": g.slips,
-                    "seconds": x.seconds,
-                },
+                "grade": g.dumped(x.seconds),
                 "quasi_static": r.report.as_ref().map(|q| outcome_name(q.outcome)),
             }))
         })

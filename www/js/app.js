@@ -234,14 +234,18 @@ function describeLoaded() {
 
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
 
-/// The target point of the plan (`#target`: x y z, base frame), or null for any object.
-function targetPoint() {
-  const t = $('target').value.trim();
+/// The `n` numbers of `text` (spaces or commas between), or null when it is empty; `what`
+/// names them in the error.
+function numbersIn(text, n, what) {
+  const t = (text || '').trim();
   if (!t) return null;
   const v = t.split(/[\s,]+/).map(Number);
-  if (v.length !== 3 || !v.every(Number.isFinite)) throw new Error('target: expected 3 numbers x y z (base frame, metres)');
+  if (v.length !== n || !v.every(Number.isFinite)) throw new Error(`${what}: expected ${n} numbers`);
   return v;
 }
+
+/// The target point of the plan (`#target`: x y z, base frame), or null for any object.
+const targetPoint = () => numbersIn($('target').value, 3, 'target x y z (base frame, metres)');
 
 const fmtPoint = (p) => p.map((v) => Number(v.toFixed(4))).join(' ');
 
@@ -314,13 +318,7 @@ function pickTarget(x, y) {
   status(`target: ${$('target-object').selectedOptions[0]?.textContent || fmtPoint(best.p)}`);
 }
 
-function cameraPose() {
-  const t = $('camera-pose').value.trim();
-  if (!t) return null;
-  const v = t.split(/[\s,]+/).map(Number);
-  if (v.length !== 7 || !v.every(Number.isFinite)) throw new Error('camera pose: expected 7 numbers x y z qw qx qy qz');
-  return v;
-}
+const cameraPose = () => numbersIn($('camera-pose').value, 7, 'camera pose x y z qw qx qy qz');
 
 async function loadCloud(bytes, name) {
   const g = await worker.call('loadGeometry', { bytes, name });
@@ -595,8 +593,8 @@ async function runPlan() {
 function trueObject() {
   const q = new URLSearchParams(location.search);
   if (q.get('object')) {
-    const pose = (q.get('object_pose') || '').split(/[\s,]+/).map(Number);
-    if (pose.length !== 7 || !pose.every(Number.isFinite)) throw new Error('object_pose: expected 7 numbers x,y,z,qw,qx,qy,qz');
+    const pose = numbersIn(q.get('object_pose'), 7, 'object_pose x,y,z,qw,qx,qy,qz');
+    if (!pose) throw new Error('object_pose: expected 7 numbers x,y,z,qw,qx,qy,qz');
     const num = (k, d) => (q.get(k) === null ? d : Number(q.get(k)));
     return { mesh: q.get('object'), collision: q.get('object_collision'), pose, mass: num('object_mass', 0.5), friction: num('object_friction', 0.4) };
   }

@@ -123,18 +123,20 @@ pub fn choose_or_widen(
         Some(k) => crate::fit::SnapshotView::of_object(scene, k),
         None => crate::fit::SnapshotView::new(scene),
     };
-    let wide = crate::fit::fit(
+    // The plans of `dict` fitted with `params`, only those on the target when given.
+    let fit_plans = |dict: &crate::dictionary::Dictionary,
+                     params: &crate::fit::FitParams|
+     -> Result<Vec<GraspPlan>, Error> {
+        Ok(crate::fit::fit(dict, &view, &robot.arm, params, progress)?
+            .plans()?
+            .into_iter()
+            .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
+            .collect())
+    };
+    let wide_plans = fit_plans(
         &opened_dictionary(&robot.hand, dict, WIDE_OPENING)?,
-        &view,
-        &robot.arm,
         &candidate_params(exec.seed, search),
-        progress,
     )?;
-    let wide_plans: Vec<GraspPlan> = wide
-        .plans()?
-        .into_iter()
-        .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
-        .collect();
     let (more, wide_pick) = pv.choose(&wide_plans, start, exec);
     // The wide candidates are reported either way; they are chosen only when one holds.
     let n_wide = more.len();
@@ -145,18 +147,10 @@ pub fn choose_or_widen(
     // Still nothing: search again at the standard opening with another seed and twice the
     // chains (a different draw of starting poses finds parts the first missed; on the dev
     // scenes a third of the grasps came here, BENCHMARKS.md).
-    let retry = crate::fit::fit(
+    let retry_plans = fit_plans(
         dict,
-        &view,
-        &robot.arm,
         &candidate_params(exec.seed ^ RETRY_SEED, &retry_search(search)),
-        progress,
     )?;
-    let retry_plans: Vec<GraspPlan> = retry
-        .plans()?
-        .into_iter()
-        .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
-        .collect();
     let (again, retry_pick) = pv.choose(&retry_plans, start, exec);
     let m = previews.len();
     previews.extend(again);

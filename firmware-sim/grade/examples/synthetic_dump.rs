@@ -37,14 +37,7 @@ fn run() -> Result<(), String> {
             "task": task,
             "params": params,
             "truth": truth.name(),
-            "grade": {
-                "outcome": g.outcome.name(),
-                "reason": g.reason,
-                "measures": g.measures,
-                "pushes": g.pushes,
-                "slips": g.slips,
-                "seconds": seconds,
-            },
+            "grade": g.dumped(seconds),
         }));
     }
     let dump = serde_json::json!({"version": 2, "grasps": [], "executed": executed});

@@ -33,7 +33,7 @@ pub use classify::Outcome;
 pub use hand::Hand;
 pub use object::{convex_parts, ObjectSpec};
 pub use simulate::{
-    grade, Grade, GradeParams, GraspTask, HandSample, Phase, Push, Slip, TracePoint,
+    grade, DumpedGrade, Grade, GradeParams, GraspTask, HandSample, Phase, Push, Slip, TracePoint,
 };
 
 use protograsp::geometry::Pose;

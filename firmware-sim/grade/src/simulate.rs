@@ -295,6 +295,39 @@ pub struct Grade {
     pub steps: usize,
 }
 
+/// A grade as a physics dump records it (version 2, `executed[].grade`, read by
+/// `scripts/validate_physics.py` and `examples/regrade.rs`): the outcome, the reason, the
+/// measures, pushes and slips, and the seconds the grade took; no trace.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DumpedGrade<'a> {
+    /// Outcome.
+    pub outcome: Outcome,
+    /// Why.
+    pub reason: &'a str,
+    /// What the outcome was decided from.
+    pub measures: &'a Measures,
+    /// Hand links touching the object on approach.
+    pub pushes: &'a [Push],
+    /// Slips in the hand after closing.
+    pub slips: &'a [Slip],
+    /// Wall seconds of the grade.
+    pub seconds: f64,
+}
+
+impl Grade {
+    /// This grade as a physics dump records it, `seconds` its wall time.
+    pub fn dumped(&self, seconds: f64) -> DumpedGrade<'_> {
+        DumpedGrade {
+            outcome: self.outcome,
+            reason: &self.reason,
+            measures: &self.measures,
+            pushes: &self.pushes,
+            slips: &self.slips,
+            seconds,
+        }
+    }
+}
+
 fn rvec(v: DVec3) -> RVec {
     RVec::new(v.x as f32, v.y as f32, v.z as f32)
 }
