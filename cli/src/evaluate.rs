@@ -1504,10 +1504,15 @@ mod tests {
     /// The first scene of the shipped scene file rendered with seed 0, the shipped dictionary
     /// and the scene's mesh.
     fn first_scene() -> (SceneSpec, TriMesh, protograsp::snapshot::Scene, Dictionary) {
+        novel_scene(0)
+    }
+
+    /// Scene `i` of `data/scenes/novel.json`, rendered and prepared, with the shipped dictionary.
+    fn novel_scene(i: usize) -> (SceneSpec, TriMesh, protograsp::snapshot::Scene, Dictionary) {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
         let path = root.join("data/scenes/novel.json");
         let file = read_scenes(&path).unwrap();
-        let s = file.scenes[0].clone();
+        let s = file.scenes[i].clone();
         let base = path.parent().unwrap().to_path_buf();
         let mut mesh = protograsp::io::read_mesh_file(&resolve(&base, &s.object)).unwrap();
         mesh.scale(s.scale);
@@ -1534,6 +1539,70 @@ mod tests {
         )
         .unwrap();
         (s, mesh, scene, dict)
+    }
+
+    /// The plan in steps, its fallback fits computed beforehand (as the page's second worker
+    /// does) and passed through postcard (the bytes between the workers), is the one-call
+    /// plan, on a scene that needs all three fits (the drill of novel scene 8, whose standard
+    /// and wide candidates all preview as failing). Plans of another fit are refused.
+    #[test]
+    fn the_plan_in_steps_with_fits_made_elsewhere_is_the_plan() {
+        use protograsp::plan::{
+            fallback_plans, plan, plan_start, FitKind, PlanOptions, Robot, Step,
+        };
+        let (_, _, scene, dict) = novel_scene(8);
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = ready_joints().unwrap();
+        let opts = PlanOptions::default();
+        let whole = plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        assert_eq!(
+            whole.candidates.last().map(|c| c.fit),
+            Some(FitKind::Retry),
+            "scene 8 no longer needs the retry: pick another scene for this test"
+        );
+        let elsewhere = |kind| {
+            let p = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent).unwrap();
+            let bytes = postcard::to_allocvec(&p).unwrap();
+            postcard::from_bytes::<Vec<protograsp::fit::GraspPlan>>(&bytes).unwrap()
+        };
+        let (wide, retry) = (elsewhere(FitKind::Wide), elsewhere(FitKind::Retry));
+        assert!(!wide.is_empty() && !retry.is_empty());
+        let mut step = plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        let mut asked = Vec::new();
+        let staged = loop {
+            match step {
+                Step::Done(c) => break c,
+                Step::Needs(p) => {
+                    let kind = p.needs();
+                    asked.push(kind);
+                    let wrong = if kind == FitKind::Wide { &retry } else { &wide };
+                    let other = if kind == FitKind::Wide {
+                        FitKind::Retry
+                    } else {
+                        FitKind::Wide
+                    };
+                    let e = p
+                        .clone()
+                        .resume(&scene, &robot, &start, &opts, other, wrong.clone())
+                        .unwrap_err();
+                    assert_eq!(e.kind(), protograsp::ErrorKind::Mismatch, "{e}");
+                    let plans = if kind == FitKind::Wide {
+                        wide.clone()
+                    } else {
+                        retry.clone()
+                    };
+                    step = p
+                        .resume(&scene, &robot, &start, &opts, kind, plans)
+                        .unwrap();
+                }
+            }
+        };
+        assert_eq!(asked, [FitKind::Wide, FitKind::Retry]);
+        assert_eq!(
+            serde_json::to_string(&staged).unwrap(),
+            serde_json::to_string(&whole).unwrap()
+        );
+        assert!(fallback_plans(&scene, &dict, &robot, &opts, FitKind::Standard, &Silent).is_err());
     }
 
     /// The library's plan is the same on 1 and 2 threads (candidates previewed in parallel,

@@ -1,11 +1,11 @@
 //! Which candidate to execute: every candidate previewed ([`Previewer::choose`]), the pick
-//! among them ([`pick`]), the wider refit when none holds ([`choose_or_widen`]), and the plan
+//! among them ([`pick`]), the fallback fits when none holds ([`fallback_fit`]), and the plan
 //! the robot is told ([`executed_plan`]). See [`super::preview`] for what a preview checks and
 //! the rule of the pick.
 
 use super::motion::{MotionOptions, SceneCheck};
-use super::preview::{Preview, Previewer, Priors, MAX_PREVIEWS, UNSEEN_STEP};
-use super::Robot;
+use super::preview::{Preview, Previewer, MAX_PREVIEWS, UNSEEN_STEP};
+use super::{FitKind, Robot};
 use crate::fit::GraspPlan;
 use crate::kinematics::Sdh;
 use crate::snapshot::Scene;
@@ -65,7 +65,7 @@ pub fn candidate_params(seed: u64, search: &Search) -> crate::fit::FitParams {
     p
 }
 
-/// The opening of the fallback fit ([`choose_or_widen`]), radians (60 degrees).
+/// The finger opening of the wide fit ([`FitKind::Wide`]), radians (60 degrees).
 pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
 
 /// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
@@ -86,85 +86,63 @@ pub fn opened_dictionary(
     Ok(out)
 }
 
-/// [`Previewer::choose`] among `plans` (the standard fit of `dict` to `scene`); when none
-/// previews as holding, fit `dict` again with its fingers at [`WIDE_OPENING`]
-/// ([`opened_dictionary`]) and choose among those too (only those on object `target` when
-/// given). The wide fit finds poses around objects larger than the training objects, where the standard fingers would go through the visible surface; it is the
-/// fallback, not the rule, because the demonstrations were made at the standard opening.
-/// When the wide fit holds nothing either, the dictionary is fitted once more at the standard
-/// opening with another seed ([`RETRY_SEED`]) and twice the chains ([`retry_search`]).
-/// Returns every preview (the standard ones first, then the wide fit's and the retry's when
-/// they ran), the index of the one to execute, how many of the previews are the standard fit's
-/// and how many the wide fit's.
+/// The fits of the planner, in the order it tries them ([`super::plan_start`]): the
+/// standard fit first; when none of its candidates previews as holding, the wide fit
+/// ([`WIDE_OPENING`], [`opened_dictionary`]: it finds poses around objects larger than the
+/// training objects, where the standard fingers would go through the visible surface; the
+/// fallback, not the rule, because the demonstrations were made at the standard opening);
+/// when that holds nothing either, the retry ([`RETRY_SEED`], [`retry_search`]).
+pub const FALLBACKS: [FitKind; 2] = [FitKind::Wide, FitKind::Retry];
+
+/// The plans of the fallback fit `kind` of `dict` to `scene` (only those on object `target`
+/// when given), best first, exactly as [`super::plan`] computes them when it needs them:
+/// a front end with a second worker computes them there while the first previews
+/// ([`super::Pending::resume`]). Refuses [`FitKind::Standard`], which is the plan's own.
 #[allow(clippy::too_many_arguments)]
-pub fn choose_or_widen(
+pub fn fallback_fit(
     robot: &Robot,
     dict: &crate::dictionary::Dictionary,
     scene: &Scene,
-    check: &SceneCheck,
-    plans: &[GraspPlan],
-    start: &[f64; DOF],
-    exec: &MotionOptions,
-    priors: &Priors,
+    seed: u64,
     search: &Search,
     target: Option<usize>,
+    kind: FitKind,
     progress: &dyn crate::progress::Progress,
-) -> Result<(Vec<Preview>, Option<usize>, usize, usize), Error> {
-    let pv = Previewer::new(robot, scene, check, priors)?;
-    let (mut previews, pick) = pv.choose(plans, start, exec);
-    let n = previews.len();
-    let holds = |pv: &[Preview], i: Option<usize>| {
-        i.is_some_and(|i| pv[i].outcome != GraspOutcome::Failure)
+) -> Result<Vec<GraspPlan>, Error> {
+    let (dict, params) = match kind {
+        FitKind::Standard => {
+            return Err(Error::param(
+                "the standard fit is not a fallback: plan_start runs it",
+            ))
+        }
+        FitKind::Wide => (
+            alloc::borrow::Cow::Owned(opened_dictionary(&robot.hand, dict, WIDE_OPENING)?),
+            candidate_params(seed, search),
+        ),
+        FitKind::Retry => (
+            alloc::borrow::Cow::Borrowed(dict),
+            candidate_params(seed ^ RETRY_SEED, &retry_search(search)),
+        ),
     };
-    if holds(&previews, pick) {
-        return Ok((previews, pick, n, 0));
-    }
     let view = match target {
         Some(k) => crate::fit::SnapshotView::of_object(scene, k),
         None => crate::fit::SnapshotView::new(scene),
     };
-    // The plans of `dict` fitted with `params`, only those on the target when given.
-    let fit_plans = |dict: &crate::dictionary::Dictionary,
-                     params: &crate::fit::FitParams|
-     -> Result<Vec<GraspPlan>, Error> {
-        Ok(crate::fit::fit(dict, &view, &robot.arm, params, progress)?
+    Ok(
+        crate::fit::fit(&dict, &view, &robot.arm, &params, progress)?
             .plans()?
             .into_iter()
             .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
-            .collect())
-    };
-    let wide_plans = fit_plans(
-        &opened_dictionary(&robot.hand, dict, WIDE_OPENING)?,
-        &candidate_params(exec.seed, search),
-    )?;
-    let (more, wide_pick) = pv.choose(&wide_plans, start, exec);
-    // The wide candidates are reported either way; they are chosen only when one holds.
-    let n_wide = more.len();
-    previews.extend(more);
-    if holds(&previews[n..], wide_pick) {
-        return Ok((previews, wide_pick.map(|i| n + i), n, n_wide));
-    }
-    // Still nothing: search again at the standard opening with another seed and twice the
-    // chains (a different draw of starting poses finds parts the first missed; on the dev
-    // scenes a third of the grasps came here, BENCHMARKS.md).
-    let retry_plans = fit_plans(
-        dict,
-        &candidate_params(exec.seed ^ RETRY_SEED, &retry_search(search)),
-    )?;
-    let (again, retry_pick) = pv.choose(&retry_plans, start, exec);
-    let m = previews.len();
-    previews.extend(again);
-    if holds(&previews[m..], retry_pick) {
-        return Ok((previews, retry_pick.map(|i| m + i), n, n_wide));
-    }
-    // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
-    // least friction of the surface, found now (it costs a statics run per friction step).
-    pv.fill_friction_needed(&mut previews, exec.force);
-    let pick = self::pick(&previews);
-    Ok((previews, pick, n, n_wide))
+            .collect(),
+    )
 }
 
-/// Mixed into the seed of the retry fit of [`choose_or_widen`] (any constant: it only has to
+/// Whether the pick among `previews` previews as holding.
+pub fn holds(previews: &[Preview], pick: Option<usize>) -> bool {
+    pick.is_some_and(|i| previews[i].outcome != GraspOutcome::Failure)
+}
+
+/// Mixed into the seed of the retry fit ([`FitKind::Retry`]; any constant: it only has to
 /// differ from the first fit's).
 pub const RETRY_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
 
@@ -176,7 +154,7 @@ pub fn retry_search(search: &Search) -> Search {
     }
 }
 
-/// What to execute after [`choose_or_widen`]: the picked preview's plan with its hand joints at
+/// What to execute after the choice: the picked preview's plan with its hand joints at
 /// the preview's opening (what the robot is told), and that opening; without a pick, the
 /// best-scoring plan at the standard opening. `plans` must not be empty.
 pub fn executed_plan(

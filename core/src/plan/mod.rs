@@ -5,7 +5,7 @@
 //! * [`preview`]: each candidate of the fit previewed on the object as perceived from the
 //!   snapshot (motion, approach sweep, closing and friction-cone statics at several finger
 //!   openings).
-//! * [`choose`]: the pick among the previews, the wider refit when none holds, the plan the
+//! * [`choose`]: the pick among the previews, the fallback fits when none holds, the plan the
 //!   robot is told.
 //! * [`motion`]: pre-grasp, hover, transfer, approach, closing and lift as joint targets; the
 //!   inverse kinematics along lines; the open hand's path checks; the robot's limits.
@@ -37,7 +37,7 @@ pub mod choose;
 pub mod motion;
 pub mod preview;
 
-pub use choose::{candidate_params, choose_or_widen, executed_plan, path_check, Search};
+pub use choose::{candidate_params, executed_plan, fallback_fit, path_check, Search};
 pub use motion::{plan_motion, MotionOptions, MotionPlan, Move, SceneCheck};
 pub use preview::{Preview, Previewer, Priors};
 
@@ -250,10 +250,14 @@ impl GraspChoice {
 
 /// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
 /// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
-/// preview the candidates and choose one ([`choose_or_widen`], refitting wider, then once more
-/// with another seed, when none holds), and return it with its motion ([`plan_motion`]; every command within
-/// `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring plan is executed
-/// without a preview.
+/// preview the candidates and choose one, refitting wider, then once more with another seed,
+/// when none holds ([`choose::FALLBACKS`]), and return it with its motion ([`plan_motion`];
+/// every command within `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring
+/// plan is executed without a preview.
+///
+/// This is [`plan_start`], then [`Pending::resume`] with each [`fallback_plans`] it asks for;
+/// a front end that computes those fits elsewhere (the page's second worker) gets the same
+/// [`GraspChoice`].
 pub fn plan(
     scene: &Scene,
     dict: &Dictionary,
@@ -262,11 +266,160 @@ pub fn plan(
     opts: &PlanOptions,
     progress: &dyn Progress,
 ) -> Result<GraspChoice> {
-    let motion_opts = MotionOptions {
+    let mut step = plan_start(scene, dict, robot, start, opts, progress)?;
+    loop {
+        match step {
+            Step::Done(choice) => return Ok(choice),
+            Step::Needs(pending) => {
+                let kind = pending.needs();
+                let plans = fallback_plans(scene, dict, robot, opts, kind, progress)?;
+                step = pending.resume(scene, robot, start, opts, kind, plans)?;
+            }
+        }
+    }
+}
+
+/// Where a plan stands: decided, or waiting for the plans of a fallback fit.
+#[derive(Debug, Clone)]
+pub enum Step {
+    /// The plan is decided.
+    Done(GraspChoice),
+    /// No candidate so far previews as holding: the plan needs the fit [`Pending::needs`].
+    Needs(Pending),
+}
+
+/// A plan waiting for the plans of its next fallback fit ([`fallback_plans`]): the
+/// candidates previewed so far and what they were previewed against.
+#[derive(Debug, Clone)]
+pub struct Pending {
+    needs: FitKind,
+    /// The standard fit's plans (the best bet without any pick).
+    plans: Vec<GraspPlan>,
+    previews: Vec<Preview>,
+    /// How many of `previews` are the standard fit's and the wide fit's.
+    standard: usize,
+    wide: usize,
+    check: SceneCheck,
+    out: GraspChoice,
+}
+
+impl Pending {
+    /// The fit whose plans [`Pending::resume`] needs.
+    pub fn needs(&self) -> FitKind {
+        self.needs
+    }
+
+    /// Preview `plans`, the plans of fit `kind` ([`fallback_plans`] with the same `scene`,
+    /// `robot` and `opts` as [`plan_start`]), and decide, or ask for the next fit. Refuses
+    /// plans of another fit than [`Pending::needs`].
+    pub fn resume(
+        mut self,
+        scene: &Scene,
+        robot: &Robot,
+        start: &[f64; DOF],
+        opts: &PlanOptions,
+        kind: FitKind,
+        plans: Vec<GraspPlan>,
+    ) -> Result<Step> {
+        if kind != self.needs {
+            return Err(crate::Error::new(
+                crate::ErrorKind::Mismatch,
+                format!(
+                    "the plan waits for the {:?} fit's plans, got the {kind:?} fit's",
+                    self.needs
+                ),
+            ));
+        }
+        let exec = motion_options(opts);
+        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
+        let (more, pick) = pv.choose(&plans, start, &exec);
+        let m = self.previews.len();
+        self.previews.extend(more);
+        if kind == FitKind::Wide {
+            self.wide = self.previews.len() - m;
+        }
+        if choose::holds(&self.previews[m..], pick) {
+            let pick = pick.map(|i| m + i);
+            return Ok(Step::Done(self.decide(robot, pick)?));
+        }
+        if kind == FitKind::Wide {
+            self.needs = FitKind::Retry;
+            return Ok(Step::Needs(self));
+        }
+        // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
+        // least friction of the surface, found now (it costs a statics run per friction step).
+        pv.fill_friction_needed(&mut self.previews, exec.force);
+        let pick = choose::pick(&self.previews);
+        Ok(Step::Done(self.decide(robot, pick)?))
+    }
+
+    /// The choice with `pick` among the previews.
+    fn decide(self, robot: &Robot, pick: Option<usize>) -> Result<GraspChoice> {
+        let Pending {
+            plans,
+            previews,
+            standard,
+            wide,
+            mut out,
+            ..
+        } = self;
+        let (grasp, _) = executed_plan(&robot.hand, &previews, pick, &plans)?;
+        out.chosen = pick;
+        out.grasp = Some(grasp);
+        if let Some(p) = pick.and_then(|i| previews.get(i)) {
+            out.expected = Some(p.outcome);
+            out.motion = p.motion.clone();
+            if p.outcome != GraspOutcome::Failure && p.motion.is_some() {
+                out.verdict = Verdict::Grasp;
+            } else {
+                if p.closed && p.motion.is_some() {
+                    out.verdict = Verdict::Attempt;
+                }
+                out.reasons = previews
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        format!(
+                            "candidate {i} (prototype #{} {}, opened {:.0} deg): {}",
+                            p.plan.prototype,
+                            p.plan.preshape.name(),
+                            p.opening.to_degrees(),
+                            p.reason
+                        )
+                    })
+                    .collect();
+            }
+        }
+        out.candidates = previews
+            .into_iter()
+            .enumerate()
+            .map(|(i, preview)| Candidate {
+                fit: if i < standard {
+                    FitKind::Standard
+                } else if i < standard + wide {
+                    FitKind::Wide
+                } else {
+                    FitKind::Retry
+                },
+                preview,
+            })
+            .collect();
+        Ok(out)
+    }
+}
+
+/// The motion options of a plan: `opts.motion` with the plan's seed.
+fn motion_options(opts: &PlanOptions) -> MotionOptions {
+    MotionOptions {
         seed: opts.seed,
         ..opts.motion
-    };
-    let target = match opts.target {
+    }
+}
+
+/// The object `opts.target` names: None without a target, `Some(None)` when no segmented
+/// object is near it.
+fn target_object(scene: &Scene, opts: &PlanOptions) -> Result<Option<Option<usize>>> {
+    match opts.target {
         Some(t) => {
             let x = crate::geometry::DVec3::from_array(t);
             if !x.is_finite() {
@@ -274,10 +427,50 @@ pub fn plan(
                     "target must be a finite point, got {t:?}"
                 )));
             }
-            Some(scene.object_nearest(x))
+            Ok(Some(scene.object_nearest(x)))
         }
-        None => None,
-    };
+        None => Ok(None),
+    }
+}
+
+/// The plans of the fallback fit `kind` ([`FitKind::Wide`] or [`FitKind::Retry`]) for
+/// [`plan`] with these arguments ([`choose::fallback_fit`] on the target object of
+/// `opts`). They depend neither on the start joints nor on the standard fit, so they can be
+/// computed beside [`plan_start`], on another thread or worker.
+pub fn fallback_plans(
+    scene: &Scene,
+    dict: &Dictionary,
+    robot: &Robot,
+    opts: &PlanOptions,
+    kind: FitKind,
+    progress: &dyn Progress,
+) -> Result<Vec<GraspPlan>> {
+    let target = target_object(scene, opts)?.flatten();
+    choose::fallback_fit(
+        robot,
+        dict,
+        scene,
+        opts.seed,
+        &opts.search,
+        target,
+        kind,
+        progress,
+    )
+}
+
+/// The first step of [`plan`]: the standard fit and its previews. Done when one of them
+/// holds (or nothing was planned, or with [`Selection::BestScore`]); else it needs the wide
+/// fit's plans ([`Pending::resume`]).
+pub fn plan_start(
+    scene: &Scene,
+    dict: &Dictionary,
+    robot: &Robot,
+    start: &[f64; DOF],
+    opts: &PlanOptions,
+    progress: &dyn Progress,
+) -> Result<Step> {
+    let motion_opts = motion_options(opts);
+    let target = target_object(scene, opts)?;
     // With a target, every chain searches the target object (the others stay obstacles).
     let view = match target {
         Some(Some(k)) => crate::fit::SnapshotView::of_object(scene, k),
@@ -318,10 +511,10 @@ pub fn plan(
             _ => report.reason.unwrap_or_else(|| "no feasible grasp".into()),
         };
         out.reasons.push(format!("no grasp planned: {why}"));
-        return Ok(out);
+        return Ok(Step::Done(out));
     }
+    let check = path_check(scene)?;
     if opts.select == Selection::BestScore {
-        let check = path_check(scene)?;
         let best = plans[0].clone();
         match plan_motion(robot, &best, Some(&check), start, &motion_opts) {
             Ok(m) => {
@@ -331,62 +524,22 @@ pub fn plan(
             Err(e) => out.reasons.push(e.to_string()),
         }
         out.grasp = Some(best);
-        return Ok(out);
+        return Ok(Step::Done(out));
     }
-    let check = path_check(scene)?;
-    let (previews, pick, standard, wide) = choose_or_widen(
-        robot,
-        dict,
-        scene,
-        &check,
-        &plans,
-        start,
-        &motion_opts,
-        &opts.priors,
-        &opts.search,
-        target.flatten(),
-        progress,
-    )?;
-    let (grasp, _) = executed_plan(&robot.hand, &previews, pick, &plans)?;
-    out.chosen = pick;
-    out.grasp = Some(grasp);
-    if let Some(p) = pick.and_then(|i| previews.get(i)) {
-        out.expected = Some(p.outcome);
-        out.motion = p.motion.clone();
-        if p.outcome != GraspOutcome::Failure && p.motion.is_some() {
-            out.verdict = Verdict::Grasp;
-        } else {
-            if p.closed && p.motion.is_some() {
-                out.verdict = Verdict::Attempt;
-            }
-            out.reasons = previews
-                .iter()
-                .enumerate()
-                .map(|(i, p)| {
-                    format!(
-                        "candidate {i} (prototype #{} {}, opened {:.0} deg): {}",
-                        p.plan.prototype,
-                        p.plan.preshape.name(),
-                        p.opening.to_degrees(),
-                        p.reason
-                    )
-                })
-                .collect();
-        }
+    let pv = Previewer::new(robot, scene, &check, &opts.priors)?;
+    let (previews, pick) = pv.choose(&plans, start, &motion_opts);
+    let standard = previews.len();
+    let pending = Pending {
+        needs: FitKind::Wide,
+        plans,
+        previews,
+        standard,
+        wide: 0,
+        check,
+        out,
+    };
+    if choose::holds(&pending.previews, pick) {
+        return Ok(Step::Done(pending.decide(robot, pick)?));
     }
-    out.candidates = previews
-        .into_iter()
-        .enumerate()
-        .map(|(i, preview)| Candidate {
-            fit: if i < standard {
-                FitKind::Standard
-            } else if i < standard + wide {
-                FitKind::Wide
-            } else {
-                FitKind::Retry
-            },
-            preview,
-        })
-        .collect();
-    Ok(out)
+    Ok(Step::Needs(pending))
 }

@@ -80,6 +80,7 @@ fn ik(arm: &Chain, wrist: &Pose, near: &[f64], seed: u64) -> Result<[f64; DOF], 
 
 /// What the host knows of the scene from the snapshot: the object points and the table plane
 /// (base frame), for checking the open hand's path.
+#[derive(Debug, Clone)]
 pub struct SceneCheck {
     grid: crate::spatial::SpatialGrid,
     top: f64,

@@ -41,7 +41,7 @@
 //!
 //! `grasp` and `evaluate` anneal [`super::choose::Search::chains`] chains per prototype ([`super::choose::candidate_params`])
 //! and polish every chain's best into a candidate; at most [`MAX_PREVIEWS`] are previewed.
-//! When none of them previews as holding, [`super::choose::choose_or_widen`] fits the dictionary again with
+//! When none of them previews as holding, the planner ([`super::plan_start`], [`super::choose::fallback_fit`]) fits the dictionary again with
 //! its fingers at [`super::choose::WIDE_OPENING`] (the fit then keeps those wider fingers out of the
 //! snapshot, which finds poses around a large object that the standard fingers would go
 //! through) and chooses among those candidates the same way; when those fail too, it searches
