@@ -280,6 +280,8 @@ pub fn plan(
 }
 
 /// Where a plan stands: decided, or waiting for the plans of a fallback fit.
+// Both variants are large and a plan makes at most three: boxing would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Step {
     /// The plan is decided.
