@@ -1542,13 +1542,15 @@ mod tests {
     }
 
     /// The plan in steps, its fallback fits computed beforehand (as the page's second worker
-    /// does) and passed through postcard (the bytes between the workers), is the one-call
-    /// plan, on a scene that needs all three fits (the drill of novel scene 8, whose standard
-    /// and wide candidates all preview as failing). Plans of another fit are refused.
+    /// does: the retry's plans previewed there too) and passed through postcard (the bytes
+    /// between the workers), is the one-call plan, on a scene that needs all three fits (the
+    /// drill of novel scene 8, whose standard and wide candidates all preview as failing).
+    /// Plans of another fit are refused.
     #[test]
     fn the_plan_in_steps_with_fits_made_elsewhere_is_the_plan() {
         use protograsp::plan::{
-            fallback_plans, plan, plan_start, FitKind, PlanOptions, Robot, Step,
+            fallback_plans, plan, plan_start, preview_plans, FitKind, PlanOptions, Previewed,
+            Robot, Step,
         };
         let (_, _, scene, dict) = novel_scene(8);
         let robot = Robot::iiwa7_sdh().unwrap();
@@ -1586,14 +1588,17 @@ mod tests {
                         .resume(&scene, &robot, &start, &opts, other, wrong.clone())
                         .unwrap_err();
                     assert_eq!(e.kind(), protograsp::ErrorKind::Mismatch, "{e}");
-                    let plans = if kind == FitKind::Wide {
-                        wide.clone()
+                    step = if kind == FitKind::Wide {
+                        p.resume(&scene, &robot, &start, &opts, kind, wide.clone())
+                            .unwrap()
                     } else {
-                        retry.clone()
+                        let previewed =
+                            preview_plans(&scene, &robot, &start, &opts, kind, &retry).unwrap();
+                        let bytes = postcard::to_allocvec(&previewed).unwrap();
+                        let back: Previewed = postcard::from_bytes(&bytes).unwrap();
+                        assert_eq!(back, previewed);
+                        p.resume_previewed(&scene, &robot, &opts, back).unwrap()
                     };
-                    step = p
-                        .resume(&scene, &robot, &start, &opts, kind, plans)
-                        .unwrap();
                 }
             }
         };

@@ -407,8 +407,8 @@ try {
           const b = await (await fetch(url)).blob();
           const t = performance.now();
           try {
-            const r = await window.protograsp.worker.call('plan', { bytes: b, name, dict: window.protograsp.review.dict.bytes, cameraPose: camera, seed: 0, start: null, target });
-            return { json: r.choiceJson, seconds: (performance.now() - t) / 1000 };
+            const r = await window.protograsp.planner.plan({ bytes: b, name, dict: window.protograsp.review.dict.bytes, cameraPose: camera, seed: 0, start: null, target });
+            return { json: r.choiceJson, seconds: (performance.now() - t) / 1000, steps: r.steps };
           } catch (e) { return { error: String(e.message || e), seconds: (performance.now() - t) / 1000 }; }
         }, { url: `${server.url}e2e-files${s.file}`, name, camera: s.camera ? s.camera.split(',').map(Number) : null, target: s.target || null });
         const args = ['plan', s.file, '--dict', join(WWW, 'assets/dictionary.json'), '--seed', '0', '--json', ...(s.camera ? [`--camera-pose=${s.camera}`] : []), ...(s.target ? [`--target=${s.target.join(',')}`] : [])];
@@ -420,7 +420,7 @@ try {
         const verdict = page.json ? JSON.parse(page.json).verdict : `error: ${page.error}`;
         const what = s.target ? `${name} --target=${s.target.map((v) => v.toFixed(3)).join(',')}` : name;
         check(same, `plan of ${what}: the page's equals \`protograsp plan --json\``, `${verdict}; page ${page.seconds.toFixed(1)} s, CLI ${cliSeconds.toFixed(1)} s`);
-        metrics.plans.push({ snapshot: name, target: s.target || null, identical: same, verdict, pageSeconds: Number(page.seconds.toFixed(2)), cliSeconds });
+        metrics.plans.push({ snapshot: name, target: s.target || null, identical: same, verdict, pageSeconds: Number(page.seconds.toFixed(2)), cliSeconds, pageSteps: page.steps });
         if (s.target && page.json) s.json = page.json;
       }
       // The targets chose different objects: the two targeted plans differ.

@@ -1,14 +1,25 @@
 //! Planning in the browser: `protograsp::plan::plan` on a snapshot, the same call and options
 //! as `protograsp grasp` (its `--json` prints the same `choice` text byte for byte).
+//!
+//! The page plans with two workers, because a worker has one thread and the CLI two: the
+//! first runs the plan in steps ([`plan_start_impl`], [`plan_resume_impl`]: the standard fit
+//! and its previews, then the wide fit's previews), the second the fallback fits meanwhile
+//! ([`fallback_impl`]; they need neither the start joints nor the standard fit) and the
+//! retry's previews, which it hands over as postcard bytes when the first needs them. The steps are the ones `plan` itself takes, so the answer
+//! is the one-call answer ([`plan_impl`]) byte for byte.
 
 use crate::dict::Dict;
 use crate::err;
 use crate::fit::{camera, snapshot};
 use crate::progress::Guard;
-use protograsp::plan::{plan, PlanOptions, Robot};
+use protograsp::dictionary::Dictionary;
+use protograsp::fit::GraspPlan;
+use protograsp::plan::{plan, FitKind, Pending, PlanOptions, Previewed, Robot, Step};
 use protograsp::progress::Progress;
+use protograsp::snapshot::Scene;
 use protograsp::wire::DOF;
-use protograsp::Error;
+use protograsp::{Error, ErrorKind};
+use std::cell::RefCell;
 use wasm_bindgen::prelude::*;
 
 /// The joints the plan starts from when the page is not told the robot's: the simulator's
@@ -47,18 +58,10 @@ pub fn plan_impl(
     target: Option<Vec<f64>>,
     progress: &dyn Progress,
 ) -> Result<String, Error> {
-    let target = target_point(target.as_deref())?;
-    let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
-    let cloud = snapshot(cloud_bytes, name)?;
-    let scene =
-        protograsp::fit::prepare_snapshot(&cloud, camera(camera_pose)?, &Default::default())
-            .map_err(|e| e.context(name))?;
+    let Inputs {
+        scene, dict, opts, ..
+    } = Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
     let robot = Robot::iiwa7_sdh()?;
-    let opts = PlanOptions {
-        seed,
-        target,
-        ..PlanOptions::default()
-    };
     let choice = plan(
         &scene,
         &dict,
@@ -101,4 +104,267 @@ pub fn plan_grasp(
         g.progress(),
     )
     .map_err(err)
+}
+
+/// What a plan is made from: the prepared snapshot, the dictionary and the options, as
+/// [`plan_impl`] builds them from the page's arguments.
+struct Inputs {
+    scene: Scene,
+    dict: Dictionary,
+    opts: PlanOptions,
+    /// The arguments they were made from (the second worker keeps them to reuse the scene).
+    key: (Vec<u8>, String, Vec<u8>, Option<Vec<f64>>),
+}
+
+impl Inputs {
+    fn new(
+        cloud_bytes: &[u8],
+        name: &str,
+        dict_bytes: &[u8],
+        camera_pose: Option<Vec<f64>>,
+        seed: u64,
+        target: Option<Vec<f64>>,
+    ) -> Result<Inputs, Error> {
+        let target = target_point(target.as_deref())?;
+        let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
+        let cloud = snapshot(cloud_bytes, name)?;
+        let scene = protograsp::fit::prepare_snapshot(
+            &cloud,
+            camera(camera_pose.clone())?,
+            &Default::default(),
+        )
+        .map_err(|e| e.context(name))?;
+        let opts = PlanOptions {
+            seed,
+            target,
+            ..PlanOptions::default()
+        };
+        let key = (
+            cloud_bytes.to_vec(),
+            name.to_string(),
+            dict_bytes.to_vec(),
+            camera_pose,
+        );
+        Ok(Inputs {
+            scene,
+            dict,
+            opts,
+            key,
+        })
+    }
+}
+
+/// A plan waiting for a fallback fit, with what it is planned on.
+struct Waiting {
+    inputs: Inputs,
+    robot: Robot,
+    start: [f64; DOF],
+    pending: Pending,
+}
+
+thread_local! {
+    /// The first worker's plan waiting for a fit ([`plan_start_impl`]); one at a time: a new
+    /// plan replaces it.
+    static WAITING: RefCell<Option<Waiting>> = const { RefCell::new(None) };
+    /// The second worker's last inputs, so its second fit does not prepare the snapshot again.
+    static PREPARED: RefCell<Option<Inputs>> = const { RefCell::new(None) };
+}
+
+/// Where a plan in steps stands, for the page: the `GraspChoice` JSON text, or the fit it
+/// needs (`"wide"` or `"retry"`: what [`fallback_impl`] takes).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Staged {
+    /// The choice's `serde_json` text, as [`plan_impl`] returns it.
+    Done(String),
+    /// The name of the fit whose plans [`plan_resume_impl`] needs.
+    Needs(&'static str),
+}
+
+/// The page's name of a fallback fit (its serde name).
+pub fn fit_name(kind: FitKind) -> &'static str {
+    match kind {
+        FitKind::Standard => "standard",
+        FitKind::Wide => "wide",
+        FitKind::Retry => "retry",
+    }
+}
+
+fn fit_kind(name: &str) -> Result<FitKind, Error> {
+    match name {
+        "wide" => Ok(FitKind::Wide),
+        "retry" => Ok(FitKind::Retry),
+        _ => Err(Error::param(format!(
+            "fit: expected \"wide\" or \"retry\", got {name:?}"
+        ))),
+    }
+}
+
+fn staged(step: Step, waiting: impl FnOnce(Pending) -> Waiting) -> Result<Staged, Error> {
+    match step {
+        Step::Done(choice) => {
+            WAITING.with(|w| w.borrow_mut().take());
+            serde_json::to_string(&choice)
+                .map(Staged::Done)
+                .map_err(|e| Error::format(e.to_string()))
+        }
+        Step::Needs(p) => {
+            let needs = fit_name(p.needs());
+            WAITING.with(|w| *w.borrow_mut() = Some(waiting(p)));
+            Ok(Staged::Needs(needs))
+        }
+    }
+}
+
+/// The first step of [`plan_impl`]'s plan (`protograsp::plan::plan_start`), the same
+/// arguments: done, or kept in this worker until [`plan_resume_impl`] brings the fit it needs.
+#[allow(clippy::too_many_arguments)]
+pub fn plan_start_impl(
+    cloud_bytes: &[u8],
+    name: &str,
+    dict_bytes: &[u8],
+    camera_pose: Option<Vec<f64>>,
+    seed: u64,
+    start: Option<Vec<f64>>,
+    target: Option<Vec<f64>>,
+    progress: &dyn Progress,
+) -> Result<Staged, Error> {
+    WAITING.with(|w| w.borrow_mut().take());
+    let inputs = Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
+    let robot = Robot::iiwa7_sdh()?;
+    let start = protograsp::plan::start_joints(start.as_deref())?;
+    let step = protograsp::plan::plan_start(
+        &inputs.scene,
+        &inputs.dict,
+        &robot,
+        &start,
+        &inputs.opts,
+        progress,
+    )
+    .map_err(|e| e.context(name))?;
+    staged(step, |pending| Waiting {
+        inputs,
+        robot,
+        start,
+        pending,
+    })
+}
+
+/// The next step of the plan [`plan_start_impl`] left waiting in this worker, with the plans
+/// of fit `fit` (`"wide"` or `"retry"`) as [`fallback_impl`] encoded them (`previewed`: with
+/// their previews).
+pub fn plan_resume_impl(fit: &str, bytes: &[u8], previewed: bool) -> Result<Staged, Error> {
+    let kind = fit_kind(fit)?;
+    let bad = |e: postcard::Error| Error::format(format!("the {fit} fit's plans: {e}"));
+    let given = if previewed {
+        Given::Previewed(postcard::from_bytes::<Previewed>(bytes).map_err(bad)?)
+    } else {
+        Given::Plans(postcard::from_bytes::<Vec<GraspPlan>>(bytes).map_err(bad)?)
+    };
+    let w = WAITING.with(|w| w.borrow_mut().take()).ok_or_else(|| {
+        Error::new(
+            ErrorKind::Mismatch,
+            "no plan is waiting for a fit here (start one with planStart)",
+        )
+    })?;
+    let Waiting {
+        inputs,
+        robot,
+        start,
+        pending,
+    } = w;
+    let step = match given {
+        Given::Plans(plans) => {
+            pending.resume(&inputs.scene, &robot, &start, &inputs.opts, kind, plans)?
+        }
+        Given::Previewed(p) if p.fit == kind => {
+            pending.resume_previewed(&inputs.scene, &robot, &inputs.opts, p)?
+        }
+        Given::Previewed(p) => {
+            return Err(Error::new(
+                ErrorKind::Mismatch,
+                format!("previews of the {:?} fit sent as the {fit} fit's", p.fit),
+            ))
+        }
+    };
+    staged(step, |pending| Waiting {
+        inputs,
+        robot,
+        start,
+        pending,
+    })
+}
+
+/// What the other worker made of a fallback fit.
+enum Given {
+    Plans(Vec<GraspPlan>),
+    Previewed(Previewed),
+}
+
+/// The plans of fallback fit `fit` (`"wide"` or `"retry"`) for the plan with these
+/// arguments (`protograsp::plan::fallback_plans`), as postcard bytes for
+/// [`plan_resume_impl`] in the other worker; with `start` also previewed from those joints
+/// (`protograsp::plan::preview_plans`; `Some(None)`: from the default [`START`]). The
+/// prepared snapshot is kept for the next call with the same snapshot, dictionary and camera.
+#[allow(clippy::too_many_arguments)]
+pub fn fallback_impl(
+    cloud_bytes: &[u8],
+    name: &str,
+    dict_bytes: &[u8],
+    camera_pose: Option<Vec<f64>>,
+    seed: u64,
+    target: Option<Vec<f64>>,
+    fit: &str,
+    preview_from: Option<Option<Vec<f64>>>,
+    progress: &dyn Progress,
+) -> Result<Vec<u8>, Error> {
+    let kind = fit_kind(fit)?;
+    let key = (
+        cloud_bytes.to_vec(),
+        name.to_string(),
+        dict_bytes.to_vec(),
+        camera_pose.clone(),
+    );
+    let kept = PREPARED
+        .with(|p| p.borrow_mut().take())
+        .filter(|i| i.key == key);
+    let mut inputs = match kept {
+        Some(i) => i,
+        None => Inputs::new(
+            cloud_bytes,
+            name,
+            dict_bytes,
+            camera_pose,
+            seed,
+            target.clone(),
+        )?,
+    };
+    inputs.opts.seed = seed;
+    inputs.opts.target = target_point(target.as_deref())?;
+    let robot = Robot::iiwa7_sdh()?;
+    let plans = protograsp::plan::fallback_plans(
+        &inputs.scene,
+        &inputs.dict,
+        &robot,
+        &inputs.opts,
+        kind,
+        progress,
+    )
+    .map_err(|e| e.context(name))?;
+    let bytes = match preview_from {
+        None => postcard::to_allocvec(&plans),
+        Some(start) => {
+            let start = protograsp::plan::start_joints(start.as_deref())?;
+            let p = protograsp::plan::preview_plans(
+                &inputs.scene,
+                &robot,
+                &start,
+                &inputs.opts,
+                kind,
+                &plans,
+            )?;
+            postcard::to_allocvec(&p)
+        }
+    };
+    PREPARED.with(|p| *p.borrow_mut() = Some(inputs));
+    bytes.map_err(|e| Error::format(e.to_string()))
 }

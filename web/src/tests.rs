@@ -362,3 +362,116 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
     .unwrap_err();
     assert!(e.to_string().contains("target: expected 3 numbers"), "{e}");
 }
+
+/// The plan in steps as the page's two workers make it: the first step on the mug is the
+/// one-call plan (its standard fit holds), the second worker's fits decode to the core's
+/// fallback plans, and resuming without a waiting plan or with bytes that are not plans is
+/// refused with a message. (That the steps and the one call agree when the fallbacks run is
+/// tested natively on a scene that needs them, `the_plan_in_steps_with_fits_made_elsewhere_is_the_plan`
+/// in the CLI, and in the page by `tests/e2e/viewer.mjs` on three such snapshots.)
+#[test]
+fn the_plan_in_steps_is_the_plan() {
+    use crate::plan::{fallback_impl, plan_impl, plan_resume_impl, plan_start_impl, Staged};
+    let one = plan_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        None,
+        &Silent,
+    )
+    .unwrap();
+    let first = plan_start_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        None,
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(first, Staged::Done(one));
+    let bytes = fallback_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        "wide",
+        None,
+        &Silent,
+    )
+    .unwrap();
+    let plans: Vec<protograsp::fit::GraspPlan> = postcard::from_bytes(&bytes).unwrap();
+    let cloud = crate::fit::snapshot(MUG, "mug_snapshot.pcd").unwrap();
+    let pose = crate::fit::camera(Some(MUG_CAMERA.to_vec())).unwrap();
+    let scene = protograsp::fit::prepare_snapshot(&cloud, pose, &Default::default()).unwrap();
+    let dict =
+        protograsp::dictionary::Dictionary::from_json(std::str::from_utf8(DICT).unwrap()).unwrap();
+    let robot = protograsp::plan::Robot::iiwa7_sdh().unwrap();
+    let core = protograsp::plan::fallback_plans(
+        &scene,
+        &dict,
+        &robot,
+        &Default::default(),
+        protograsp::plan::FitKind::Wide,
+        &Silent,
+    )
+    .unwrap();
+    assert!(!plans.is_empty());
+    assert_eq!(plans, core);
+    // Recorded for the browser test, which checks the wasm build's fit gives the same bytes.
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mug_wide_fit.postcard");
+    if std::env::var("PROTOGRASP_BLESS").as_deref() == Ok("1") {
+        std::fs::write(&path, &bytes).unwrap();
+    }
+    assert!(
+        std::fs::read(&path).unwrap() == bytes,
+        "the wide fit differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
+        path.display()
+    );
+    // Previewed in the second worker: the core's previews of those plans.
+    let previewed = fallback_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        "wide",
+        Some(None),
+        &Silent,
+    )
+    .unwrap();
+    let p: protograsp::plan::Previewed = postcard::from_bytes(&previewed).unwrap();
+    let start = protograsp::plan::start_joints(None).unwrap();
+    let opts = protograsp::plan::PlanOptions::default();
+    let wide = protograsp::plan::FitKind::Wide;
+    let made = protograsp::plan::preview_plans(&scene, &robot, &start, &opts, wide, &core);
+    assert_eq!(p, made.unwrap());
+    let e = plan_resume_impl("wide", &bytes, false).unwrap_err();
+    assert!(e.to_string().contains("no plan is waiting"), "{e}");
+    let e = plan_resume_impl("wide", &[1, 2, 3], false).unwrap_err();
+    assert!(e.to_string().contains("the wide fit's plans"), "{e}");
+    let e = plan_resume_impl("retry", &bytes, true).unwrap_err();
+    assert!(e.to_string().contains("the retry fit's plans"), "{e}");
+    let e = fallback_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        None,
+        0,
+        None,
+        "standard",
+        None,
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("\"wide\" or \"retry\""), "{e}");
+}

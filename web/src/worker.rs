@@ -31,9 +31,12 @@ use wasm_bindgen::JsCast;
 use web_sys::{Blob, DedicatedWorkerGlobalScope, FileReaderSync, MessageEvent};
 
 /// The operations the worker answers besides `init`.
-pub const OPS: [&str; 12] = [
+pub const OPS: [&str; 15] = [
     "about",
     "plan",
+    "planStart",
+    "planResume",
+    "fallbackFit",
     "loadGeometry",
     "loadDict",
     "dictPostcard",
@@ -285,6 +288,62 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
             set(&o, "choice", &parse_json(&json)?);
             // The exact text, for byte-for-byte comparison with `protograsp grasp --json`.
             set(&o, "choiceJson", &json.into());
+            set(&o, "seconds", &seconds_since(t0).into());
+            o.into()
+        }
+        "planStart" | "planResume" => {
+            let t0 = now_ms();
+            let step = if op == "planStart" {
+                let name = string(args, "name")?;
+                crate::plan::plan_start_impl(
+                    &bytes_arg(args, "bytes", &name)?,
+                    &name,
+                    &bytes_arg(args, "dict", "dictionary")?,
+                    pose_arg(args, "cameraPose")?,
+                    uint(args, "seed")?,
+                    pose_arg(args, "start")?,
+                    numbers_arg(args, "target", "3 numbers x y z")?,
+                    progress,
+                )?
+            } else {
+                let fit = string(args, "fit")?;
+                let previewed = get(args, "previewed").as_bool() == Some(true);
+                crate::plan::plan_resume_impl(&fit, &bytes_arg(args, "plans", &fit)?, previewed)?
+            };
+            let o = Object::new();
+            match step {
+                crate::plan::Staged::Done(json) => {
+                    set(&o, "choice", &parse_json(&json)?);
+                    set(&o, "choiceJson", &json.into());
+                }
+                crate::plan::Staged::Needs(fit) => set(&o, "needs", &fit.into()),
+            }
+            set(&o, "seconds", &seconds_since(t0).into());
+            o.into()
+        }
+        "fallbackFit" => {
+            let name = string(args, "name")?;
+            let fit = string(args, "fit")?;
+            // With `preview: true` the plans come previewed from `start` (the retry's).
+            let preview = get(args, "preview").as_bool() == Some(true);
+            let t0 = now_ms();
+            let plans = crate::plan::fallback_impl(
+                &bytes_arg(args, "bytes", &name)?,
+                &name,
+                &bytes_arg(args, "dict", "dictionary")?,
+                pose_arg(args, "cameraPose")?,
+                uint(args, "seed")?,
+                numbers_arg(args, "target", "3 numbers x y z")?,
+                &fit,
+                preview.then_some(pose_arg(args, "start")?),
+                progress,
+            )?;
+            let a = Uint8Array::from(plans.as_slice());
+            transfer.push(&a.buffer());
+            let o = Object::new();
+            set(&o, "fit", &fit.into());
+            set(&o, "plans", &a);
+            set(&o, "previewed", &preview.into());
             set(&o, "seconds", &seconds_since(t0).into());
             o.into()
         }

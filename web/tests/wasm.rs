@@ -152,3 +152,45 @@ fn plan_in_the_browser_equals_the_native_plan() {
     .unwrap();
     assert!(json == native, "browser plan differs from the native one");
 }
+
+/// The page's two-worker plan rests on this: the browser's fallback fit (what the second
+/// worker computes) is the native one byte for byte (`tests/data/mug_wide_fit.postcard`,
+/// recorded by the native test `the_plan_in_steps_is_the_plan`), and the first step of the
+/// plan in steps is the native plan when the standard fit holds.
+#[wasm_bindgen_test]
+fn the_fallback_fit_in_the_browser_equals_the_native_one() {
+    use protograsp::progress::Silent;
+    let native = include_bytes!("data/mug_wide_fit.postcard");
+    let camera = Some(MUG_CAMERA.to_vec());
+    let wide = protograsp_web::plan::fallback_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        camera.clone(),
+        0,
+        None,
+        "wide",
+        None,
+        &Silent,
+    )
+    .unwrap();
+    assert!(
+        wide == native,
+        "the browser's wide fit differs from the native one"
+    );
+    let first = protograsp_web::plan::plan_start_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        camera,
+        0,
+        None,
+        None,
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(
+        first,
+        protograsp_web::plan::Staged::Done(include_str!("data/mug_plan.json").to_string())
+    );
+}

@@ -19,6 +19,7 @@
 import init, * as wasm from '../pkg/protograsp_web.js';
 import { Viewer, heightColors, boxLines, aabbBox, axes, ramp } from './gl.js';
 import { WasmWorker, CancelledError } from './client.js';
+import { Planner } from './planner.js';
 import * as M from './math.js';
 import { embeddingPlot, PALETTE } from './plot.js';
 import { Robot } from './robot.js';
@@ -103,7 +104,7 @@ async function task(busy, label, f, after = 'idle') {
   }
 }
 
-$('cancel').onclick = () => { worker.cancel(); };
+$('cancel').onclick = () => { planner.cancel(); };
 
 // ---------------------------------------------------------------- files
 
@@ -145,6 +146,9 @@ const viewer = new Viewer($('view'));
 app.viewer = viewer;
 const worker = new WasmWorker();
 app.worker = worker;
+const planner = new Planner(worker);
+// What the page plans with (the end-to-end test plans snapshots through it).
+app.planner = planner;
 const robot = new Robot(viewer);
 const about = JSON.parse(wasm.about());
 app.about = about;
@@ -569,7 +573,7 @@ async function runPlan() {
   if (!review.cloud || !review.dict) throw new Error('open a snapshot and a dictionary first');
   const target = targetPoint();
   const t = performance.now();
-  const r = await worker.call('plan', {
+  const r = await planner.plan({
     bytes: review.cloud.bytes, name: review.cloud.name, dict: review.dict.bytes,
     cameraPose: cameraPose(), seed: Number($('seed').value) || 0, start: robot.info.home, target,
   }, showProgress);

@@ -315,7 +315,7 @@ impl Pending {
     /// `robot` and `opts` as [`plan_start`]), and decide, or ask for the next fit. Refuses
     /// plans of another fit than [`Pending::needs`].
     pub fn resume(
-        mut self,
+        self,
         scene: &Scene,
         robot: &Robot,
         start: &[f64; DOF],
@@ -323,23 +323,28 @@ impl Pending {
         kind: FitKind,
         plans: Vec<GraspPlan>,
     ) -> Result<Step> {
-        if kind != self.needs {
-            return Err(crate::Error::new(
-                crate::ErrorKind::Mismatch,
-                format!(
-                    "the plan waits for the {:?} fit's plans, got the {kind:?} fit's",
-                    self.needs
-                ),
-            ));
-        }
-        let exec = motion_options(opts);
-        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
-        let (more, pick) = pv.choose(&plans, start, &exec);
+        self.check_kind(kind)?;
+        let previewed = Previewed::of(&self.check, scene, robot, start, opts, kind, &plans)?;
+        self.resume_previewed(scene, robot, opts, previewed)
+    }
+
+    /// [`Pending::resume`] with the plans already previewed ([`preview_plans`], with the
+    /// same arguments, on another worker).
+    pub fn resume_previewed(
+        mut self,
+        scene: &Scene,
+        robot: &Robot,
+        opts: &PlanOptions,
+        previewed: Previewed,
+    ) -> Result<Step> {
+        let kind = previewed.fit;
+        self.check_kind(kind)?;
         let m = self.previews.len();
-        self.previews.extend(more);
+        self.previews.extend(previewed.into_previews()?);
         if kind == FitKind::Wide {
             self.wide = self.previews.len() - m;
         }
+        let pick = choose::pick(&self.previews[m..]);
         if choose::holds(&self.previews[m..], pick) {
             let pick = pick.map(|i| m + i);
             return Ok(Step::Done(self.decide(robot, pick)?));
@@ -350,9 +355,23 @@ impl Pending {
         }
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
         // least friction of the surface, found now (it costs a statics run per friction step).
-        pv.fill_friction_needed(&mut self.previews, exec.force);
+        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
+        pv.fill_friction_needed(&mut self.previews, motion_options(opts).force);
         let pick = choose::pick(&self.previews);
         Ok(Step::Done(self.decide(robot, pick)?))
+    }
+
+    fn check_kind(&self, kind: FitKind) -> Result<()> {
+        if kind == self.needs {
+            return Ok(());
+        }
+        Err(crate::Error::new(
+            crate::ErrorKind::Mismatch,
+            format!(
+                "the plan waits for the {:?} fit's plans, got the {kind:?} fit's",
+                self.needs
+            ),
+        ))
     }
 
     /// The choice with `pick` among the previews.
@@ -408,6 +427,74 @@ impl Pending {
             .collect();
         Ok(out)
     }
+}
+
+/// The previews of a fallback fit's plans ([`preview_plans`]), as one worker hands them to
+/// another ([`Pending::resume_previewed`]): serialisable, with what a preview keeps to itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Previewed {
+    /// The fit the plans came from.
+    pub fit: FitKind,
+    previews: Vec<Preview>,
+    /// [`Preview::closed`] of each (not part of a preview's JSON).
+    closed: Vec<bool>,
+}
+
+impl Previewed {
+    fn of(
+        check: &SceneCheck,
+        scene: &Scene,
+        robot: &Robot,
+        start: &[f64; DOF],
+        opts: &PlanOptions,
+        fit: FitKind,
+        plans: &[GraspPlan],
+    ) -> Result<Previewed> {
+        let pv = Previewer::new(robot, scene, check, &opts.priors)?;
+        let (mut previews, _) = pv.choose(plans, start, &motion_options(opts));
+        let closed = previews.iter().map(|p| p.closed).collect();
+        // The flags travel in `closed` only, so a decoded copy equals the original.
+        for p in &mut previews {
+            p.closed = false;
+        }
+        Ok(Previewed {
+            fit,
+            previews,
+            closed,
+        })
+    }
+
+    /// The previews, every one with its `closed` flag back.
+    fn into_previews(self) -> Result<Vec<Preview>> {
+        if self.closed.len() != self.previews.len() {
+            return Err(crate::Error::format(format!(
+                "previews of the {:?} fit: {} previews but {} closing flags",
+                self.fit,
+                self.previews.len(),
+                self.closed.len()
+            )));
+        }
+        let mut out = self.previews;
+        for (p, c) in out.iter_mut().zip(self.closed) {
+            p.closed = c;
+        }
+        Ok(out)
+    }
+}
+
+/// The previews of `plans`, the plans of fallback fit `kind` ([`fallback_plans`]), as
+/// [`Pending::resume`] would make them for [`plan`] with these arguments: a second worker
+/// makes them while the first previews another fit.
+pub fn preview_plans(
+    scene: &Scene,
+    robot: &Robot,
+    start: &[f64; DOF],
+    opts: &PlanOptions,
+    kind: FitKind,
+    plans: &[GraspPlan],
+) -> Result<Previewed> {
+    let check = path_check(scene)?;
+    Previewed::of(&check, scene, robot, start, opts, kind, plans)
 }
 
 /// The motion options of a plan: `opts.motion` with the plan's seed.

@@ -1,0 +1,59 @@
+// The page's planner: the plan of `protograsp plan` (protograsp::plan::plan) on two workers,
+// because a worker has one thread and the CLI two. The first worker runs the plan in steps
+// (planStart, planResume: the standard fit and its previews, then the wide fit's previews);
+// the second starts the fallback fits at once (fallbackFit: wide, then retry; they need
+// neither the start joints nor the standard fit), previews the retry's plans too, and hands
+// them over as bytes when the first asks for them.
+// The steps are plan's own (web/src/plan.rs), so the answer is `protograsp plan --json`'s.
+import { WasmWorker } from './client.js';
+
+export class Planner {
+  constructor(main) {
+    this.main = main;
+    this.helper = null; // started on the first plan
+    this.stopping = null; // the helper's cancellation of the last plan's unneeded fits
+  }
+
+  /// Plan with the `plan` op's arguments; `onProgress` hears the first worker. Resolves to
+  /// {choice, choiceJson, seconds, steps}: seconds is the first worker's wasm time, steps
+  /// what each step took (wasm seconds, and for a resume how long the first worker waited for
+  /// the second's fit, which took `fitSeconds` there).
+  async plan(args, onProgress = null) {
+    this.helper ??= new WasmWorker();
+    const helper = this.helper;
+    const fits = {};
+    let over = false;
+    // A cancellation still under way would cancel the new calls too: they wait for it (the
+    // first worker starts at once).
+    const ready = this.stopping ?? Promise.resolve();
+    fits.wide = ready.then(() => helper.call('fallbackFit', { ...args, fit: 'wide' }));
+    fits.retry = fits.wide.then(() => (over ? null : helper.call('fallbackFit', { ...args, fit: 'retry', preview: true })));
+    // Unneeded fits are cancelled below: their rejections are not errors of the plan.
+    fits.wide.catch(() => {});
+    fits.retry.catch(() => {});
+    try {
+      let r = await this.main.call('planStart', args, onProgress);
+      let seconds = r.seconds;
+      const steps = [{ step: 'start', seconds: r.seconds }];
+      while (r.needs) {
+        onProgress?.({ stage: `waiting for the ${r.needs} fit`, done: 0, total: 1 });
+        const t = performance.now();
+        const f = await fits[r.needs];
+        const waited = (performance.now() - t) / 1000;
+        r = await this.main.call('planResume', { fit: f.fit, plans: f.plans, previewed: f.previewed }, onProgress);
+        seconds += r.seconds;
+        steps.push({ step: f.fit, seconds: r.seconds, waited, fitSeconds: f.seconds });
+      }
+      return { choice: r.choice, choiceJson: r.choiceJson, seconds, steps };
+    } finally {
+      // The fits the plan did not need stop now (the helper restarts when not isolated).
+      over = true;
+      this.stopping = helper.cancel();
+    }
+  }
+
+  /// Cancel a plan under way in both workers.
+  async cancel() {
+    await Promise.all([this.main.cancel(), this.helper?.cancel()]);
+  }
+}
