@@ -1549,8 +1549,8 @@ mod tests {
     #[test]
     fn the_plan_in_steps_with_fits_made_elsewhere_is_the_plan() {
         use protograsp::plan::{
-            fallback_plans, plan, plan_start, preview_plans, FitKind, PlanOptions, Previewed,
-            Robot, Step,
+            fallback_plans, plan, plan_start, preview_plans, preview_share, FitKind, PlanOptions,
+            Previewed, Robot, Step,
         };
         let (_, _, scene, dict) = novel_scene(8);
         let robot = Robot::iiwa7_sdh().unwrap();
@@ -1592,12 +1592,18 @@ mod tests {
                         p.resume(&scene, &robot, &start, &opts, kind, wide.clone())
                             .unwrap()
                     } else {
-                        let previewed =
-                            preview_plans(&scene, &robot, &start, &opts, kind, &retry).unwrap();
-                        let bytes = postcard::to_allocvec(&previewed).unwrap();
-                        let back: Previewed = postcard::from_bytes(&bytes).unwrap();
-                        assert_eq!(back, previewed);
-                        p.resume_previewed(&scene, &robot, &opts, back).unwrap()
+                        // Previewed in two shares (the page's two workers), carried, joined.
+                        let share = |i| {
+                            let r = preview_share(retry.len(), i, 2).unwrap();
+                            let part =
+                                preview_plans(&scene, &robot, &start, &opts, kind, &retry[r]);
+                            let bytes = postcard::to_allocvec(&part.unwrap()).unwrap();
+                            postcard::from_bytes::<Previewed>(&bytes).unwrap()
+                        };
+                        let joined = Previewed::join(vec![share(0), share(1)]).unwrap();
+                        let whole = preview_plans(&scene, &robot, &start, &opts, kind, &retry);
+                        assert_eq!(joined, whole.unwrap());
+                        p.resume_previewed(&scene, &robot, &opts, joined).unwrap()
                     };
                 }
             }

@@ -4,8 +4,9 @@
 //! The page plans with two workers, because a worker has one thread and the CLI two: the
 //! first runs the plan in steps ([`plan_start_impl`], [`plan_resume_impl`]: the standard fit
 //! and its previews, then the wide fit's previews), the second the fallback fits meanwhile
-//! ([`fallback_impl`]; they need neither the start joints nor the standard fit) and the
-//! retry's previews, which it hands over as postcard bytes when the first needs them. The steps are the ones `plan` itself takes, so the answer
+//! ([`fallback_impl`]; they need neither the start joints nor the standard fit), handed over
+//! as postcard bytes when the first needs them; both preview half the retry's plans
+//! ([`preview_share_impl`]). The steps are the ones `plan` itself takes, so the answer
 //! is the one-call answer ([`plan_impl`]) byte for byte.
 
 use crate::dict::Dict;
@@ -249,16 +250,28 @@ pub fn plan_start_impl(
     })
 }
 
-/// The next step of the plan [`plan_start_impl`] left waiting in this worker, with the plans
-/// of fit `fit` (`"wide"` or `"retry"`) as [`fallback_impl`] encoded them (`previewed`: with
-/// their previews).
-pub fn plan_resume_impl(fit: &str, bytes: &[u8], previewed: bool) -> Result<Staged, Error> {
+/// What the other worker made of a fallback fit, as postcard bytes: its plans
+/// ([`fallback_impl`]) or their previews in shares ([`preview_share_impl`], in order).
+pub enum Made<'a> {
+    /// The fit's plans.
+    Plans(&'a [u8]),
+    /// The previews of every share of them.
+    Previews(Vec<Vec<u8>>),
+}
+
+/// The next step of the plan [`plan_start_impl`] left waiting in this worker, with what was
+/// made of fit `fit` (`"wide"` or `"retry"`).
+pub fn plan_resume_impl(fit: &str, made: Made<'_>) -> Result<Staged, Error> {
     let kind = fit_kind(fit)?;
     let bad = |e: postcard::Error| Error::format(format!("the {fit} fit's plans: {e}"));
-    let given = if previewed {
-        Given::Previewed(postcard::from_bytes::<Previewed>(bytes).map_err(bad)?)
-    } else {
-        Given::Plans(postcard::from_bytes::<Vec<GraspPlan>>(bytes).map_err(bad)?)
+    let given = match made {
+        Made::Plans(b) => Given::Plans(postcard::from_bytes::<Vec<GraspPlan>>(b).map_err(bad)?),
+        Made::Previews(parts) => Given::Previewed(Previewed::join(
+            parts
+                .iter()
+                .map(|b| postcard::from_bytes::<Previewed>(b).map_err(bad))
+                .collect::<Result<Vec<_>, _>>()?,
+        )?),
     };
     let w = WAITING.with(|w| w.borrow_mut().take()).ok_or_else(|| {
         Error::new(
@@ -302,9 +315,8 @@ enum Given {
 
 /// The plans of fallback fit `fit` (`"wide"` or `"retry"`) for the plan with these
 /// arguments (`protograsp::plan::fallback_plans`), as postcard bytes for
-/// [`plan_resume_impl`] in the other worker; with `start` also previewed from those joints
-/// (`protograsp::plan::preview_plans`; `Some(None)`: from the default [`START`]). The
-/// prepared snapshot is kept for the next call with the same snapshot, dictionary and camera.
+/// [`plan_resume_impl`] in the other worker. The prepared snapshot is kept for the next call
+/// with the same snapshot, dictionary and camera, and for [`preview_share_impl`].
 #[allow(clippy::too_many_arguments)]
 pub fn fallback_impl(
     cloud_bytes: &[u8],
@@ -314,7 +326,6 @@ pub fn fallback_impl(
     seed: u64,
     target: Option<Vec<f64>>,
     fit: &str,
-    preview_from: Option<Option<Vec<f64>>>,
     progress: &dyn Progress,
 ) -> Result<Vec<u8>, Error> {
     let kind = fit_kind(fit)?;
@@ -350,21 +361,47 @@ pub fn fallback_impl(
         progress,
     )
     .map_err(|e| e.context(name))?;
-    let bytes = match preview_from {
-        None => postcard::to_allocvec(&plans),
-        Some(start) => {
-            let start = protograsp::plan::start_joints(start.as_deref())?;
-            let p = protograsp::plan::preview_plans(
-                &inputs.scene,
-                &robot,
-                &start,
-                &inputs.opts,
-                kind,
-                &plans,
-            )?;
-            postcard::to_allocvec(&p)
-        }
-    };
     PREPARED.with(|p| *p.borrow_mut() = Some(inputs));
-    bytes.map_err(|e| Error::format(e.to_string()))
+    postcard::to_allocvec(&plans).map_err(|e| Error::format(e.to_string()))
+}
+
+/// The previews of share `index` of `of` (`protograsp::plan::preview_share`) of the plans
+/// of fit `fit` (postcard bytes of [`fallback_impl`]) from joints `start` (default
+/// [`START`]), as postcard bytes for [`plan_resume_impl`]: on the plan waiting in this
+/// worker, or else on the snapshot [`fallback_impl`] last prepared here.
+pub fn preview_share_impl(
+    fit: &str,
+    plans: &[u8],
+    index: usize,
+    of: usize,
+    start: Option<Vec<f64>>,
+) -> Result<Vec<u8>, Error> {
+    let kind = fit_kind(fit)?;
+    let plans: Vec<GraspPlan> = postcard::from_bytes(plans)
+        .map_err(|e| Error::format(format!("the {fit} fit's plans: {e}")))?;
+    let range = protograsp::plan::preview_share(plans.len(), index, of)?;
+    let start = protograsp::plan::start_joints(start.as_deref())?;
+    let robot = Robot::iiwa7_sdh()?;
+    let preview = |i: &Inputs| {
+        protograsp::plan::preview_plans(
+            &i.scene,
+            &robot,
+            &start,
+            &i.opts,
+            kind,
+            &plans[range.clone()],
+        )
+    };
+    let made = match WAITING.with(|w| w.borrow().as_ref().map(|w| preview(&w.inputs))) {
+        Some(p) => p,
+        None => PREPARED
+            .with(|p| p.borrow().as_ref().map(preview))
+            .ok_or_else(|| {
+                Error::new(
+                    ErrorKind::Mismatch,
+                    "no snapshot here to preview on (no plan waits, no fallback fit was made)",
+                )
+            })?,
+    }?;
+    postcard::to_allocvec(&made).map_err(|e| Error::format(e.to_string()))
 }

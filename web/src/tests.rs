@@ -371,7 +371,7 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
 /// in the CLI, and in the page by `tests/e2e/viewer.mjs` on three such snapshots.)
 #[test]
 fn the_plan_in_steps_is_the_plan() {
-    use crate::plan::{fallback_impl, plan_impl, plan_resume_impl, plan_start_impl, Staged};
+    use crate::plan::{fallback_impl, plan_impl, plan_resume_impl, plan_start_impl, Made, Staged};
     let one = plan_impl(
         MUG,
         "mug_snapshot.pcd",
@@ -403,7 +403,6 @@ fn the_plan_in_steps_is_the_plan() {
         0,
         None,
         "wide",
-        None,
         &Silent,
     )
     .unwrap();
@@ -436,31 +435,25 @@ fn the_plan_in_steps_is_the_plan() {
         "the wide fit differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
         path.display()
     );
-    // Previewed in the second worker: the core's previews of those plans.
-    let previewed = fallback_impl(
-        MUG,
-        "mug_snapshot.pcd",
-        DICT,
-        Some(MUG_CAMERA.to_vec()),
-        0,
-        None,
-        "wide",
-        Some(None),
-        &Silent,
-    )
-    .unwrap();
-    let p: protograsp::plan::Previewed = postcard::from_bytes(&previewed).unwrap();
+    // Previewed in two shares (one per worker): joined, the core's previews of those plans.
     let start = protograsp::plan::start_joints(None).unwrap();
     let opts = protograsp::plan::PlanOptions::default();
     let wide = protograsp::plan::FitKind::Wide;
+    let share = |i| {
+        let b = crate::plan::preview_share_impl("wide", &bytes, i, 2, None).unwrap();
+        postcard::from_bytes::<protograsp::plan::Previewed>(&b).unwrap()
+    };
+    let joined = protograsp::plan::Previewed::join(vec![share(0), share(1)]).unwrap();
     let made = protograsp::plan::preview_plans(&scene, &robot, &start, &opts, wide, &core);
-    assert_eq!(p, made.unwrap());
-    let e = plan_resume_impl("wide", &bytes, false).unwrap_err();
+    assert_eq!(joined, made.unwrap());
+    let e = plan_resume_impl("wide", Made::Plans(&bytes)).unwrap_err();
     assert!(e.to_string().contains("no plan is waiting"), "{e}");
-    let e = plan_resume_impl("wide", &[1, 2, 3], false).unwrap_err();
+    let e = plan_resume_impl("wide", Made::Plans(&[1, 2, 3])).unwrap_err();
     assert!(e.to_string().contains("the wide fit's plans"), "{e}");
-    let e = plan_resume_impl("retry", &bytes, true).unwrap_err();
+    let e = plan_resume_impl("retry", Made::Previews(vec![bytes.clone()])).unwrap_err();
     assert!(e.to_string().contains("the retry fit's plans"), "{e}");
+    let e = crate::plan::preview_share_impl("wide", &bytes, 2, 2, None).unwrap_err();
+    assert!(e.to_string().contains("preview share 2 of 2"), "{e}");
     let e = fallback_impl(
         MUG,
         "mug_snapshot.pcd",
@@ -469,7 +462,6 @@ fn the_plan_in_steps_is_the_plan() {
         0,
         None,
         "standard",
-        None,
         &Silent,
     )
     .unwrap_err();

@@ -31,12 +31,13 @@ use wasm_bindgen::JsCast;
 use web_sys::{Blob, DedicatedWorkerGlobalScope, FileReaderSync, MessageEvent};
 
 /// The operations the worker answers besides `init`.
-pub const OPS: [&str; 15] = [
+pub const OPS: [&str; 16] = [
     "about",
     "plan",
     "planStart",
     "planResume",
     "fallbackFit",
+    "previewShare",
     "loadGeometry",
     "loadDict",
     "dictPostcard",
@@ -307,8 +308,18 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
                 )?
             } else {
                 let fit = string(args, "fit")?;
-                let previewed = get(args, "previewed").as_bool() == Some(true);
-                crate::plan::plan_resume_impl(&fit, &bytes_arg(args, "plans", &fit)?, previewed)?
+                // `parts`: the previews of every share of the plans; else `plans`.
+                let parts = get(args, "parts");
+                if Array::is_array(&parts) {
+                    let parts = Array::from(&parts)
+                        .iter()
+                        .map(|b| read_bytes(&b, &fit))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    crate::plan::plan_resume_impl(&fit, crate::plan::Made::Previews(parts))?
+                } else {
+                    let plans = bytes_arg(args, "plans", &fit)?;
+                    crate::plan::plan_resume_impl(&fit, crate::plan::Made::Plans(&plans))?
+                }
             };
             let o = Object::new();
             match step {
@@ -324,8 +335,6 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
         "fallbackFit" => {
             let name = string(args, "name")?;
             let fit = string(args, "fit")?;
-            // With `preview: true` the plans come previewed from `start` (the retry's).
-            let preview = get(args, "preview").as_bool() == Some(true);
             let t0 = now_ms();
             let plans = crate::plan::fallback_impl(
                 &bytes_arg(args, "bytes", &name)?,
@@ -335,7 +344,6 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
                 uint(args, "seed")?,
                 numbers_arg(args, "target", "3 numbers x y z")?,
                 &fit,
-                preview.then_some(pose_arg(args, "start")?),
                 progress,
             )?;
             let a = Uint8Array::from(plans.as_slice());
@@ -343,7 +351,24 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
             let o = Object::new();
             set(&o, "fit", &fit.into());
             set(&o, "plans", &a);
-            set(&o, "previewed", &preview.into());
+            set(&o, "seconds", &seconds_since(t0).into());
+            o.into()
+        }
+        "previewShare" => {
+            let fit = string(args, "fit")?;
+            let t0 = now_ms();
+            let share = |k| usize::try_from(uint(args, k)?).map_err(|_| Error::param(k));
+            let bytes = crate::plan::preview_share_impl(
+                &fit,
+                &bytes_arg(args, "plans", &fit)?,
+                share("index")?,
+                share("of")?,
+                pose_arg(args, "start")?,
+            )?;
+            let a = Uint8Array::from(bytes.as_slice());
+            transfer.push(&a.buffer());
+            let o = Object::new();
+            set(&o, "previews", &a);
             set(&o, "seconds", &seconds_since(t0).into());
             o.into()
         }

@@ -170,7 +170,6 @@ fn the_fallback_fit_in_the_browser_equals_the_native_one() {
         0,
         None,
         "wide",
-        None,
         &Silent,
     )
     .unwrap();

@@ -2,8 +2,8 @@
 // because a worker has one thread and the CLI two. The first worker runs the plan in steps
 // (planStart, planResume: the standard fit and its previews, then the wide fit's previews);
 // the second starts the fallback fits at once (fallbackFit: wide, then retry; they need
-// neither the start joints nor the standard fit), previews the retry's plans too, and hands
-// them over as bytes when the first asks for them.
+// neither the start joints nor the standard fit) and hands their plans over as bytes when the
+// first asks for them; the retry's plans are previewed half in each (previewShare).
 // The steps are plan's own (web/src/plan.rs), so the answer is `protograsp plan --json`'s.
 import { WasmWorker } from './client.js';
 
@@ -27,7 +27,7 @@ export class Planner {
     // first worker starts at once).
     const ready = this.stopping ?? Promise.resolve();
     fits.wide = ready.then(() => helper.call('fallbackFit', { ...args, fit: 'wide' }));
-    fits.retry = fits.wide.then(() => (over ? null : helper.call('fallbackFit', { ...args, fit: 'retry', preview: true })));
+    fits.retry = fits.wide.then(() => (over ? null : helper.call('fallbackFit', { ...args, fit: 'retry' })));
     // Unneeded fits are cancelled below: their rejections are not errors of the plan.
     fits.wide.catch(() => {});
     fits.retry.catch(() => {});
@@ -40,9 +40,18 @@ export class Planner {
         const t = performance.now();
         const f = await fits[r.needs];
         const waited = (performance.now() - t) / 1000;
-        r = await this.main.call('planResume', { fit: f.fit, plans: f.plans, previewed: f.previewed }, onProgress);
-        seconds += r.seconds;
-        steps.push({ step: f.fit, seconds: r.seconds, waited, fitSeconds: f.seconds });
+        let previewSeconds = 0;
+        if (f.fit === 'retry') {
+          // Both workers preview half the plans each (in order: the first half here).
+          const share = (w, index) => w.call('previewShare', { fit: f.fit, plans: f.plans, index, of: 2, start: args.start });
+          const parts = await Promise.all([share(helper, 0), share(this.main, 1)]);
+          previewSeconds = parts[1].seconds;
+          r = await this.main.call('planResume', { fit: f.fit, parts: parts.map((p) => p.previews) }, onProgress);
+        } else {
+          r = await this.main.call('planResume', { fit: f.fit, plans: f.plans }, onProgress);
+        }
+        seconds += previewSeconds + r.seconds;
+        steps.push({ step: f.fit, seconds: previewSeconds + r.seconds, waited, fitSeconds: f.seconds });
       }
       return { choice: r.choice, choiceJson: r.choiceJson, seconds, steps };
     } finally {

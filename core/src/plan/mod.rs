@@ -464,6 +464,29 @@ impl Previewed {
         })
     }
 
+    /// The previews of the parts of one fit's plans ([`preview_share`]), in order, as one:
+    /// what [`preview_plans`] of the whole gives.
+    pub fn join(parts: Vec<Previewed>) -> Result<Previewed> {
+        let mut it = parts.into_iter();
+        let mut out = it
+            .next()
+            .ok_or_else(|| crate::Error::new(crate::ErrorKind::Empty, "no previews to join"))?;
+        for p in it {
+            if p.fit != out.fit {
+                return Err(crate::Error::new(
+                    crate::ErrorKind::Mismatch,
+                    format!(
+                        "previews of the {:?} and the {:?} fit joined",
+                        out.fit, p.fit
+                    ),
+                ));
+            }
+            out.previews.extend(p.previews);
+            out.closed.extend(p.closed);
+        }
+        Ok(out)
+    }
+
     /// The previews, every one with its `closed` flag back.
     fn into_previews(self) -> Result<Vec<Preview>> {
         if self.closed.len() != self.previews.len() {
@@ -495,6 +518,20 @@ pub fn preview_plans(
 ) -> Result<Previewed> {
     let check = path_check(scene)?;
     Previewed::of(&check, scene, robot, start, opts, kind, plans)
+}
+
+/// Share `index` of `of` of `n` plans (in order, sizes within one) among those a preview
+/// looks at (the first [`preview::MAX_PREVIEWS`]): [`preview_plans`] of each share, joined
+/// ([`Previewed::join`]), is [`preview_plans`] of them all, so two workers can preview one
+/// fit's plans.
+pub fn preview_share(n: usize, index: usize, of: usize) -> Result<core::ops::Range<usize>> {
+    if of == 0 || index >= of {
+        return Err(crate::Error::param(format!(
+            "preview share {index} of {of}: expected an index below a positive count"
+        )));
+    }
+    let n = n.min(preview::MAX_PREVIEWS);
+    Ok(n * index / of..n * (index + 1) / of)
 }
 
 /// The motion options of a plan: `opts.motion` with the plan's seed.
