@@ -33,7 +33,8 @@ pub use classify::Outcome;
 pub use hand::Hand;
 pub use object::{convex_parts, ObjectSpec};
 pub use simulate::{
-    grade, DumpedGrade, Grade, GradeParams, GraspTask, HandSample, Phase, Push, Slip, TracePoint,
+    grade, rest_pose, DumpedGrade, Grade, GradeParams, GraspTask, HandSample, Phase, Push, Slip,
+    TracePoint, REST_HOLD, REST_SPEED,
 };
 
 use protograsp::geometry::Pose;

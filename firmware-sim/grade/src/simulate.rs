@@ -648,6 +648,21 @@ impl Scene {
             .get(self.object)
             .map_or(Pose::IDENTITY, |b| dpose(b.position()))
     }
+    /// The object's linear and angular velocity, world frame.
+    fn object_velocity(&self) -> (DVec3, DVec3) {
+        self.world
+            .bodies
+            .get(self.object)
+            .map_or((DVec3::ZERO, DVec3::ZERO), |b| {
+                (dvec(b.linvel()), dvec(b.angvel()))
+            })
+    }
+    /// The object's centre of mass in its own frame.
+    fn object_local_com(&self) -> DVec3 {
+        self.world.bodies.get(self.object).map_or(DVec3::ZERO, |b| {
+            dvec(b.mass_properties().local_mprops.local_com)
+        })
+    }
     fn object_com(&self) -> DVec3 {
         self.world
             .bodies
@@ -893,6 +908,73 @@ fn angle_between(a: DQuat, b: DQuat) -> f64 {
     let d = a.dot(b).abs().min(1.0);
     // libm, not the platform's: the same last bit natively and in wasm.
     2.0 * libm::acos(d)
+}
+
+/// Below this speed of every point of the object (metres per second) for [`REST_HOLD`]
+/// seconds, the object is at rest ([`rest_pose`]).
+pub const REST_SPEED: f64 = 0.002;
+/// How long the object must stay below [`REST_SPEED`], seconds.
+pub const REST_HOLD: f64 = 0.2;
+
+/// Where `object` comes to rest on the table by itself, simulated with `params` (the
+/// grading's engine, the hand far above): its pose once every point of it has moved slower
+/// than [`REST_SPEED`] for [`REST_HOLD`] s, or after `max_seconds`. A scene generator places
+/// the object on a face of the visual mesh's hull; on its convex collision parts that pose
+/// may rock or roll, so a benchmark renders and grades the object where the engine lets it
+/// lie (the camera sees an object at rest). Also returns the simulated time.
+pub fn rest_pose(
+    hand: &Hand,
+    object: &ObjectSpec,
+    params: &GradeParams,
+    max_seconds: f64,
+) -> Result<(Pose, f64)> {
+    object.validate()?;
+    if !(max_seconds.is_finite() && max_seconds >= 0.0) {
+        return Err(Error::param(format!(
+            "rest: the time limit must be finite and >= 0 s, got {max_seconds}"
+        )));
+    }
+    // The hand 2 m above the object, pointing down: out of reach of it.
+    let up = object.pose.t + DVec3::new(0.0, 0.0, 2.0);
+    let palm = Pose::new(DQuat::from_rotation_x(core::f64::consts::PI), up);
+    let task = GraspTask {
+        object: object.clone(),
+        approach: std::vec![HandSample {
+            t: 0.0,
+            palm,
+            knuckle: 0.0,
+            opening: protograsp::kinematics::sdh::DEFAULT_OPENING,
+        }],
+        preshape: Preshape::Cylindric,
+        lift: palm,
+        force: 1.0,
+    };
+    check(&task, params)?;
+    let mut sc = Scene::build(hand, &task, params)?;
+    // A point of the object at most this far from its centre of mass moves at most
+    // |v| + |w| r.
+    let r = object
+        .parts
+        .iter()
+        .flatten()
+        .map(|v| (DVec3::from_array(*v) - sc.object_local_com()).length())
+        .fold(0.0, f64::max);
+    let (mut t, mut still) = (0.0, 0.0);
+    while t < max_seconds {
+        sc.drive_palm(&palm);
+        sc.world.step();
+        t += params.dt;
+        let (v, w) = sc.object_velocity();
+        if v.length() + w.length() * r < REST_SPEED {
+            still += params.dt;
+            if still >= REST_HOLD {
+                break;
+            }
+        } else {
+            still = 0.0;
+        }
+    }
+    Ok((sc.object_pose(), t))
 }
 
 /// Grade one grasp by simulating it (crate docs). Errors name what is wrong with the task.
@@ -1263,6 +1345,44 @@ fn hand_effort(hand: &Hand, role: Role, sc: &Scene) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 6 x 4 x 2 cm box on its large face is at rest where it was put; the same box stood
+    /// on one edge, turned 30 degrees off its face, falls onto that face (closed form: its
+    /// centre at half its 2 cm height, its faces square to the table).
+    #[test]
+    fn a_box_rests_on_a_face_and_falls_onto_one_from_an_edge() {
+        let hand = Hand::sdh().unwrap();
+        let half = DVec3::new(0.03, 0.02, 0.01);
+        let parts = vec![(0..8)
+            .map(|k| {
+                let s = |b: usize, h: f64| if k & b == 0 { -h } else { h };
+                [s(1, half.x), s(2, half.y), s(4, half.z)]
+            })
+            .collect()];
+        let spec = |pose| ObjectSpec {
+            parts: parts.clone(),
+            pose,
+            mass: 0.2,
+            friction: 0.5,
+            com: None,
+        };
+        let p = GradeParams::default();
+        let flat = Pose::new(DQuat::IDENTITY, DVec3::new(0.5, 0.0, half.z));
+        let (rest, t) = rest_pose(&hand, &spec(flat), &p, 3.0).unwrap();
+        assert!((rest.t - flat.t).length() < 1e-3, "{rest:?}");
+        assert!(t < 1.0, "not at rest after {t} s");
+        // On the edge y = -2 cm, z = -1 cm (box frame), 30 degrees about x: that edge on the
+        // table, the centre above it.
+        let r = DQuat::from_rotation_x(30f64.to_radians());
+        let edge = r * DVec3::new(0.0, -half.y, -half.z);
+        let tipped = Pose::new(r, DVec3::new(0.5, 0.0, -edge.z));
+        let (rest, t) = rest_pose(&hand, &spec(tipped), &p, 3.0).unwrap();
+        assert!((rest.t.z - half.z).abs() < 1e-3, "{rest:?} after {t} s");
+        let up = rest.r * DVec3::Z;
+        assert!(up.z.abs() > 0.999, "not on a large face: up {up:?}");
+        assert!(t < 3.0, "not at rest after {t} s");
+        assert!(rest_pose(&hand, &spec(flat), &p, f64::NAN).is_err());
+    }
 
     /// The palm (the multibody's root, driven by velocity) follows a wrist motion that turns
     /// and translates, to float precision and without drift, with the fingers riding along.
