@@ -26,7 +26,8 @@ pub struct ObjectSpec {
 impl ObjectSpec {
     /// The object `mesh` at `pose` with its `mass` and `friction`: its convex parts from the
     /// shipped `collision` decomposition (one hull per connected component, [`convex_parts`])
-    /// when given and not empty, else the hull of the mesh itself; the centre of mass of the
+    /// when given and not empty, else the hull of the mesh itself, each of at most
+    /// [`MAX_PART_POINTS`] points ([`simplified`]); the centre of mass of the
     /// uniform solid ([`solid_centroid`]). Not validated ([`ObjectSpec::validate`]).
     pub fn from_mesh(
         mesh: &TriMesh,
@@ -39,6 +40,10 @@ impl ObjectSpec {
             Some(p) if !p.is_empty() => p,
             _ => std::vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
         };
+        let parts = parts
+            .iter()
+            .map(|p| simplified(p, MAX_PART_POINTS))
+            .collect();
         ObjectSpec {
             parts,
             pose: *pose,
@@ -140,6 +145,43 @@ pub fn convex_parts(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
         .collect()
 }
 
+/// Most points a convex part keeps ([`simplified`]).
+pub const MAX_PART_POINTS: usize = 48;
+
+/// At most `max` of `points`, spread over them by farthest-point sampling (from the point of
+/// largest `x`, ties to the first; each next the one farthest from those kept, ties to the
+/// first): their hull stays within the sampling radius of the hull of all. Finely faceted
+/// hulls (hundreds of vertices from a scan) lying on the table rock between facets in the
+/// engine and walk across it by themselves; a few dozen well-spread vertices rest
+/// (PHYSICS.md, "Follow-up"). Fewer than `max` points are returned unchanged.
+pub fn simplified(points: &[[f64; 3]], max: usize) -> Vec<[f64; 3]> {
+    if points.len() <= max || max == 0 {
+        return points.to_vec();
+    }
+    let d2 = |a: &[f64; 3], b: &[f64; 3]| {
+        (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+    };
+    let first = points.iter().enumerate().fold(
+        0,
+        |best, (i, p)| if p[0] > points[best][0] { i } else { best },
+    );
+    let mut near: Vec<f64> = points.iter().map(|p| d2(p, &points[first])).collect();
+    let mut out = Vec::with_capacity(max);
+    out.push(points[first]);
+    while out.len() < max {
+        let (far, _) =
+            near.iter().enumerate().fold(
+                (0, f64::NEG_INFINITY),
+                |b, (i, &d)| if d > b.1 { (i, d) } else { b },
+            );
+        out.push(points[far]);
+        for (n, p) in near.iter_mut().zip(points) {
+            *n = n.min(d2(p, &points[far]));
+        }
+    }
+    out
+}
+
 /// The centre of mass of the uniform solid bounded by a closed mesh (signed tetrahedra from
 /// the origin); the vertex mean when it encloses no volume.
 pub fn solid_centroid(mesh: &TriMesh) -> [f64; 3] {
@@ -179,5 +221,42 @@ mod tests {
         // A box's solid centroid is its centre.
         let c = solid_centroid(&TriMesh::cuboid(DVec3::new(0.1, 0.2, 0.3)));
         assert!(c.iter().all(|x| x.abs() < 1e-12), "{c:?}");
+    }
+
+    /// Farthest-point sampling of 2000 points on a sphere of radius 5 cm keeps 48 of them,
+    /// among them the point of largest x, with no point of the sphere farther than 2.9 cm
+    /// from a kept one (48 equal caps cover its 314 cm^2 at a radius of about 1.45 cm, and
+    /// farthest-point sampling is within twice the best covering radius); the
+    /// same input gives the same points, and a part of 48 or fewer points is kept whole.
+    #[test]
+    fn simplified_keeps_well_spread_points() {
+        let pts: Vec<[f64; 3]> = (0..2000)
+            .map(|i| {
+                // A Fibonacci sphere.
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / 2000.0;
+                let r = (1.0 - z * z).sqrt();
+                let a = i as f64 * 2.399_963_229_728_653;
+                [0.05 * r * a.cos(), 0.05 * r * a.sin(), 0.05 * z]
+            })
+            .collect();
+        let s = simplified(&pts, MAX_PART_POINTS);
+        assert_eq!(s.len(), MAX_PART_POINTS);
+        assert!(s.iter().all(|p| pts.contains(p)));
+        let xmax = pts.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
+        assert!(s.iter().any(|p| p[0] == xmax));
+        let worst = pts
+            .iter()
+            .map(|p| {
+                s.iter()
+                    .map(|q| {
+                        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2))
+                            .sqrt()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 0.029, "a point is {worst} m from the kept ones");
+        assert_eq!(s, simplified(&pts, MAX_PART_POINTS));
+        assert_eq!(simplified(&pts[..40], MAX_PART_POINTS), pts[..40].to_vec());
     }
 }
