@@ -26,8 +26,7 @@ pub struct ObjectSpec {
 impl ObjectSpec {
     /// The object `mesh` at `pose` with its `mass` and `friction`: its convex parts from the
     /// shipped `collision` decomposition (one hull per connected component, [`convex_parts`])
-    /// when given and not empty, else the hull of the mesh itself, each of at most
-    /// [`MAX_PART_POINTS`] points ([`simplified`]); the centre of mass of the
+    /// when given and not empty, else the hull of the mesh itself; the centre of mass of the
     /// uniform solid ([`solid_centroid`]). Not validated ([`ObjectSpec::validate`]).
     pub fn from_mesh(
         mesh: &TriMesh,
@@ -40,10 +39,7 @@ impl ObjectSpec {
             Some(p) if !p.is_empty() => p,
             _ => std::vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
         };
-        let parts = parts
-            .iter()
-            .map(|p| simplified(p, MAX_PART_POINTS))
-            .collect();
+
         ObjectSpec {
             parts,
             pose: *pose,
@@ -145,15 +141,14 @@ pub fn convex_parts(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
         .collect()
 }
 
-/// Most points a convex part keeps ([`simplified`]).
-pub const MAX_PART_POINTS: usize = 48;
-
 /// At most `max` of `points`, spread over them by farthest-point sampling (from the point of
 /// largest `x`, ties to the first; each next the one farthest from those kept, ties to the
 /// first): their hull stays within the sampling radius of the hull of all. Finely faceted
 /// hulls (hundreds of vertices from a scan) lying on the table rock between facets in the
-/// engine and walk across it by themselves; a few dozen well-spread vertices rest
-/// (PHYSICS.md, "Follow-up"). Fewer than `max` points are returned unchanged.
+/// engine and walk across it by themselves; a few dozen well-spread vertices rest, but grasps
+/// on them agree less with pybullet, so the grading does not use it: the `rest` example's
+/// `--max-points` does (PHYSICS.md, "The objects that walk on the table by themselves").
+/// Fewer than `max` points are returned unchanged.
 pub fn simplified(points: &[[f64; 3]], max: usize) -> Vec<[f64; 3]> {
     if points.len() <= max || max == 0 {
         return points.to_vec();
@@ -239,8 +234,8 @@ mod tests {
                 [0.05 * r * a.cos(), 0.05 * r * a.sin(), 0.05 * z]
             })
             .collect();
-        let s = simplified(&pts, MAX_PART_POINTS);
-        assert_eq!(s.len(), MAX_PART_POINTS);
+        let s = simplified(&pts, 48);
+        assert_eq!(s.len(), 48);
         assert!(s.iter().all(|p| pts.contains(p)));
         let xmax = pts.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
         assert!(s.iter().any(|p| p[0] == xmax));
@@ -256,7 +251,7 @@ mod tests {
             })
             .fold(0.0, f64::max);
         assert!(worst < 0.029, "a point is {worst} m from the kept ones");
-        assert_eq!(s, simplified(&pts, MAX_PART_POINTS));
-        assert_eq!(simplified(&pts[..40], MAX_PART_POINTS), pts[..40].to_vec());
+        assert_eq!(s, simplified(&pts, 48));
+        assert_eq!(simplified(&pts[..40], 48), pts[..40].to_vec());
     }
 }

@@ -448,9 +448,6 @@ impl Scene {
         let mut hulls = Vec::with_capacity(o.parts.len());
         let mut volume = 0.0f64;
         for (i, part) in o.parts.iter().enumerate() {
-            // Dense parts (a completed snapshot's samples) collide as their simplified hull,
-            // as `ObjectSpec::from_mesh` gives them: fine facets rock and walk on the table.
-            let part = crate::object::simplified(part, crate::object::MAX_PART_POINTS);
             let pts: Vec<RVec> = part.iter().map(|v| rvec(DVec3::from_array(*v))).collect();
             let c = ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
                 Error::param(format!(
