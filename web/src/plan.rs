@@ -114,7 +114,36 @@ struct Inputs {
     dict: Dictionary,
     opts: PlanOptions,
     /// The arguments they were made from (the second worker keeps them to reuse the scene).
-    key: (Vec<u8>, String, Vec<u8>, Option<Vec<f64>>),
+    key: Key,
+}
+
+/// The page's arguments of a plan but the start joints: snapshot bytes and name, dictionary
+/// bytes, camera pose, seed, target.
+type Key = (
+    Vec<u8>,
+    String,
+    Vec<u8>,
+    Option<Vec<f64>>,
+    u64,
+    Option<Vec<f64>>,
+);
+
+fn key(
+    cloud_bytes: &[u8],
+    name: &str,
+    dict_bytes: &[u8],
+    camera_pose: &Option<Vec<f64>>,
+    seed: u64,
+    target: &Option<Vec<f64>>,
+) -> Key {
+    (
+        cloud_bytes.to_vec(),
+        name.to_string(),
+        dict_bytes.to_vec(),
+        camera_pose.clone(),
+        seed,
+        target.clone(),
+    )
 }
 
 impl Inputs {
@@ -126,26 +155,18 @@ impl Inputs {
         seed: u64,
         target: Option<Vec<f64>>,
     ) -> Result<Inputs, Error> {
+        let key = key(cloud_bytes, name, dict_bytes, &camera_pose, seed, &target);
         let target = target_point(target.as_deref())?;
         let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
         let cloud = snapshot(cloud_bytes, name)?;
-        let scene = protograsp::fit::prepare_snapshot(
-            &cloud,
-            camera(camera_pose.clone())?,
-            &Default::default(),
-        )
-        .map_err(|e| e.context(name))?;
+        let scene =
+            protograsp::fit::prepare_snapshot(&cloud, camera(camera_pose)?, &Default::default())
+                .map_err(|e| e.context(name))?;
         let opts = PlanOptions {
             seed,
             target,
             ..PlanOptions::default()
         };
-        let key = (
-            cloud_bytes.to_vec(),
-            name.to_string(),
-            dict_bytes.to_vec(),
-            camera_pose,
-        );
         Ok(Inputs {
             scene,
             dict,
@@ -172,28 +193,27 @@ thread_local! {
 }
 
 /// Where a plan in steps stands, for the page: the `GraspChoice` JSON text, or the fit it
-/// needs (`"wide"` or `"retry"`: what [`fallback_impl`] takes).
+/// needs (its page name, [`fit_name`], is what [`fallback_impl`] takes).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Staged {
     /// The choice's `serde_json` text, as [`plan_impl`] returns it.
     Done(String),
-    /// The name of the fit whose plans [`plan_resume_impl`] needs.
-    Needs(&'static str),
+    /// The fit whose plans [`plan_resume_impl`] needs.
+    Needs(FitKind),
 }
 
-/// The page's name of a fallback fit (its serde name).
-pub fn fit_name(kind: FitKind) -> &'static str {
-    match kind {
-        FitKind::Standard => "standard",
-        FitKind::Wide => "wide",
-        FitKind::Retry => "retry",
+/// The page's name of a fit: its serde name (`"wide"`, `"retry"`).
+pub fn fit_name(kind: FitKind) -> String {
+    match serde_json::to_value(kind) {
+        Ok(serde_json::Value::String(s)) => s,
+        other => format!("{other:?}"),
     }
 }
 
+/// The fallback fit named `name` ([`fit_name`]); the standard fit is not one.
 fn fit_kind(name: &str) -> Result<FitKind, Error> {
-    match name {
-        "wide" => Ok(FitKind::Wide),
-        "retry" => Ok(FitKind::Retry),
+    match serde_json::from_value(serde_json::Value::String(name.into())) {
+        Ok(k) if k != FitKind::Standard => Ok(k),
         _ => Err(Error::param(format!(
             "fit: expected \"wide\" or \"retry\", got {name:?}"
         ))),
@@ -209,7 +229,7 @@ fn staged(step: Step, waiting: impl FnOnce(Pending) -> Waiting) -> Result<Staged
                 .map_err(|e| Error::format(e.to_string()))
         }
         Step::Needs(p) => {
-            let needs = fit_name(p.needs());
+            let needs = p.needs();
             WAITING.with(|w| *w.borrow_mut() = Some(waiting(p)));
             Ok(Staged::Needs(needs))
         }
@@ -264,8 +284,13 @@ pub enum Made<'a> {
 pub fn plan_resume_impl(fit: &str, made: Made<'_>) -> Result<Staged, Error> {
     let kind = fit_kind(fit)?;
     let bad = |e: postcard::Error| Error::format(format!("the {fit} fit's plans: {e}"));
+    enum Given {
+        Plans(Vec<GraspPlan>),
+        Previewed(Previewed),
+    }
+    // Decoded before the waiting plan is taken: bad bytes leave it waiting.
     let given = match made {
-        Made::Plans(b) => Given::Plans(postcard::from_bytes::<Vec<GraspPlan>>(b).map_err(bad)?),
+        Made::Plans(b) => Given::Plans(postcard::from_bytes(b).map_err(bad)?),
         Made::Previews(parts) => Given::Previewed(Previewed::join(
             parts
                 .iter()
@@ -285,18 +310,13 @@ pub fn plan_resume_impl(fit: &str, made: Made<'_>) -> Result<Staged, Error> {
         start,
         pending,
     } = w;
+    // The previews say which fit they are of; `resume_previewed` checks it.
     let step = match given {
         Given::Plans(plans) => {
             pending.resume(&inputs.scene, &robot, &start, &inputs.opts, kind, plans)?
         }
-        Given::Previewed(p) if p.fit == kind => {
-            pending.resume_previewed(&inputs.scene, &robot, &inputs.opts, p)?
-        }
-        Given::Previewed(p) => {
-            return Err(Error::new(
-                ErrorKind::Mismatch,
-                format!("previews of the {:?} fit sent as the {fit} fit's", p.fit),
-            ))
+        Given::Previewed(previewed) => {
+            pending.resume_previewed(&inputs.scene, &robot, &inputs.opts, previewed)?
         }
     };
     staged(step, |pending| Waiting {
@@ -307,16 +327,10 @@ pub fn plan_resume_impl(fit: &str, made: Made<'_>) -> Result<Staged, Error> {
     })
 }
 
-/// What the other worker made of a fallback fit.
-enum Given {
-    Plans(Vec<GraspPlan>),
-    Previewed(Previewed),
-}
-
 /// The plans of fallback fit `fit` (`"wide"` or `"retry"`) for the plan with these
 /// arguments (`protograsp::plan::fallback_plans`), as postcard bytes for
 /// [`plan_resume_impl`] in the other worker. The prepared snapshot is kept for the next call
-/// with the same snapshot, dictionary and camera, and for [`preview_share_impl`].
+/// with the same arguments, and for [`preview_share_impl`].
 #[allow(clippy::too_many_arguments)]
 pub fn fallback_impl(
     cloud_bytes: &[u8],
@@ -329,28 +343,14 @@ pub fn fallback_impl(
     progress: &dyn Progress,
 ) -> Result<Vec<u8>, Error> {
     let kind = fit_kind(fit)?;
-    let key = (
-        cloud_bytes.to_vec(),
-        name.to_string(),
-        dict_bytes.to_vec(),
-        camera_pose.clone(),
-    );
+    let k = key(cloud_bytes, name, dict_bytes, &camera_pose, seed, &target);
     let kept = PREPARED
         .with(|p| p.borrow_mut().take())
-        .filter(|i| i.key == key);
-    let mut inputs = match kept {
+        .filter(|i| i.key == k);
+    let inputs = match kept {
         Some(i) => i,
-        None => Inputs::new(
-            cloud_bytes,
-            name,
-            dict_bytes,
-            camera_pose,
-            seed,
-            target.clone(),
-        )?,
+        None => Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?,
     };
-    inputs.opts.seed = seed;
-    inputs.opts.target = target_point(target.as_deref())?;
     let robot = Robot::iiwa7_sdh()?;
     let plans = protograsp::plan::fallback_plans(
         &inputs.scene,

@@ -327,7 +327,9 @@ fn run(op: &str, args: &JsValue, progress: &dyn Progress) -> Result<(JsValue, Ar
                     set(&o, "choice", &parse_json(&json)?);
                     set(&o, "choiceJson", &json.into());
                 }
-                crate::plan::Staged::Needs(fit) => set(&o, "needs", &fit.into()),
+                crate::plan::Staged::Needs(fit) => {
+                    set(&o, "needs", &crate::plan::fit_name(fit).into())
+                }
             }
             set(&o, "seconds", &seconds_since(t0).into());
             o.into()

@@ -86,18 +86,16 @@ pub fn opened_dictionary(
     Ok(out)
 }
 
-/// The fits of the planner, in the order it tries them ([`super::plan_start`]): the
-/// standard fit first; when none of its candidates previews as holding, the wide fit
-/// ([`WIDE_OPENING`], [`opened_dictionary`]: it finds poses around objects larger than the
-/// training objects, where the standard fingers would go through the visible surface; the
-/// fallback, not the rule, because the demonstrations were made at the standard opening);
-/// when that holds nothing either, the retry ([`RETRY_SEED`], [`retry_search`]).
-pub const FALLBACKS: [FitKind; 2] = [FitKind::Wide, FitKind::Retry];
-
 /// The plans of the fallback fit `kind` of `dict` to `scene` (only those on object `target`
 /// when given), best first, exactly as [`super::plan`] computes them when it needs them:
 /// a front end with a second worker computes them there while the first previews
 /// ([`super::Pending::resume`]). Refuses [`FitKind::Standard`], which is the plan's own.
+///
+/// The planner tries them in this order after the standard fit holds nothing: the wide fit
+/// ([`WIDE_OPENING`], [`opened_dictionary`]: it finds poses around objects larger than the
+/// training objects, where the standard fingers would go through the visible surface; the
+/// fallback, not the rule, because the demonstrations were made at the standard opening),
+/// then the retry ([`RETRY_SEED`], [`retry_search`]).
 #[allow(clippy::too_many_arguments)]
 pub fn fallback_fit(
     robot: &Robot,

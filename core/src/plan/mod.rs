@@ -251,7 +251,7 @@ impl GraspChoice {
 /// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
 /// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
 /// preview the candidates and choose one, refitting wider, then once more with another seed,
-/// when none holds ([`choose::FALLBACKS`]), and return it with its motion ([`plan_motion`];
+/// when none holds ([`choose::fallback_fit`]), and return it with its motion ([`plan_motion`];
 /// every command within `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring
 /// plan is executed without a preview.
 ///
