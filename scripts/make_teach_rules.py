@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes data/teach_rules.json: how the team placed the 32 shipped demonstrations.
+"""Writes data/teach_rules.json: how the team placed the shipped demonstrations.
 
 Each rule says which object, how it rests on the table (which mesh axis points up), the preshape,
 the approach direction, the closing axis and the height at which the grasp centres. These were
@@ -50,6 +50,10 @@ OBJECTS = {
     "chefcan": ("meshes/ycb/master_chef_can.obj", (1, 0, 0, 0)),
     "meatcan": ("meshes/ycb/potted_meat_can.obj", (1, 0, 0, 0)),
     "mustard": ("meshes/ycb/mustard_bottle.obj", (1, 0, 0, 0)),
+    # Lying flat or on their side: the low objects of the top grasps ("flat" below).
+    "sugar-flat": ("meshes/ycb/sugar_box.obj", (1, 0, 0, 0)),
+    "soup-lying": ("meshes/ycb/tomato_soup_can.obj", quat_axis_angle((1, 0, 0), 90)),
+    "chefcan-lying": ("meshes/ycb/master_chef_can.obj", quat_axis_angle((1, 0, 0), 90)),
 }
 
 # (object, preshape, kind, azimuth deg or None, height fraction)
@@ -75,6 +79,11 @@ GRASPS = [
     ("soup", "cylindric", "top", None, None), ("chefcan", "cylindric", "top", None, None),
     ("bleach", "cylindric", "top", None, None), ("mustard", "cylindric", "top", None, None),
     ("shampoo", "cylindric", "top", None, None),
+    # flat: the hand comes down onto a low object (a box lying flat, a can on its side) and
+    # closes across it, along the azimuth (0: world x) at this offset from the centre along
+    # the object's length; the fingertips keep clear of the table (the rule's table_z).
+    ("sugar-flat", "parallel", "flat", 90, 0.0), ("sugar-flat", "parallel", "flat", 90, 0.05),
+    ("soup-lying", "parallel", "flat", 0, 0.0), ("chefcan-lying", "parallel", "flat", 0, 0.02),
 ]
 
 PLACE = (0.6, 0.0)  # where each object stands on the table (z = 0 is the table top)
@@ -96,6 +105,14 @@ def main():
             approach = (-math.cos(th), -math.sin(th), 0.0)
             closing = (-math.sin(th), math.cos(th), 0.0)
             note = f"side grasp on the {obj} from azimuth {az} deg at {int(frac * 100)} % of its height"
+        elif kind == "flat":
+            th = math.radians(az)
+            closing = (math.cos(th), math.sin(th), 0.0)
+            along = (-math.sin(th), math.cos(th), 0.0)
+            target = (PLACE[0] + frac * along[0], PLACE[1] + frac * along[1], height - 0.015)
+            approach = (0.0, 0.0, -1.0)
+            note = (f"top grasp across the {obj.split('-')[0]} lying on the table, "
+                    f"{int(round(frac * 1000))} mm off its centre")
         else:
             top = [v for v in vs if v[2] > hi[2] - 0.02]
             cx = sum(v[0] for v in top) / len(top) + t[0]
@@ -105,7 +122,7 @@ def main():
             closing = (1.0, 0.0, 0.0)
             note = f"top grasp on the {obj}'s top (cap) centre"
         counts[obj] = counts.get(obj, 0) + 1
-        rules.append({
+        rule = {
             "id": f"{obj}-{preshape}-{counts[obj]}",
             "object": mesh,
             "object_pose": {"position": list(t), "quaternion_wxyz": list(q)},
@@ -114,7 +131,11 @@ def main():
             "approach": list(approach),
             "closing_axis": list(closing),
             "note": note,
-        })
+        }
+        if kind == "flat":
+            rule["grip"] = "tips"
+            rule["table_z"] = 0.0
+        rules.append(rule)
     out = {
         "provenance": "Placed by the protograsp team (not converted from any grasp dataset): "
         "scripts/make_teach_rules.py states each grasp's object rest pose, preshape, approach, "

@@ -90,8 +90,8 @@ enum Cmd {
         demos: PathBuf,
         #[arg(long)]
         out: PathBuf,
-        /// `parallel=3,cylindric=2` (default) or `auto`.
-        #[arg(long, default_value = "parallel=3,cylindric=2")]
+        /// `parallel=3,cylindric=2,tips=1` (default; any subset, the rest default) or `auto`.
+        #[arg(long, default_value = "parallel=3,cylindric=2,tips=1")]
         clusters: String,
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -412,36 +412,6 @@ fn parse_search(s: &str) -> Result<Search, Error> {
     }
 }
 
-fn parse_clusters(s: &str) -> Result<(ClusterCount, ClusterCount), Error> {
-    if s == "auto" {
-        return Ok((ClusterCount::Auto { max: 8 }, ClusterCount::Auto { max: 8 }));
-    }
-    let (mut p, mut c) = (ClusterCount::Fixed(3), ClusterCount::Fixed(2));
-    for item in s.split(',') {
-        let (name, v) = item
-            .split_once('=')
-            .ok_or_else(|| Error::param(format!("--clusters item {item:?} is not name=K")))?;
-        let k = if v == "auto" {
-            ClusterCount::Auto { max: 8 }
-        } else {
-            ClusterCount::Fixed(
-                v.parse()
-                    .map_err(|_| Error::param(format!("--clusters {name}={v}: not a count")))?,
-            )
-        };
-        match name {
-            "parallel" => p = k,
-            "cylindric" => c = k,
-            _ => {
-                return Err(Error::param(format!(
-                    "--clusters: unknown preshape {name:?}"
-                )))
-            }
-        }
-    }
-    Ok((p, c))
-}
-
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     std::fs::write(path, bytes)
         .map_err(|e| Error::new(ErrorKind::Io, format!("{}: {e}", path.display())))
@@ -533,13 +503,11 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             json,
             quiet,
         } => {
-            let (cp, cc) = parse_clusters(&clusters)?;
             let mut params = protograsp::learn::LearnParams {
                 seed,
-                clusters_parallel: cp,
-                clusters_cylindric: cc,
                 ..Default::default()
             };
+            params.set_clusters(&clusters)?;
             params.dissimilarity.perturbations = perturbations;
             params.dissimilarity.samples = samples;
             params.dissimilarity.search = parse_search(&search)?;

@@ -36,12 +36,16 @@ pub fn fig4(dict: &Dictionary) -> String {
         };
         let _ = write!(
             s,
-            r#"<rect x="{}" y="10" width="{}" height="{}" fill="none" stroke="grey"/><text x="{}" y="28">{} preshape: {} candidates, {} clusters</text>"#,
+            r#"<rect x="{}" y="10" width="{}" height="{}" fill="none" stroke="grey"/><text x="{}" y="28">{} preshape{}: {} candidates, {} clusters</text>"#,
             x0 + 10.0,
             w - 20.0,
             h - 20.0,
             x0 + 20.0,
             e.preshape.name(),
+            match e.grip {
+                protograsp::grasp::Grip::Pads => "",
+                protograsp::grasp::Grip::Tips => ", fingertip pinches",
+            },
             e.candidates.len(),
             e.k
         );
@@ -57,7 +61,11 @@ pub fn fig4(dict: &Dictionary) -> String {
                 info.roi
             );
         }
-        for p in dict.prototypes.iter().filter(|p| p.preshape == e.preshape) {
+        for p in dict
+            .prototypes
+            .iter()
+            .filter(|p| p.preshape == e.preshape && p.grip == e.grip)
+        {
             if let Some(i) = e
                 .candidates
                 .iter()

@@ -57,6 +57,9 @@ pub struct Prototype {
     pub id: usize,
     /// Preshape of its grasp.
     pub preshape: Preshape,
+    /// Grip of its demos (default: the pads).
+    #[serde(default)]
+    pub grip: crate::grasp::Grip,
     /// Surface points in the part frame.
     pub points: Vec<DVec3>,
     /// Unit normals, one per point.
@@ -80,15 +83,22 @@ pub struct CandidateInfo {
     pub roi: String,
     /// Preshape.
     pub preshape: Preshape,
+    /// Grip (default: the pads).
+    #[serde(default)]
+    pub grip: crate::grasp::Grip,
     /// Number of points.
     pub points: usize,
 }
 
-/// The embedding and clustering of one preshape's candidates (the paper's Fig. 4).
+/// The embedding and clustering of one preshape's candidates (the paper's Fig. 4), of one
+/// grip.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PreshapeEmbedding {
     /// Preshape.
     pub preshape: Preshape,
+    /// Grip (default: the pads).
+    #[serde(default)]
+    pub grip: crate::grasp::Grip,
     /// Candidate indices, in matrix order.
     pub candidates: Vec<usize>,
     /// Leading two embedding coordinates per candidate.

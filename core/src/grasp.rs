@@ -16,6 +16,42 @@ pub enum Preshape {
     Cylindric,
 }
 
+/// Which part of the fingers holds the object: the clusters of the learning are made per
+/// preshape *and* grip ([`crate::learn`]), because the part cut around a fingertip pinch can
+/// look like one cut around a wrapping grasp (a box top's edge, a box side's edge: the
+/// dissimilarity is pose-robust) while the hand sits quite differently on it.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Grip {
+    /// The object lies between the pads where they meet when closing (the paper's demos:
+    /// side grasps, grasps across boxes, top grasps on caps).
+    #[default]
+    Pads,
+    /// A fingertip pinch: the open fingers straddle a low object (a box lying flat, a can on
+    /// its side) and their tips close on it above the table.
+    Tips,
+}
+
+impl Grip {
+    /// Both grips, in a fixed order.
+    pub const ALL: [Grip; 2] = [Grip::Pads, Grip::Tips];
+
+    /// `"pads"` or `"tips"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Grip::Pads => "pads",
+            Grip::Tips => "tips",
+        }
+    }
+
+    /// Whether this is the default grip ([`Grip::Pads`]; for serde's skip).
+    pub fn is_pads(&self) -> bool {
+        *self == Grip::Pads
+    }
+}
+
 impl Preshape {
     /// Both preshapes, in a fixed order.
     pub const ALL: [Preshape; 2] = [Preshape::Parallel, Preshape::Cylindric];
@@ -65,6 +101,9 @@ pub struct Demo {
     pub wrist_pose: Pose,
     /// Preshape before closing.
     pub preshape: Preshape,
+    /// Which part of the fingers holds the object (default: the pads).
+    #[serde(default, skip_serializing_if = "Grip::is_pads")]
+    pub grip: Grip,
     /// Free text (how the grasp was placed).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub note: String,

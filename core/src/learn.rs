@@ -9,7 +9,7 @@ use crate::dissimilarity::{pairwise, DissimilarityParams};
 use crate::embedding::Embedding;
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::Obb;
-use crate::grasp::{Demo, Preshape};
+use crate::grasp::{Demo, Grip, Preshape};
 use crate::mesh::TriMesh;
 use crate::parts::{candidates, part_frame, CandidateParams, PartCandidate};
 use crate::progress::Progress;
@@ -30,6 +30,10 @@ pub struct LearnParams {
     pub clusters_parallel: ClusterCount,
     /// Clusters for the cylindric preshape (paper: 2).
     pub clusters_cylindric: ClusterCount,
+    /// Clusters for the fingertip pinches ([`Grip::Tips`]) of either preshape (the paper has
+    /// none; 1). Older parameter files without it get the default.
+    #[serde(default = "default_tips")]
+    pub clusters_tips: ClusterCount,
     /// Seed of everything random (overrides the seeds inside the other fields).
     pub seed: u64,
 }
@@ -41,8 +45,77 @@ impl Default for LearnParams {
             candidates: CandidateParams::default(),
             clusters_parallel: ClusterCount::Fixed(3),
             clusters_cylindric: ClusterCount::Fixed(2),
+            clusters_tips: default_tips(),
             seed: 0,
         }
+    }
+}
+
+fn default_tips() -> ClusterCount {
+    ClusterCount::Fixed(1)
+}
+
+impl LearnParams {
+    /// Set the cluster counts from `"parallel=3,cylindric=2,tips=1"` (any subset: the others
+    /// keep their defaults), `"auto"` (every count by eigengap, up to 8) or `""` (the
+    /// defaults); a count is a positive integer or `auto`.
+    ///
+    /// ```
+    /// use protograsp::cluster::ClusterCount;
+    /// let mut p = protograsp::learn::LearnParams::default();
+    /// p.set_clusters("parallel=4, tips=auto").unwrap();
+    /// assert_eq!(p.clusters_parallel, ClusterCount::Fixed(4));
+    /// assert_eq!(p.clusters_cylindric, ClusterCount::Fixed(2));
+    /// assert_eq!(p.clusters_tips, ClusterCount::Auto { max: 8 });
+    /// assert!(p.set_clusters("parallel=0").is_err());
+    /// assert!(p.set_clusters("spherical=2").is_err());
+    /// ```
+    pub fn set_clusters(&mut self, s: &str) -> Result<()> {
+        const AUTO: ClusterCount = ClusterCount::Auto { max: 8 };
+        let d = LearnParams::default();
+        let s = s.trim();
+        if s == "auto" {
+            (
+                self.clusters_parallel,
+                self.clusters_cylindric,
+                self.clusters_tips,
+            ) = (AUTO, AUTO, AUTO);
+            return Ok(());
+        }
+        let mut counts = [d.clusters_parallel, d.clusters_cylindric, d.clusters_tips];
+        for item in s.split(',').map(str::trim).filter(|i| !i.is_empty()) {
+            let (name, v) = item.split_once('=').ok_or_else(|| {
+                Error::param(alloc::format!("clusters item {item:?} is not name=K"))
+            })?;
+            let k = match v.trim() {
+                "auto" => AUTO,
+                v => match v.parse() {
+                    Ok(k) if k > 0 => ClusterCount::Fixed(k),
+                    _ => {
+                        return Err(Error::param(alloc::format!(
+                            "clusters {name}={v}: not a positive count"
+                        )))
+                    }
+                },
+            };
+            let slot = match name.trim() {
+                "parallel" => 0,
+                "cylindric" => 1,
+                "tips" => 2,
+                _ => {
+                    return Err(Error::param(alloc::format!(
+                        "clusters: unknown group {name:?} (parallel, cylindric or tips)"
+                    )))
+                }
+            };
+            counts[slot] = k;
+        }
+        [
+            self.clusters_parallel,
+            self.clusters_cylindric,
+            self.clusters_tips,
+        ] = counts;
+        Ok(())
     }
 }
 
@@ -94,15 +167,21 @@ pub fn learn(
                 object: c.object.clone(),
                 roi: c.roi.clone(),
                 preshape: c.preshape,
+                grip: c.grip,
                 points: c.cloud.len(),
             })
             .collect(),
         embeddings: Vec::new(),
     };
 
-    for preshape in Preshape::ALL {
+    // One clustering per preshape and grip; the pads first, so a demo set without pinches
+    // learns the paper's dictionary, prototype ids included.
+    for (grip, preshape) in Grip::ALL
+        .into_iter()
+        .flat_map(|g| Preshape::ALL.map(|p| (g, p)))
+    {
         let idx: Vec<usize> = (0..cands.len())
-            .filter(|&i| cands[i].preshape == preshape)
+            .filter(|&i| cands[i].preshape == preshape && cands[i].grip == grip)
             .collect();
         if idx.is_empty() {
             continue;
@@ -118,20 +197,21 @@ pub fn learn(
                 d2[i * n + j] = emb.dist2(i, j);
             }
         }
-        let count = match preshape {
-            Preshape::Parallel => params.clusters_parallel,
-            Preshape::Cylindric => params.clusters_cylindric,
+        let count = match (grip, preshape) {
+            (Grip::Tips, _) => params.clusters_tips,
+            (Grip::Pads, Preshape::Parallel) => params.clusters_parallel,
+            (Grip::Pads, Preshape::Cylindric) => params.clusters_cylindric,
+        };
+        // The pads' streams are the paper dictionary's; the tips' are their own.
+        let stream: &[u64] = match grip {
+            Grip::Pads => &[3, preshape as u64],
+            Grip::Tips => &[3, preshape as u64, 1],
         };
         let count = match count {
             ClusterCount::Fixed(k) => ClusterCount::Fixed(k.min(n)),
             a => a,
         };
-        let cl = normalized_cuts(
-            &d2,
-            n,
-            count,
-            Rng::stream(params.seed, &[3, preshape as u64]).next_u64(),
-        )?;
+        let cl = normalized_cuts(&d2, n, count, Rng::stream(params.seed, stream).next_u64())?;
         for c in 0..cl.k {
             let members: Vec<usize> = (0..n).filter(|&i| cl.labels[i] == c).collect();
             let dim = emb.dim();
@@ -188,6 +268,7 @@ pub fn learn(
             dict.prototypes.push(Prototype {
                 id: dict.prototypes.len(),
                 preshape,
+                grip,
                 points: cand
                     .cloud
                     .points
@@ -214,6 +295,7 @@ pub fn learn(
         }
         dict.embeddings.push(PreshapeEmbedding {
             preshape,
+            grip,
             candidates: idx.clone(),
             coords: emb.plane(),
             labels: cl.labels.clone(),

@@ -84,6 +84,8 @@ pub struct PartCandidate {
     pub roi: String,
     /// Preshape of the demo.
     pub preshape: Preshape,
+    /// Grip of the demo.
+    pub grip: crate::grasp::Grip,
     /// Surface points and normals in the hand frame.
     pub cloud: PointCloud,
 }
@@ -157,6 +159,7 @@ pub fn candidates(
             object: demo.object.clone(),
             roi: String::from(roi.name),
             preshape: demo.preshape,
+            grip: demo.grip,
             cloud: cloud.select(&idx),
         });
     }
@@ -193,6 +196,7 @@ mod tests {
             object_pose: Pose::from_translation(DVec3::new(-0.01, 0.0, 0.155)),
             wrist_pose: Pose::IDENTITY,
             preshape: Preshape::Parallel,
+            grip: Default::default(),
             note: String::new(),
         };
         let params = CandidateParams {

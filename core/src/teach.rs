@@ -11,7 +11,7 @@
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{DMat3, Pose};
-use crate::grasp::{Demo, Preshape};
+use crate::grasp::{Demo, Grip, Preshape};
 use crate::kinematics::sdh::Sdh;
 use crate::mesh::TriMesh;
 use alloc::string::String;
@@ -147,6 +147,9 @@ pub struct Placement {
     pub object_pose: Pose,
     /// Preshape.
     pub preshape: Preshape,
+    /// Which part of the fingers holds the object (default: the pads).
+    #[serde(default, skip_serializing_if = "Grip::is_pads")]
+    pub grip: Grip,
     /// World point the grasp centres on.
     pub target: [f64; 3],
     /// Approach direction in the world (hand +z).
@@ -157,6 +160,13 @@ pub struct Placement {
     /// Free text.
     #[serde(default)]
     pub note: String,
+    /// Height of the table top in the world, when the hand must stay above it: every palm
+    /// and finger box at the preshape keeps [`MARGIN`] above the plane `z = table_z` (a top
+    /// grasp on a low object, where the deepest pose clear of the object would put the
+    /// fingertips through the table). None: no table (the object alone, as in the paper's
+    /// teleoperated demonstrations).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table_z: Option<f64>,
 }
 
 /// Hand orientation from approach (+z) and closing axis (+x).
@@ -206,15 +216,33 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             object_pose: p.object_pose,
             wrist_pose: Pose::new(r, wrist_t),
             preshape: p.preshape,
+            grip: p.grip,
             note: p.note.clone(),
         }
     };
-    let clear = |d: &Demo| {
-        hand_points(d, &samples)
-            .iter()
-            .all(|q| grown.iter().all(|b| !b.contains(*q)))
+    if p.table_z.is_some_and(|z| !z.is_finite()) {
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            alloc::format!("{}: table_z is not finite", p.id),
+        ));
+    }
+    let above_table = |d: &Demo| {
+        p.table_z.is_none_or(|z| {
+            grown.iter().all(|b| {
+                b.transformed(&d.wrist_pose)
+                    .min_signed_distance_to_plane(DVec3::Z, z)
+                    >= 0.0
+            })
+        })
     };
-    // Deepest clear offset, scanning from 8 cm deep to 15 cm back in 1 mm steps.
+    let clear = |d: &Demo| {
+        above_table(d)
+            && hand_points(d, &samples)
+                .iter()
+                .all(|q| grown.iter().all(|b| !b.contains(*q)))
+    };
+    // Deepest clear offset, scanning from 8 cm deep to 15 cm back in 1 mm steps (with a table,
+    // the first pose clear of both: pulling back only lifts a top grasp further off it).
     let mut best = None;
     let mut o = 0.08;
     while o >= -0.15 {
@@ -233,4 +261,67 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
     })?;
     let c = check_points(&demo, &samples, sdh)?;
     Ok((demo, c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sugar-box-sized block lying flat (17.5 x 9 x 4.5 cm) with its bottom on z = 0, and a
+    /// top grasp across its 9 cm.
+    fn flat_box(table_z: Option<f64>) -> (Placement, TriMesh) {
+        let half = DVec3::new(0.0875, 0.045, 0.0225);
+        let p = Placement {
+            id: "flat".into(),
+            object: "block".into(),
+            object_pose: Pose::from_translation(DVec3::new(0.6, 0.0, half.z)),
+            preshape: Preshape::Parallel,
+            grip: Grip::Tips,
+            target: [0.6, 0.0, 0.03],
+            approach: [0.0, 0.0, -1.0],
+            closing_axis: [0.0, 1.0, 0.0],
+            note: String::new(),
+            table_z,
+        };
+        (p, TriMesh::cuboid(half))
+    }
+
+    fn lowest(d: &Demo, sdh: &Sdh) -> f64 {
+        core::iter::once(sdh.palm_box())
+            .chain(sdh.finger_boxes(d.preshape))
+            .map(|b| {
+                b.transformed(&d.wrist_pose)
+                    .min_signed_distance_to_plane(DVec3::Z, 0.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn a_top_grasp_on_a_low_box_keeps_the_hand_above_the_table() {
+        let sdh = Sdh::new().unwrap();
+        // Without the table the deepest pose clear of the block puts the open fingertips
+        // through the table: they straddle the block.
+        let (p, mesh) = flat_box(None);
+        let (free, _) = place(&p, &mesh, &sdh).unwrap();
+        assert!(lowest(&free, &sdh) < 0.0, "{}", lowest(&free, &sdh));
+        // With it, the first pose clear of both: MARGIN above the table (1 mm steps), and the
+        // closing fingers still find the block between them.
+        let (p, mesh) = flat_box(Some(0.0));
+        let (demo, check) = place(&p, &mesh, &sdh).unwrap();
+        let low = lowest(&demo, &sdh);
+        assert!((MARGIN - 1e-9..MARGIN + 0.0011).contains(&low), "{low}");
+        assert!(check.ok, "{:?}", check.problems);
+        assert_eq!(demo.grip, Grip::Tips);
+        // The hand only moved along the approach.
+        let d = demo.wrist_pose.t - free.wrist_pose.t;
+        assert!(d.x.abs() < 1e-12 && d.y.abs() < 1e-12 && d.z > 0.0, "{d:?}");
+    }
+
+    #[test]
+    fn a_table_that_is_not_a_number_is_refused() {
+        let sdh = Sdh::new().unwrap();
+        let (p, mesh) = flat_box(Some(f64::NAN));
+        let e = place(&p, &mesh, &sdh).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::NonFinite);
+    }
 }

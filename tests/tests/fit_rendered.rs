@@ -212,6 +212,7 @@ fn feasibility_rejects_table_crossings_scene_points_and_unreachable_poses() {
         &p.finger_boxes,
         &p.grasp.wrist_in_part,
         &high,
+        None,
     )
     .expect("free pose is feasible");
     // Lowered until the fingertips pass below the table plane: refused by the table.
@@ -221,7 +222,8 @@ fn feasibility_rejects_table_crossings_scene_points_and_unreachable_poses() {
             &world(&empty),
             &p.finger_boxes,
             &p.grasp.wrist_in_part,
-            &low
+            &low,
+            None
         )
         .unwrap_err(),
         Refusal::Table
@@ -234,7 +236,8 @@ fn feasibility_rejects_table_crossings_scene_points_and_unreachable_poses() {
             &world(&grid),
             &p.finger_boxes,
             &p.grasp.wrist_in_part,
-            &high
+            &high,
+            None
         )
         .unwrap_err(),
         Refusal::Collision
@@ -247,7 +250,8 @@ fn feasibility_rejects_table_crossings_scene_points_and_unreachable_poses() {
             &world(&empty),
             &p.finger_boxes,
             &p.grasp.wrist_in_part,
-            &far
+            &far,
+            None
         )
         .unwrap_err(),
         Refusal::Unreachable

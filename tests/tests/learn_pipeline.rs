@@ -2,7 +2,7 @@
 //! dictionary, with the paper's counts, determinism across thread counts, and serialisation.
 
 use protograsp::dictionary::Dictionary;
-use protograsp::grasp::{DemoSet, Preshape};
+use protograsp::grasp::{DemoSet, Grip, Preshape};
 use protograsp::io::read_mesh_file;
 use protograsp::kinematics::sdh::Sdh;
 use protograsp::learn::{learn, LearnParams};
@@ -46,12 +46,30 @@ fn run(set: &DemoSet, meshes: &BTreeMap<String, TriMesh>, params: &LearnParams) 
 #[test]
 fn shipped_demos_pass_the_geometric_checks() {
     let (set, meshes) = load();
-    assert_eq!(set.demos.len(), 32);
+    assert_eq!(set.demos.len(), 36);
     let sdh = Sdh::new().unwrap();
     for d in &set.demos {
         let c = check(d, &meshes[&d.object], &sdh).unwrap();
         assert!(c.ok, "{}: {:?}", d.id, c.problems);
         assert_eq!(c.penetrating, 0);
+    }
+    // The fingertip pinches were placed with the table (z = 0, where every demo object
+    // rests): the open hand stays above it, where a real hand would have to be.
+    let tips: Vec<_> = set.demos.iter().filter(|d| d.grip == Grip::Tips).collect();
+    assert_eq!(tips.len(), 4);
+    for d in tips {
+        let lowest = std::iter::once(sdh.palm_box())
+            .chain(sdh.finger_boxes(d.preshape))
+            .map(|b| {
+                b.transformed(&d.wrist_pose)
+                    .min_signed_distance_to_plane(protograsp::geometry::DVec3::Z, 0.0)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (protograsp::teach::MARGIN - 1e-9..0.01).contains(&lowest),
+            "{}: the open hand's lowest point is {lowest} m above the table",
+            d.id
+        );
     }
     // The novel test objects are never trained on.
     for d in &set.demos {
@@ -76,18 +94,28 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     let a = one.install(|| run(&set, &meshes, &params));
     let b = two.install(|| run(&set, &meshes, &params));
     assert!(a == b, "thread count changed the dictionary");
-    assert_eq!(a.candidates.len(), 96);
-    let per = |p| a.candidates.iter().filter(|c| c.preshape == p).count();
-    assert_eq!(per(Preshape::Parallel), 81);
-    assert_eq!(per(Preshape::Cylindric), 15);
-    assert_eq!(a.of(Preshape::Parallel).count(), 3);
-    assert_eq!(a.of(Preshape::Cylindric).count(), 2);
+    assert_eq!(a.candidates.len(), 108);
+    let per = |p, g| {
+        a.candidates
+            .iter()
+            .filter(|c| c.preshape == p && c.grip == g)
+            .count()
+    };
+    assert_eq!(per(Preshape::Parallel, Grip::Pads), 81);
+    assert_eq!(per(Preshape::Cylindric, Grip::Pads), 15);
+    assert_eq!(per(Preshape::Parallel, Grip::Tips), 12);
+    // The paper's 3 and 2 clusters of the wrapping grasps, and one of the pinches.
+    let protos = |p, g| a.of(p).filter(|q| q.grip == g).count();
+    assert_eq!(protos(Preshape::Parallel, Grip::Pads), 3);
+    assert_eq!(protos(Preshape::Cylindric, Grip::Pads), 2);
+    assert_eq!(protos(Preshape::Parallel, Grip::Tips), 1);
+    assert_eq!(a.embeddings.len(), 3);
     // Each prototype is a member of its own cluster, and clusters partition the candidates.
     for e in &a.embeddings {
         let mut all: Vec<usize> = a
             .prototypes
             .iter()
-            .filter(|p| p.preshape == e.preshape)
+            .filter(|p| p.preshape == e.preshape && p.grip == e.grip)
             .flat_map(|p| p.provenance.members.clone())
             .collect();
         all.sort();
@@ -139,10 +167,12 @@ fn dictionary_round_trips_and_refuses_other_versions() {
     let json = d.to_json();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let protos = v["prototypes"].as_array().unwrap();
-    assert_eq!(protos.len(), 5);
+    assert_eq!(protos.len(), 6);
     assert!(protos
         .iter()
         .all(|p| p["preshape"] == "parallel" || p["preshape"] == "cylindric"));
+    assert_eq!(protos.iter().filter(|p| p["grip"] == "tips").count(), 1);
+    assert_eq!(protos[5]["grip"], "tips");
     assert!(
         Dictionary::from_json(&json).unwrap() == d,
         "JSON round trip changed the dictionary"

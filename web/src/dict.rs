@@ -53,6 +53,7 @@ impl Dict {
                 json!({
                     "id": p.id,
                     "preshape": p.preshape,
+                    "grip": p.grip,
                     "points": p.points.len(),
                     "bounds": [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z],
                     "wrist_in_part": pose7(&p.grasp.wrist_in_part),
@@ -64,7 +65,7 @@ impl Dict {
         let emb: Vec<Value> = d
             .embeddings
             .iter()
-            .map(|e| json!({"preshape": e.preshape, "candidates": e.candidates, "coords": e.coords, "labels": e.labels, "k": e.k, "eigenvalues": e.eigenvalues}))
+            .map(|e| json!({"preshape": e.preshape, "grip": e.grip, "candidates": e.candidates, "coords": e.coords, "labels": e.labels, "k": e.k, "eigenvalues": e.eigenvalues}))
             .collect();
         json!({
             "format": d.format,

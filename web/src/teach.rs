@@ -5,7 +5,6 @@ use crate::err;
 use crate::geometry::{check_size, flat, Mesh};
 use crate::progress::Guard;
 use crate::robot::{preshape, sdh};
-use protograsp::cluster::ClusterCount;
 use protograsp::grasp::{Demo, DemoSet};
 use protograsp::learn::{learn, LearnParams};
 use protograsp::parts::{candidates, CandidateParams, Roi};
@@ -95,38 +94,6 @@ pub fn teach_place(mesh: &Mesh, placement_json: &str) -> Result<String, JsError>
         .map_err(err)
 }
 
-/// Parse `"parallel=3,cylindric=2"`, `"auto"` or `""` (the paper's 3 and 2).
-pub(crate) fn parse_clusters(s: &str) -> Result<(ClusterCount, ClusterCount), Error> {
-    let s = s.trim();
-    if s == "auto" {
-        return Ok((ClusterCount::Auto { max: 8 }, ClusterCount::Auto { max: 8 }));
-    }
-    let (mut p, mut c) = (ClusterCount::Fixed(3), ClusterCount::Fixed(2));
-    for item in s.split(',').map(str::trim).filter(|i| !i.is_empty()) {
-        let (name, v) = item
-            .split_once('=')
-            .ok_or_else(|| Error::param(format!("clusters item {item:?} is not name=K")))?;
-        let k = if v == "auto" {
-            ClusterCount::Auto { max: 8 }
-        } else {
-            match v.parse() {
-                Ok(k) if k > 0 => ClusterCount::Fixed(k),
-                _ => {
-                    return Err(Error::param(format!(
-                        "clusters {name}={v}: not a positive count"
-                    )))
-                }
-            }
-        };
-        match name {
-            "parallel" => p = k,
-            "cylindric" => c = k,
-            _ => return Err(Error::param(format!("clusters: unknown preshape {name:?}"))),
-        }
-    }
-    Ok((p, c))
-}
-
 /// Learning from a demo file in the browser: add each object mesh under the path the demos
 /// name it by (`meshes/ycb/...`), then [`Learner::learn`].
 #[wasm_bindgen]
@@ -180,13 +147,11 @@ impl Learner {
                 )
             })?);
         }
-        let (cp, cc) = parse_clusters(clusters)?;
         let mut params = LearnParams {
             seed,
-            clusters_parallel: cp,
-            clusters_cylindric: cc,
             ..Default::default()
         };
+        params.set_clusters(clusters)?;
         if perturbations > 0 {
             params.dissimilarity.perturbations = perturbations;
         }
@@ -259,6 +224,7 @@ pub fn make_demo(
             object_pose: crate::robot::pose_from(object_pose)?,
             wrist_pose: crate::robot::pose_from(wrist_pose)?,
             preshape: crate::robot::preshape(preshape)?,
+            grip: Default::default(),
             note: note.to_string(),
         })
     })()

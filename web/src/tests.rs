@@ -6,7 +6,11 @@ use crate::geometry::{check_len, load_impl, Mesh};
 use crate::robot::{
     arm, arm_ik_impl, arm_info_impl, hand_boxes_impl, hand_link_poses_impl, robot_visuals_impl,
 };
-use crate::teach::{candidates_impl, check_impl, parse_clusters, place_impl, rois_impl, Learner};
+use crate::teach::{candidates_impl, check_impl, place_impl, rois_impl, Learner};
+
+fn parse_clusters(s: &str) -> Result<(), protograsp::Error> {
+    protograsp::learn::LearnParams::default().set_clusters(s)
+}
 use crate::{fit, MAX_BYTES};
 use protograsp::grasp::DemoSet;
 use protograsp::progress::{Counter, Silent};
@@ -82,9 +86,14 @@ fn bad_input_is_an_error_naming_the_file() {
 fn dictionaries_round_trip_and_refuse_other_versions() {
     let d = Dict::parse_impl(DICT, "dictionary.json").unwrap();
     let s = d.summary_value();
-    assert_eq!(s["prototypes"].as_array().unwrap().len(), 5);
-    assert_eq!(s["candidates"].as_array().unwrap().len(), 96);
+    assert_eq!(s["prototypes"].as_array().unwrap().len(), 6);
+    assert_eq!(s["candidates"].as_array().unwrap().len(), 108);
     assert_eq!(s["embeddings"][0]["coords"].as_array().unwrap().len(), 81);
+    // The pinches' embedding comes last, with its prototype.
+    assert_eq!(s["embeddings"][2]["grip"], "tips");
+    assert_eq!(s["embeddings"][2]["coords"].as_array().unwrap().len(), 12);
+    assert_eq!(s["prototypes"][5]["grip"], "tips");
+    assert_eq!(s["prototypes"][0]["grip"], "pads");
     assert_eq!(
         s["prototypes"][0]["finger_boxes"].as_array().unwrap().len(),
         100

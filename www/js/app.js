@@ -742,9 +742,9 @@ const dictView = {
     s.prototypes.forEach((p, i) => {
       byCand.set(p.provenance.candidate, p.id);
       const li = document.createElement('li');
-      const e = s.embeddings.find((x) => x.preshape === p.preshape);
+      const e = s.embeddings.find((x) => x.preshape === p.preshape && x.grip === p.grip);
       const color = PALETTE[p.provenance.cluster % PALETTE.length];
-      li.innerHTML = `<span class="swatch" style="background:${color}"></span>#${p.id} <b>${p.preshape}</b> cluster ${p.provenance.cluster} (${p.provenance.members.length}${e ? ` of ${e.candidates.length}` : ''}): ${esc(p.provenance.demo)}, ${p.provenance.roi} ROI, ${p.points} points`;
+      li.innerHTML = `<span class="swatch" style="background:${color}"></span>#${p.id} <b>${p.preshape}</b>${p.grip === 'tips' ? ' (fingertips)' : ''} cluster ${p.provenance.cluster} (${p.provenance.members.length}${e ? ` of ${e.candidates.length}` : ''}): ${esc(p.provenance.demo)}, ${p.provenance.roi} ROI, ${p.points} points`;
       li.dataset.index = i;
       li.onclick = () => this.select(i);
       list.appendChild(li);
@@ -774,7 +774,7 @@ const dictView = {
     }
     this.pick?.(p.provenance.candidate);
     $('candidate-info').innerHTML = `<table class="kv">
-      <tr><td>prototype</td><td>#${p.id} (${p.preshape})</td></tr>
+      <tr><td>prototype</td><td>#${p.id} (${p.preshape}, ${p.grip === 'tips' ? 'fingertip pinch' : 'pads'})</td></tr>
       <tr><td>from</td><td>${esc(p.provenance.demo)}, ${p.provenance.roi} ROI (candidate ${p.provenance.candidate})</td></tr>
       <tr><td>cluster</td><td>${p.provenance.cluster}: ${p.provenance.members.length} members</td></tr>
       <tr><td>demos</td><td>${p.provenance.member_demos.map(esc).join(', ')}</td></tr>
@@ -787,7 +787,7 @@ const dictView = {
       if (k >= 0) { this.select(k); return; }
     }
     this.pick?.(cand);
-    const proto = s.prototypes.find((p) => p.preshape === e.preshape && p.provenance.cluster === e.labels[i]);
+    const proto = s.prototypes.find((p) => p.preshape === e.preshape && p.grip === e.grip && p.provenance.cluster === e.labels[i]);
     $('candidate-info').innerHTML = `<table class="kv">
       <tr><td>candidate</td><td>${cand}</td></tr>
       <tr><td>demo</td><td>${esc(c.demo)}</td></tr>

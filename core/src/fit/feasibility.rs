@@ -76,20 +76,31 @@ pub struct World<'a> {
     pub table_clearance: f64,
 }
 
+/// How high above the table the open hand's lowest point may be for a fingertip pinch
+/// ([`crate::grasp::Grip::Tips`]), metres. The pinches are taught with the fingertips just
+/// above the table (4 mm, [`crate::teach::MARGIN`]): the straight open fingers of the SDH reach
+/// about 8 cm past the point where the pads meet, so the same pinch far from the table closes
+/// the tips on the upper part of a tall object, or on nothing.
+pub const PINCH_TABLE_GAP: f64 = 0.03;
+
 /// Test the hand boxes (part frame) at part pose `t` and solve IK for the wrist pose.
-/// Returns the joint solution when feasible.
+/// Returns the joint solution when feasible. `max_table_gap`: the most the boxes' lowest
+/// point may be above the table ([`PINCH_TABLE_GAP`] for a pinch; refused as
+/// [`Refusal::Table`]).
 pub fn feasible(
     world: &World<'_>,
     boxes: &[Obb],
     wrist_in_part: &Pose,
     t: &Pose,
+    max_table_gap: Option<f64>,
 ) -> Result<Vec<f64>, Refusal> {
     let (n, d) = world.table;
     let placed: Vec<Obb> = boxes.iter().map(|b| b.transformed(t)).collect();
-    if placed
+    let lowest = placed
         .iter()
-        .any(|b| b.min_signed_distance_to_plane(n, d) < world.table_clearance)
-    {
+        .map(|b| b.min_signed_distance_to_plane(n, d))
+        .fold(f64::INFINITY, f64::min);
+    if lowest < world.table_clearance || max_table_gap.is_some_and(|g| lowest > g) {
         return Err(Refusal::Table);
     }
     if placed.iter().any(|b| world.obstacles.any_in_obb(b)) {
@@ -116,5 +127,61 @@ pub fn feasible(
     ) {
         Ok(None) => Ok(q),
         _ => Err(Refusal::Arm),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::Sdh;
+
+    /// The open parallel hand pointing down (approach -z) with its lowest point `gap` above the
+    /// table `z = 0`, over the table in front of the robot.
+    fn hand_down(gap: f64) -> (Vec<Obb>, Pose) {
+        let sdh = Sdh::new().unwrap();
+        let boxes: Vec<Obb> = sdh.finger_boxes(crate::grasp::Preshape::Parallel);
+        let r = glam::DQuat::from_rotation_arc(DVec3::Z, -DVec3::Z);
+        let low = boxes
+            .iter()
+            .map(|b| {
+                b.transformed(&Pose::new(r, DVec3::ZERO))
+                    .min_signed_distance_to_plane(DVec3::Z, 0.0)
+            })
+            .fold(f64::INFINITY, f64::min);
+        (boxes, Pose::new(r, DVec3::new(0.6, 0.0, gap - low)))
+    }
+
+    #[test]
+    fn a_pinch_must_close_near_the_table() {
+        let arm = Chain::iiwa7().unwrap();
+        let far = SpatialGrid::build(&[DVec3::new(5.0, 5.0, 5.0)], 0.01).unwrap();
+        let world = World {
+            obstacles: &far,
+            table: (DVec3::Z, 0.0),
+            arm: &arm,
+            ik: IkOptions::default(),
+            table_clearance: 0.002,
+        };
+        let gap = Some(PINCH_TABLE_GAP);
+        // 1 cm above the table: a pinch as taught, feasible (the arm reaches it).
+        let (boxes, t) = hand_down(0.01);
+        assert!(feasible(&world, &boxes, &Pose::IDENTITY, &t, gap).is_ok());
+        // 10 cm above: a wrapping grasp may be there, a pinch may not.
+        let (boxes, t) = hand_down(0.10);
+        assert!(feasible(&world, &boxes, &Pose::IDENTITY, &t, None).is_ok());
+        assert_eq!(
+            feasible(&world, &boxes, &Pose::IDENTITY, &t, gap),
+            Err(Refusal::Table)
+        );
+        // Through the table: refused either way.
+        let (boxes, t) = hand_down(-0.01);
+        assert_eq!(
+            feasible(&world, &boxes, &Pose::IDENTITY, &t, gap),
+            Err(Refusal::Table)
+        );
+        assert_eq!(
+            feasible(&world, &boxes, &Pose::IDENTITY, &t, None),
+            Err(Refusal::Table)
+        );
     }
 }

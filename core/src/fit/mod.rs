@@ -327,7 +327,8 @@ pub fn fit(
             AtomicUsize::new(0),
         ];
         let boxes: &[Obb] = &proto.finger_boxes;
-        let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t) {
+        let gap = (proto.grip == crate::grasp::Grip::Tips).then_some(feasibility::PINCH_TABLE_GAP);
+        let check = |t: &Pose| match feasible(&world, boxes, &proto.grasp.wrist_in_part, t, gap) {
             Ok(_) => true,
             Err(r) => {
                 refused[r as usize].fetch_add(1, Ordering::Relaxed);
@@ -381,7 +382,7 @@ pub fn fit(
             {
                 continue;
             }
-            if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, pose) {
+            if let Ok(q) = feasible(&world, boxes, &proto.grasp.wrist_in_part, pose, gap) {
                 cands.push(Candidate {
                     part: *pose,
                     wrist,

@@ -461,7 +461,7 @@ mod tests {
             if tried >= 3 {
                 break;
             }
-            let Ok(q) = feasible(&world(-1.0), &boxes, &Pose::IDENTITY, &t) else {
+            let Ok(q) = feasible(&world(-1.0), &boxes, &Pose::IDENTITY, &t, None) else {
                 continue;
             };
             let hand_low = boxes
@@ -489,14 +489,14 @@ mod tests {
             tried += 1;
             let d = 0.5 * (arm_low + hand_low);
             assert_eq!(
-                feasible(&world(d), &boxes, &Pose::IDENTITY, &t),
+                feasible(&world(d), &boxes, &Pose::IDENTITY, &t, None),
                 Err(Refusal::Arm),
                 "table {d}, hand {hand_low}, arm {arm_low}"
             );
             let hit = arm_collision(&links, None, Some((DVec3::Z, d)), None).unwrap();
             assert_eq!(hit.with, ArmObstacle::Table);
             assert!(hit.link.starts_with("iiwa_link_"), "{hit}");
-            assert!(feasible(&world(arm_low - 0.01), &boxes, &Pose::IDENTITY, &t).is_ok());
+            assert!(feasible(&world(arm_low - 0.01), &boxes, &Pose::IDENTITY, &t, None).is_ok());
         }
         assert!(tried > 0, "no side grasp with the arm below the hand");
     }
