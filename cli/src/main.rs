@@ -527,9 +527,9 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 let protos: Vec<_> = dict
                     .prototypes
                     .iter()
-                    .map(|p| serde_json::json!({"id": p.id, "preshape": p.preshape, "demo": p.provenance.demo, "roi": p.provenance.roi, "cluster": p.provenance.cluster, "members": p.provenance.members.len(), "points": p.points.len()}))
+                    .map(|p| serde_json::json!({"id": p.id, "preshape": p.preshape, "grip": p.grip, "demo": p.provenance.demo, "roi": p.provenance.roi, "cluster": p.provenance.cluster, "members": p.provenance.members.len(), "points": p.points.len()}))
                     .collect();
-                let per: Vec<_> = dict.embeddings.iter().map(|e| serde_json::json!({"preshape": e.preshape, "candidates": e.candidates.len(), "clusters": e.k})).collect();
+                let per: Vec<_> = dict.embeddings.iter().map(|e| serde_json::json!({"preshape": e.preshape, "grip": e.grip, "candidates": e.candidates.len(), "clusters": e.k})).collect();
                 println!(
                     "{}",
                     serde_json::json!({"dictionary": out, "seconds": dt, "candidates": cands.len(), "preshapes": per, "prototypes": protos})
@@ -538,8 +538,13 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 println!("candidates: {}", cands.len());
                 for e in &dict.embeddings {
                     println!(
-                        "  {}: {} candidates, {} clusters (cluster sizes {:?})",
+                        "  {}{}: {} candidates, {} clusters (cluster sizes {:?})",
                         e.preshape.name(),
+                        if e.grip == protograsp::grasp::Grip::Tips {
+                            " fingertip pinches"
+                        } else {
+                            ""
+                        },
                         e.candidates.len(),
                         e.k,
                         (0..e.k)
