@@ -7,7 +7,9 @@
 //! object at the preshape (minus a margin), and then checks the grasp by closing the fingers
 //! ([`Sdh::closing_joints`]): each finger's first contact with the object surface is recorded,
 //! and a grasp passes when the object lies between the fingers (parallel: the thumb and at least
-//! one finger touch; cylindric: all three touch) and the palm does not touch.
+//! one finger touch; cylindric: all three touch), the touched surfaces oppose (their normals
+//! face apart: [`OPPOSING_COSINE`], [`CYLINDRIC_RESULTANT`]; fingertips landing on one top face
+//! touch but squeeze nothing) and the palm does not touch.
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{DMat3, Pose};
@@ -45,6 +47,12 @@ pub struct DemoCheck {
     pub penetrating: usize,
     /// Closing parameter `s` in [0, 1] at the first contact of finger 1, finger 2 and the thumb.
     pub contacts: [Option<f64>; 3],
+    /// How well the touched surfaces oppose: parallel, the cosine between the surface normals at
+    /// the thumb's contact and at the finger contact facing it most (at most
+    /// [`OPPOSING_COSINE`]); cylindric, the length of the mean of the three contacts' normals
+    /// (at most [`CYLINDRIC_RESULTANT`]). None when the fingers did not touch.
+    #[serde(default)]
+    pub opposition: Option<f64>,
     /// Smallest distance from the object to the palm box's front face, metres.
     pub palm_clearance: f64,
     /// Whether every check passed.
@@ -60,12 +68,27 @@ fn hand_points(demo: &Demo, samples: &[DVec3]) -> Vec<DVec3> {
 
 /// Check one demo against its object mesh.
 pub fn check(demo: &Demo, mesh: &TriMesh, sdh: &Sdh) -> Result<DemoCheck> {
-    let samples = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?.points;
-    check_points(demo, &samples, sdh)
+    let s = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?;
+    check_points(demo, &s.points, &s.normals.unwrap_or_default(), sdh)
 }
 
-fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> {
+/// The most the surface normals at the thumb's and a finger's contacts may agree (cosine) for
+/// a parallel grasp to squeeze: about 107 degrees apart. Fingertips that come down on one top
+/// face touch surfaces facing the same way, and squeeze nothing.
+pub const OPPOSING_COSINE: f64 = -0.3;
+/// The longest mean of the three contacts' unit normals of a cylindric grasp: three normals
+/// 120 degrees apart average to 0, three parallel ones to 1.
+pub const CYLINDRIC_RESULTANT: f64 = 0.7;
+
+fn check_points(demo: &Demo, samples: &[DVec3], normals: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> {
+    if normals.len() != samples.len() {
+        return Err(Error::new(
+            ErrorKind::Mismatch,
+            alloc::format!("{}: one normal per object sample is required", demo.id),
+        ));
+    }
     let pts = hand_points(demo, samples);
+    let to_hand = demo.object_in_hand().r;
     let palm = sdh.palm_box();
     let boxes = sdh.finger_boxes(demo.preshape);
     let penetrating = pts
@@ -79,6 +102,8 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
         .map(|p| p.z - palm_top)
         .fold(f64::INFINITY, f64::min);
     let mut contacts = [None; 3];
+    // Mean surface normal (hand frame) of the samples each finger first touches.
+    let mut contact_normals = [None::<DVec3>; 3];
     for step in 0..=CLOSING_STEPS {
         let s = step as f64 / CLOSING_STEPS as f64;
         let joints = sdh.closing_joints(demo.preshape, s)?;
@@ -88,15 +113,14 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
                 continue;
             }
             // Proximal and distal links of finger f (the knuckle does not move).
-            let hit = bx[3 * f + 1..3 * f + 3].iter().any(|(_, b)| {
-                pts.iter()
-                    .filter(|p| b.contains(**p))
-                    .take(CONTACT_POINTS)
-                    .count()
-                    >= CONTACT_POINTS
-            });
-            if hit {
+            let inside: Vec<usize> = bx[3 * f + 1..3 * f + 3]
+                .iter()
+                .flat_map(|(_, b)| (0..pts.len()).filter(|&i| b.contains(pts[i])))
+                .collect();
+            if inside.len() >= CONTACT_POINTS {
                 *c = Some(s);
+                let n: DVec3 = inside.iter().map(|&i| to_hand * normals[i]).sum();
+                contact_normals[f] = Some(n.normalize_or_zero());
             }
         }
     }
@@ -106,7 +130,7 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
             "{penetrating} object samples inside the hand at the preshape"
         ));
     }
-    match demo.preshape {
+    let opposition = match demo.preshape {
         Preshape::Parallel => {
             if contacts[2].is_none() || (contacts[0].is_none() && contacts[1].is_none()) {
                 problems.push(alloc::format!(
@@ -115,6 +139,23 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
                     contacts[1],
                     contacts[2]
                 ));
+                None
+            } else {
+                // The thumb's contact against the finger whose contact opposes it most.
+                let t = contact_normals[2].unwrap_or_default();
+                let cos = contact_normals[..2]
+                    .iter()
+                    .flatten()
+                    .map(|n| n.dot(t))
+                    .fold(f64::INFINITY, f64::min);
+                if cos > OPPOSING_COSINE {
+                    problems.push(alloc::format!(
+                        "the contacts do not oppose: the surfaces the thumb and the fingers touch face {:.0} degrees apart (at least {:.0} needed)",
+                        libm::acos(cos.clamp(-1.0, 1.0)).to_degrees(),
+                        libm::acos(OPPOSING_COSINE).to_degrees()
+                    ));
+                }
+                Some(cos)
             }
         }
         Preshape::Cylindric => {
@@ -123,13 +164,29 @@ fn check_points(demo: &Demo, samples: &[DVec3], sdh: &Sdh) -> Result<DemoCheck> 
                     "object not between the three fingers (contacts {:?})",
                     contacts
                 ));
+                None
+            } else {
+                let mean = contact_normals
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .sum::<DVec3>()
+                    .length()
+                    / 3.0;
+                if mean > CYLINDRIC_RESULTANT {
+                    problems.push(alloc::format!(
+                        "the contacts do not oppose: the three touched surfaces face the same way (mean normal {mean:.2}, at most {CYLINDRIC_RESULTANT})"
+                    ));
+                }
+                Some(mean)
             }
         }
-    }
+    };
     Ok(DemoCheck {
         id: demo.id.clone(),
         penetrating,
         contacts,
+        opposition,
         palm_clearance,
         ok: problems.is_empty(),
         problems,
@@ -196,7 +253,9 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
         ));
     }
     let centre = grasp_centre(p.preshape);
-    let samples = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?.points;
+    let sampled = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?;
+    let normals = sampled.normals.unwrap_or_default();
+    let samples = sampled.points;
     let palm = sdh.palm_box();
     let boxes = sdh.finger_boxes(p.preshape);
     let grown: Vec<_> = core::iter::once(palm)
@@ -259,7 +318,7 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             alloc::format!("{}: no non-penetrating standoff along the approach", p.id),
         )
     })?;
-    let c = check_points(&demo, &samples, sdh)?;
+    let c = check_points(&demo, &samples, &normals, sdh)?;
     Ok((demo, c))
 }
 
@@ -315,6 +374,32 @@ mod tests {
         // The hand only moved along the approach.
         let d = demo.wrist_pose.t - free.wrist_pose.t;
         assert!(d.x.abs() < 1e-12 && d.y.abs() < 1e-12 && d.z > 0.0, "{d:?}");
+    }
+
+    /// A block too wide for the open fingers (cracker-box-sized, 16.4 cm across): the hand
+    /// stops with its fingertips over the top face, and closing them touches that face from
+    /// both sides. They touch, but they do not oppose: refused.
+    #[test]
+    fn fingertips_on_one_top_face_do_not_oppose() {
+        let sdh = Sdh::new().unwrap();
+        let half = DVec3::new(0.1067, 0.082, 0.0359);
+        let (mut p, _) = flat_box(Some(0.0));
+        p.object_pose = Pose::from_translation(DVec3::new(0.6, 0.0, half.z));
+        p.target = [0.6, 0.0, 2.0 * half.z - 0.015];
+        let (_, check) = place(&p, &TriMesh::cuboid(half), &sdh).unwrap();
+        assert!(check.contacts[2].is_some(), "{check:?}");
+        assert!(!check.ok);
+        let cos = check.opposition.unwrap();
+        assert!(cos > OPPOSING_COSINE, "{cos}");
+        assert!(
+            check.problems.iter().any(|m| m.contains("do not oppose")),
+            "{:?}",
+            check.problems
+        );
+        // The sugar-box-sized block's pinch opposes: its sides face 180 degrees apart.
+        let (p, mesh) = flat_box(Some(0.0));
+        let (_, check) = place(&p, &mesh, &sdh).unwrap();
+        assert!(check.opposition.unwrap() < -0.95, "{check:?}");
     }
 
     #[test]
