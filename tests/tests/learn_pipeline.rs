@@ -187,6 +187,35 @@ fn dictionary_round_trips_and_refuses_other_versions() {
         ErrorKind::Version
     );
     let mut other = d.clone();
+    // A JSON dictionary written before grips existed (no "grip" anywhere) still loads: every
+    // prototype, candidate and embedding is a pads grasp, the rest unchanged.
+    let mut v = v.clone();
+    let strip = |a: &mut serde_json::Value| {
+        for x in a.as_array_mut().unwrap() {
+            x.as_object_mut().unwrap().remove("grip").unwrap();
+        }
+    };
+    for key in ["prototypes", "candidates", "embeddings"] {
+        strip(&mut v[key]);
+    }
+    let before = Dictionary::from_json(&v.to_string()).unwrap();
+    let mut expect = d.clone();
+    expect
+        .prototypes
+        .iter_mut()
+        .for_each(|p| p.grip = Grip::Pads);
+    expect
+        .candidates
+        .iter_mut()
+        .for_each(|c| c.grip = Grip::Pads);
+    expect
+        .embeddings
+        .iter_mut()
+        .for_each(|e| e.grip = Grip::Pads);
+    assert!(
+        before == expect,
+        "a dictionary without grips did not load as pads"
+    );
     other.version = 7;
     assert_eq!(
         Dictionary::from_postcard(&other.to_postcard().unwrap())
