@@ -210,6 +210,20 @@ try {
       console.log('note: www/assets/dictionary.json differs from what this build learns: regenerate it (see www/assets/README.md)');
     }
     metrics.learnedIdenticalToCli = same.identical;
+    // A shipped fingertip pinch opens with its grip, and snapping it keeps the hand above the
+    // table: the page's place is the CLI's teach (the same demo comes back).
+    await page.click('nav button[data-tab=teach]');
+    // (on the item itself: a click at its centre may land on its remove link)
+    await page.evaluate(() => [...document.querySelectorAll('#demo-list li')].find((li) => li.textContent.startsWith('sugar-flat-parallel-1 ')).click());
+    await page.waitForFunction(() => document.getElementById('teach-grip').value === 'tips', null, { timeout: 30000 });
+    await page.click('#teach-snap');
+    await page.waitForFunction(() => /placed: .*grasp (OK|fails)/.test(document.getElementById('teach-result').textContent), null, { timeout: 60000 });
+    const snapped = await page.locator('#teach-result').textContent();
+    check(/grasp OK/.test(snapped), 'a shipped pinch snaps with the table and checks OK', snapped.slice(0, 80));
+    const wrist = await page.evaluate(() => Array.from(window.protograsp.teach.wrist));
+    const shippedDemo = JSON.parse(readFileSync(join(ROOT, 'data/demos.json'), 'utf8')).demos.find((d) => d.id === 'sugar-flat-parallel-1');
+    const dz = Math.abs(wrist[2] - shippedDemo.wrist_pose.position[2]);
+    check(dz < 1.5e-3, 'and lands where `protograsp teach` put it', `wrist z ${wrist[2].toFixed(4)} vs ${shippedDemo.wrist_pose.position[2].toFixed(4)}`);
   }
 
   // ---- The real Kinect cloud (PCL test data, rgb) loads and draws.

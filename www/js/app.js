@@ -940,6 +940,7 @@ const teach = {
       object_pose: M.poseToJson(o.pose),
       wrist_pose: M.poseToJson(this.wrist),
       preshape: $('teach-preshape').value,
+      grip: $('teach-grip').value,
       note: 'placed in the browser viewer',
     };
   },
@@ -1002,7 +1003,10 @@ const teach = {
       name: this.current.object,
       placement: {
         id: 'taught', object: this.current.object, object_pose: M.poseToJson(this.current.pose), preshape: pre,
+        grip: $('teach-grip').value,
         target: centre, approach: M.quatRotate(q, [0, 0, 1]), closing_axis: M.quatRotate(q, [1, 0, 0]), note: '',
+        // A pinch is snapped with the table (the objects rest on z = 0), as the CLI's rules do.
+        ...($('teach-grip').value === 'tips' ? { table_z: 0 } : {}),
       },
     });
     this.wrist = M.poseFromJson(r.demo.wrist_pose);
@@ -1031,8 +1035,11 @@ const teach = {
         $('teach-object').value = d.object;
         this.wrist = M.poseFromJson(d.wrist_pose);
         $('teach-preshape').value = d.preshape;
-        const o = this.objects.get(d.object);
-        if (o) { o.pose = M.poseFromJson(d.object_pose); }
+        $('teach-grip').value = d.grip || 'pads';
+        // The demo's object pose, also when its mesh was not loaded yet (select would give it
+        // the pose of the first shipped demo on that mesh: an upright box for a flat one).
+        await this.select(d.object);
+        this.objects.get(d.object).pose = M.poseFromJson(d.object_pose);
         await this.select(d.object);
         this.wrist = M.poseFromJson(d.wrist_pose);
         this.setSliders();
