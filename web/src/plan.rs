@@ -59,9 +59,8 @@ pub fn plan_impl(
     target: Option<Vec<f64>>,
     progress: &dyn Progress,
 ) -> Result<String, Error> {
-    let Inputs {
-        scene, dict, opts, ..
-    } = Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
+    let Inputs { scene, dict, opts } =
+        Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
     let robot = Robot::iiwa7_sdh()?;
     let choice = plan(
         &scene,
@@ -113,8 +112,6 @@ struct Inputs {
     scene: Scene,
     dict: Dictionary,
     opts: PlanOptions,
-    /// The arguments they were made from (the second worker keeps them to reuse the scene).
-    key: Key,
 }
 
 /// The page's arguments of a plan but the start joints: snapshot bytes and name, dictionary
@@ -155,7 +152,6 @@ impl Inputs {
         seed: u64,
         target: Option<Vec<f64>>,
     ) -> Result<Inputs, Error> {
-        let key = key(cloud_bytes, name, dict_bytes, &camera_pose, seed, &target);
         let target = target_point(target.as_deref())?;
         let dict = Dict::parse_impl(dict_bytes, "dictionary")?.dict;
         let cloud = snapshot(cloud_bytes, name)?;
@@ -167,12 +163,7 @@ impl Inputs {
             target,
             ..PlanOptions::default()
         };
-        Ok(Inputs {
-            scene,
-            dict,
-            opts,
-            key,
-        })
+        Ok(Inputs { scene, dict, opts })
     }
 }
 
@@ -188,8 +179,9 @@ thread_local! {
     /// The first worker's plan waiting for a fit ([`plan_start_impl`]); one at a time: a new
     /// plan replaces it.
     static WAITING: RefCell<Option<Waiting>> = const { RefCell::new(None) };
-    /// The second worker's last inputs, so its second fit does not prepare the snapshot again.
-    static PREPARED: RefCell<Option<Inputs>> = const { RefCell::new(None) };
+    /// The second worker's last inputs and the arguments they were made from, so its second
+    /// fit does not prepare the snapshot again.
+    static PREPARED: RefCell<Option<(Key, Inputs)>> = const { RefCell::new(None) };
 }
 
 /// Where a plan in steps stands, for the page: the `GraspChoice` JSON text, or the fit it
@@ -346,9 +338,9 @@ pub fn fallback_impl(
     let k = key(cloud_bytes, name, dict_bytes, &camera_pose, seed, &target);
     let kept = PREPARED
         .with(|p| p.borrow_mut().take())
-        .filter(|i| i.key == k);
+        .filter(|(kept, _)| *kept == k);
     let inputs = match kept {
-        Some(i) => i,
+        Some((_, i)) => i,
         None => Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?,
     };
     let robot = Robot::iiwa7_sdh()?;
@@ -361,7 +353,7 @@ pub fn fallback_impl(
         progress,
     )
     .map_err(|e| e.context(name))?;
-    PREPARED.with(|p| *p.borrow_mut() = Some(inputs));
+    PREPARED.with(|p| *p.borrow_mut() = Some((k, inputs)));
     postcard::to_allocvec(&plans).map_err(|e| Error::format(e.to_string()))
 }
 
@@ -395,7 +387,7 @@ pub fn preview_share_impl(
     let made = match WAITING.with(|w| w.borrow().as_ref().map(|w| preview(&w.inputs))) {
         Some(p) => p,
         None => PREPARED
-            .with(|p| p.borrow().as_ref().map(preview))
+            .with(|p| p.borrow().as_ref().map(|(_, i)| preview(i)))
             .ok_or_else(|| {
                 Error::new(
                     ErrorKind::Mismatch,

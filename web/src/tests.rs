@@ -312,12 +312,9 @@ fn fit_reports_in_the_cli_json_form() {
     assert_eq!(view["objects"].as_array().unwrap().len(), 1);
 }
 
-/// The plan of the shipped mug snapshot (seed 0, default start), as the native build makes it:
-/// `tests/data/mug_plan.json`, which the browser test (`tests/wasm.rs`) compares its own plan
-/// with byte for byte. `PROTOGRASP_BLESS=1` rewrites the file after a deliberate change.
-#[test]
-fn the_native_plan_of_the_mug_is_the_recorded_one() {
-    let json = crate::plan::plan_impl(
+/// The one-call plan of the shipped mug snapshot (seed 0, default start, any object).
+fn mug_plan() -> String {
+    crate::plan::plan_impl(
         MUG,
         "mug_snapshot.pcd",
         DICT,
@@ -327,23 +324,37 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
         None,
         &Silent,
     )
-    .unwrap();
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mug_plan.json");
+    .unwrap()
+}
+
+/// `bytes` equal `tests/data/<file>`, the record the browser tests (`tests/wasm.rs`) compare
+/// their own output with; `PROTOGRASP_BLESS=1` rewrites it first, after a deliberate change.
+fn assert_recorded(file: &str, bytes: &[u8], what: &str) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(file);
     if std::env::var("PROTOGRASP_BLESS").as_deref() == Ok("1") {
-        std::fs::write(&path, &json).unwrap();
+        std::fs::write(&path, bytes).unwrap();
     }
+    assert!(
+        std::fs::read(&path).unwrap() == bytes,
+        "{what} differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
+        path.display()
+    );
+}
+
+/// The plan of the shipped mug snapshot as the native build makes it: `tests/data/mug_plan.json`,
+/// which the browser test compares its own plan with byte for byte.
+#[test]
+fn the_native_plan_of_the_mug_is_the_recorded_one() {
+    let json = mug_plan();
     let choice: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(choice["verdict"], "grasp", "{}", choice["reasons"]);
     assert!(choice["motion"]["moves"]
         .as_array()
         .is_some_and(|m| !m.is_empty()));
     assert!(!choice["candidates"].as_array().unwrap().is_empty());
-    let recorded = std::fs::read_to_string(&path).unwrap();
-    assert!(
-        recorded == json,
-        "the native plan differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
-        path.display()
-    );
+    assert_recorded("mug_plan.json", json.as_bytes(), "the native plan");
     // Wrong start joints are refused with a message.
     let e = crate::plan::plan_impl(
         MUG,
@@ -380,18 +391,8 @@ fn the_native_plan_of_the_mug_is_the_recorded_one() {
 /// in the CLI, and in the page by `tests/e2e/viewer.mjs` on three such snapshots.)
 #[test]
 fn the_plan_in_steps_is_the_plan() {
-    use crate::plan::{fallback_impl, plan_impl, plan_resume_impl, plan_start_impl, Made, Staged};
-    let one = plan_impl(
-        MUG,
-        "mug_snapshot.pcd",
-        DICT,
-        Some(MUG_CAMERA.to_vec()),
-        0,
-        None,
-        None,
-        &Silent,
-    )
-    .unwrap();
+    use crate::plan::{fallback_impl, plan_resume_impl, plan_start_impl, Made, Staged};
+    let one = mug_plan();
     let first = plan_start_impl(
         MUG,
         "mug_snapshot.pcd",
@@ -434,16 +435,7 @@ fn the_plan_in_steps_is_the_plan() {
     assert!(!plans.is_empty());
     assert_eq!(plans, core);
     // Recorded for the browser test, which checks the wasm build's fit gives the same bytes.
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mug_wide_fit.postcard");
-    if std::env::var("PROTOGRASP_BLESS").as_deref() == Ok("1") {
-        std::fs::write(&path, &bytes).unwrap();
-    }
-    assert!(
-        std::fs::read(&path).unwrap() == bytes,
-        "the wide fit differs from {} (PROTOGRASP_BLESS=1 to rewrite after a deliberate change)",
-        path.display()
-    );
+    assert_recorded("mug_wide_fit.postcard", &bytes, "the wide fit");
     // Previewed in two shares (one per worker): joined, the core's previews of those plans.
     let start = protograsp::plan::start_joints(None).unwrap();
     let opts = protograsp::plan::PlanOptions::default();
