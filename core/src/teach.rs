@@ -12,7 +12,7 @@
 //! touch but squeeze nothing) and the palm does not touch.
 
 use crate::error::{Error, ErrorKind, Result};
-use crate::geometry::{DMat3, Pose};
+use crate::geometry::{DMat3, Obb, Pose};
 use crate::grasp::{Demo, Grip, Preshape};
 use crate::kinematics::sdh::Sdh;
 use crate::mesh::TriMesh;
@@ -252,6 +252,12 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             alloc::format!("{}: target is not finite", p.id),
         ));
     }
+    if p.table_z.is_some_and(|z| !z.is_finite()) {
+        return Err(Error::new(
+            ErrorKind::NonFinite,
+            alloc::format!("{}: table_z is not finite", p.id),
+        ));
+    }
     let centre = grasp_centre(p.preshape);
     let sampled = mesh.sample_surface(CHECK_SAMPLES, 0x7465_6163)?;
     let normals = sampled.normals.unwrap_or_default();
@@ -279,19 +285,10 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             note: p.note.clone(),
         }
     };
-    if p.table_z.is_some_and(|z| !z.is_finite()) {
-        return Err(Error::new(
-            ErrorKind::NonFinite,
-            alloc::format!("{}: table_z is not finite", p.id),
-        ));
-    }
     let above_table = |d: &Demo| {
         p.table_z.is_none_or(|z| {
-            grown.iter().all(|b| {
-                b.transformed(&d.wrist_pose)
-                    .min_signed_distance_to_plane(DVec3::Z, z)
-                    >= 0.0
-            })
+            let placed = grown.iter().map(|b| b.transformed(&d.wrist_pose));
+            Obb::lowest_above_plane(placed, DVec3::Z, z) >= 0.0
         })
     };
     let clear = |d: &Demo| {
@@ -346,13 +343,8 @@ mod tests {
     }
 
     fn lowest(d: &Demo, sdh: &Sdh) -> f64 {
-        core::iter::once(sdh.palm_box())
-            .chain(sdh.finger_boxes(d.preshape))
-            .map(|b| {
-                b.transformed(&d.wrist_pose)
-                    .min_signed_distance_to_plane(DVec3::Z, 0.0)
-            })
-            .fold(f64::INFINITY, f64::min)
+        let hand = core::iter::once(sdh.palm_box()).chain(sdh.finger_boxes(d.preshape));
+        Obb::lowest_above_plane(hand.map(|b| b.transformed(&d.wrist_pose)), DVec3::Z, 0.0)
     }
 
     #[test]

@@ -58,13 +58,12 @@ fn shipped_demos_pass_the_geometric_checks() {
     let tips: Vec<_> = set.demos.iter().filter(|d| d.grip == Grip::Tips).collect();
     assert_eq!(tips.len(), 4);
     for d in tips {
-        let lowest = std::iter::once(sdh.palm_box())
-            .chain(sdh.finger_boxes(d.preshape))
-            .map(|b| {
-                b.transformed(&d.wrist_pose)
-                    .min_signed_distance_to_plane(protograsp::geometry::DVec3::Z, 0.0)
-            })
-            .fold(f64::INFINITY, f64::min);
+        let hand = std::iter::once(sdh.palm_box()).chain(sdh.finger_boxes(d.preshape));
+        let lowest = protograsp::geometry::Obb::lowest_above_plane(
+            hand.map(|b| b.transformed(&d.wrist_pose)),
+            protograsp::geometry::DVec3::Z,
+            0.0,
+        );
         assert!(
             (protograsp::teach::MARGIN - 1e-9..0.01).contains(&lowest),
             "{}: the open hand's lowest point is {lowest} m above the table",

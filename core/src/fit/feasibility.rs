@@ -1,6 +1,7 @@
 //! Reachability `R_T(B, S)` of Eq. 6, extended as SPEC section 4 asks: a pose is feasible only
 //! when no scene point lies inside the transformed finger, knuckle and palm boxes, no box
-//! passes below the table plane, and the arm's inverse kinematics reaches the wrist pose within
+//! passes below the table plane (and, for a fingertip pinch, the hand reaches within
+//! [`PINCH_TABLE_GAP`] of it), and the arm's inverse kinematics reaches the wrist pose within
 //! joint limits with every arm link (links 2-7, [`crate::kinematics::arm_shapes`]) clear of the
 //! table plane and the obstacle points. Checks run cheapest first (plane, points, reach test,
 //! IK, arm).
@@ -16,7 +17,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Refusal {
-    /// A hand box crosses below the table plane.
+    /// A hand box crosses below the table plane, or a pinch's hand stays further above it
+    /// than [`PINCH_TABLE_GAP`].
     Table,
     /// A scene point lies inside a hand box.
     Collision,
@@ -30,7 +32,7 @@ pub enum Refusal {
 /// Counts of refusals, for reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Refusals {
-    /// Refused by the table plane.
+    /// Refused by the table plane (a box below it, or a pinch too far above it).
     pub table: u64,
     /// Refused by scene points in the boxes.
     pub collision: u64,
@@ -96,10 +98,7 @@ pub fn feasible(
 ) -> Result<Vec<f64>, Refusal> {
     let (n, d) = world.table;
     let placed: Vec<Obb> = boxes.iter().map(|b| b.transformed(t)).collect();
-    let lowest = placed
-        .iter()
-        .map(|b| b.min_signed_distance_to_plane(n, d))
-        .fold(f64::INFINITY, f64::min);
+    let lowest = Obb::lowest_above_plane(placed.iter().copied(), n, d);
     if lowest < world.table_clearance || max_table_gap.is_some_and(|g| lowest > g) {
         return Err(Refusal::Table);
     }
@@ -141,13 +140,9 @@ mod tests {
         let sdh = Sdh::new().unwrap();
         let boxes: Vec<Obb> = sdh.finger_boxes(crate::grasp::Preshape::Parallel);
         let r = glam::DQuat::from_rotation_arc(DVec3::Z, -DVec3::Z);
-        let low = boxes
-            .iter()
-            .map(|b| {
-                b.transformed(&Pose::new(r, DVec3::ZERO))
-                    .min_signed_distance_to_plane(DVec3::Z, 0.0)
-            })
-            .fold(f64::INFINITY, f64::min);
+        let turned = Pose::new(r, DVec3::ZERO);
+        let low =
+            Obb::lowest_above_plane(boxes.iter().map(|b| b.transformed(&turned)), DVec3::Z, 0.0);
         (boxes, Pose::new(r, DVec3::new(0.6, 0.0, gap - low)))
     }
 

@@ -428,7 +428,7 @@ pub fn fit(
             (
                 None,
                 Some(alloc::format!(
-                    "no feasible grasp: every pose found was refused ({} below the table, {} in collision with the scene, {} out of the arm's reach)",
+                    "no feasible grasp: every pose found was refused ({} by the table: below it, or a pinch too far above it; {} in collision with the scene, {} out of the arm's reach)",
                     r.table, r.collision, r.unreachable
                 )),
             )

@@ -70,6 +70,15 @@ impl Obb {
             + self.half.z * n.dot(axes[2]).abs();
         n.dot(c) - d - r
     }
+
+    /// The least [`Obb::min_signed_distance_to_plane`] over `boxes`: how far above the plane
+    /// the lowest of them reaches (negative: below it); infinite for no box.
+    pub fn lowest_above_plane(boxes: impl IntoIterator<Item = Obb>, n: DVec3, d: f64) -> f64 {
+        boxes
+            .into_iter()
+            .map(|b| b.min_signed_distance_to_plane(n, d))
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 #[cfg(test)]
