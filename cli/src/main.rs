@@ -538,13 +538,8 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 println!("candidates: {}", cands.len());
                 for e in &dict.embeddings {
                     println!(
-                        "  {}{}: {} candidates, {} clusters (cluster sizes {:?})",
-                        e.preshape.name(),
-                        if e.grip == protograsp::grasp::Grip::Tips {
-                            " fingertip pinches"
-                        } else {
-                            ""
-                        },
+                        "  {}: {} candidates, {} clusters (cluster sizes {:?})",
+                        e.group(),
                         e.candidates.len(),
                         e.k,
                         (0..e.k)

@@ -36,16 +36,12 @@ pub fn fig4(dict: &Dictionary) -> String {
         };
         let _ = write!(
             s,
-            r#"<rect x="{}" y="10" width="{}" height="{}" fill="none" stroke="grey"/><text x="{}" y="28">{} preshape{}: {} candidates, {} clusters</text>"#,
+            r#"<rect x="{}" y="10" width="{}" height="{}" fill="none" stroke="grey"/><text x="{}" y="28">{}: {} candidates, {} clusters</text>"#,
             x0 + 10.0,
             w - 20.0,
             h - 20.0,
             x0 + 20.0,
-            e.preshape.name(),
-            match e.grip {
-                protograsp::grasp::Grip::Pads => "",
-                protograsp::grasp::Grip::Tips => ", fingertip pinches",
-            },
+            e.group(),
             e.candidates.len(),
             e.k
         );

@@ -113,6 +113,19 @@ pub struct PreshapeEmbedding {
     pub dissimilarities: Vec<f64>,
 }
 
+impl PreshapeEmbedding {
+    /// What its candidates are, for titles (Fig. 4, the page's plots, `learn`'s summary):
+    /// `"parallel preshape"`, `"parallel preshape, fingertip pinches"`.
+    pub fn group(&self) -> String {
+        match self.grip {
+            crate::grasp::Grip::Pads => alloc::format!("{} preshape", self.preshape.name()),
+            crate::grasp::Grip::Tips => {
+                alloc::format!("{} preshape, fingertip pinches", self.preshape.name())
+            }
+        }
+    }
+}
+
 /// A learned dictionary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Dictionary {

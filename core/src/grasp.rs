@@ -38,14 +38,6 @@ impl Grip {
     /// Both grips, in a fixed order.
     pub const ALL: [Grip; 2] = [Grip::Pads, Grip::Tips];
 
-    /// `"pads"` or `"tips"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Grip::Pads => "pads",
-            Grip::Tips => "tips",
-        }
-    }
-
     /// Whether this is the default grip ([`Grip::Pads`]; for serde's skip).
     pub fn is_pads(&self) -> bool {
         *self == Grip::Pads

@@ -91,6 +91,11 @@ fn dictionaries_round_trip_and_refuse_other_versions() {
     assert_eq!(s["embeddings"][0]["coords"].as_array().unwrap().len(), 81);
     // The pinches' embedding comes last, with its prototype.
     assert_eq!(s["embeddings"][2]["grip"], "tips");
+    assert_eq!(
+        s["embeddings"][2]["group"],
+        "parallel preshape, fingertip pinches"
+    );
+    assert_eq!(s["embeddings"][0]["group"], "parallel preshape");
     assert_eq!(s["embeddings"][2]["coords"].as_array().unwrap().len(), 12);
     assert_eq!(s["prototypes"][5]["grip"], "tips");
     assert_eq!(s["prototypes"][0]["grip"], "pads");

@@ -20,10 +20,9 @@ export function embeddingPlot(root, embeddings, candidates, prototypes, onPick) 
     const W = 320, H = 190, pad = 18;
     const title = document.createElement('div');
     title.className = 'small';
-    const group = e.grip === 'tips' ? `${e.preshape} fingertip pinches` : e.preshape;
-    title.textContent = `${group}: ${e.candidates.length} candidates, ${e.k} clusters`;
+    title.textContent = `${e.group}: ${e.candidates.length} candidates, ${e.k} clusters`;
     root.appendChild(title);
-    const svg = el('svg', { width: W, height: H, viewBox: `0 0 ${W} ${H}`, role: 'img', 'aria-label': `embedding of the ${group} candidates` }, root);
+    const svg = el('svg', { width: W, height: H, viewBox: `0 0 ${W} ${H}`, role: 'img', 'aria-label': `embedding of the ${e.group} candidates` }, root);
     const xs = e.coords.map((c) => c[0]), ys = e.coords.map((c) => c[1]);
     const [x0, x1] = [Math.min(...xs), Math.max(...xs)], [y0, y1] = [Math.min(...ys), Math.max(...ys)];
     const sx = (x) => pad + ((x - x0) / (x1 - x0 || 1)) * (W - 2 * pad);
