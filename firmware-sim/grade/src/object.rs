@@ -39,7 +39,6 @@ impl ObjectSpec {
             Some(p) if !p.is_empty() => p,
             _ => std::vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
         };
-
         ObjectSpec {
             parts,
             pose: *pose,

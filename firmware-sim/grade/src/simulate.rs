@@ -918,10 +918,11 @@ pub const REST_HOLD: f64 = 0.2;
 
 /// Where `object` comes to rest on the table by itself, simulated with `params` (the
 /// grading's engine, the hand far above): its pose once every point of it has moved slower
-/// than [`REST_SPEED`] for [`REST_HOLD`] s, or after `max_seconds`. A scene generator places
-/// the object on a face of the visual mesh's hull; on its convex collision parts that pose
-/// may rock or roll, so a benchmark renders and grades the object where the engine lets it
-/// lie (the camera sees an object at rest). Also returns the simulated time.
+/// than [`REST_SPEED`] for [`REST_HOLD`] s, or after `max_seconds`. Also returns the simulated
+/// time. A scene generator places the object on a face of the visual mesh's hull; on its
+/// convex collision parts that pose may rock, roll or walk. The `rest` example measures that
+/// with it; the grading does not start from this pose (tried: the walk does not end, so it
+/// only moves the start; PHYSICS.md, "The objects that walk on the table by themselves").
 pub fn rest_pose(
     hand: &Hand,
     object: &ObjectSpec,
