@@ -440,6 +440,25 @@ pub enum Selection {
     BestScore,
 }
 
+/// Which mirror plane completes the preview's perceived object
+/// ([`protograsp::snapshot::complete::Completion`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Back {
+    /// The prior plane (the default; the fit's `R` uses it too).
+    Prior,
+    /// The plane checked against the space the camera saw through (sessions 5-10).
+    Checked,
+}
+
+impl From<Back> for protograsp::snapshot::complete::Completion {
+    fn from(b: Back) -> Self {
+        match b {
+            Back::Prior => Self::Prior,
+            Back::Checked => Self::Checked,
+        }
+    }
+}
+
 /// The evaluation's results.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
@@ -1507,6 +1526,21 @@ mod tests {
         novel_scene(0)
     }
 
+    /// Scene `i` of the shipped default-pool dev split (`data/scenes/generated/default/dev.json`),
+    /// rendered as `evaluate` renders it with run seed 0, and the shipped dictionary.
+    fn default_dev_scene(i: usize) -> (protograsp::snapshot::Scene, Dictionary) {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let path = root.join("data/scenes/generated/default/dev.json");
+        let s = read_scenes(&path).unwrap().scenes[i].clone();
+        let (mesh, others, _) = scene_meshes(&s, path.parent().unwrap()).unwrap().unwrap();
+        let scene = render_scene(&s, &mesh, &others, scene_seed(&s, 0)).unwrap();
+        let dict = Dictionary::from_json(
+            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
+        )
+        .unwrap();
+        (scene, dict)
+    }
+
     /// Scene `i` of `data/scenes/novel.json`, rendered and prepared, with the shipped dictionary.
     fn novel_scene(i: usize) -> (SceneSpec, TriMesh, protograsp::snapshot::Scene, Dictionary) {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -1544,7 +1578,8 @@ mod tests {
     /// The plan in steps, its fallback fits computed beforehand (as the page's second worker
     /// does: the retry's plans previewed there too) and passed through postcard (the bytes
     /// between the workers), is the one-call plan, on a scene that needs all three fits (the
-    /// drill of novel scene 8, whose standard and wide candidates all preview as failing).
+    /// drill of default-pool dev scene 2, whose standard and wide candidates all preview as
+    /// failing).
     /// Plans of another fit are refused.
     #[test]
     fn the_plan_in_steps_with_fits_made_elsewhere_is_the_plan() {
@@ -1552,7 +1587,7 @@ mod tests {
             fallback_plans, plan, plan_start, preview_plans, preview_share, FitKind, PlanOptions,
             Previewed, Robot, Step,
         };
-        let (_, _, scene, dict) = novel_scene(8);
+        let (scene, dict) = default_dev_scene(2);
         let robot = Robot::iiwa7_sdh().unwrap();
         let start = ready_joints().unwrap();
         let opts = PlanOptions::default();
@@ -1560,7 +1595,7 @@ mod tests {
         assert_eq!(
             whole.candidates.last().map(|c| c.fit),
             Some(FitKind::Retry),
-            "scene 8 no longer needs the retry: pick another scene for this test"
+            "scene 2 no longer needs the retry: pick another scene for this test"
         );
         let elsewhere = |kind| {
             let p = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent).unwrap();

@@ -291,6 +291,10 @@ enum Cmd {
         /// or the quasi-static friction-cone judge alone (the planner's preview model).
         #[arg(long, value_enum, default_value = "engine")]
         grading: evaluate::EvalGrading,
+        /// How the preview completes the unseen back of the object: the prior mirror plane, or
+        /// the plane checked against the space the camera saw through (for comparison).
+        #[arg(long, value_enum, default_value = "prior")]
+        back: evaluate::Back,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -724,12 +728,14 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             dump_physics,
             select,
             grading,
+            back,
             json,
             quiet,
         } => {
             let exec = robot_cmd::ExecOptions {
                 force,
                 seed,
+                back: back.into(),
                 ..Default::default()
             };
             let o = evaluate::EvalOptions {

@@ -550,6 +550,8 @@ pub struct ExecOptions {
     /// Finger opening of the preshape, radians (standard: 30 degrees; the preview may open
     /// wider for a large object, see `select`).
     pub opening: f64,
+    /// Which mirror plane completes the preview's perceived object.
+    pub back: protograsp::snapshot::complete::Completion,
 }
 
 impl ExecOptions {
@@ -580,6 +582,7 @@ impl Default for ExecOptions {
             poll: Duration::from_millis(10),
             seed: 0,
             opening: protograsp::kinematics::sdh::DEFAULT_OPENING,
+            back: protograsp::snapshot::complete::Completion::Prior,
         }
     }
 }
@@ -865,7 +868,10 @@ pub fn plan_options(
     protograsp::plan::PlanOptions {
         seed,
         motion: exec.motion(),
-        priors: protograsp::plan::Priors::default(),
+        priors: protograsp::plan::Priors {
+            back: exec.back,
+            ..Default::default()
+        },
         select,
         search: protograsp::plan::Search::DEFAULT,
         target: None,

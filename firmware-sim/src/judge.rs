@@ -10,7 +10,8 @@
 //!    overlap the open hand is already in when observation starts (or when the hand has just
 //!    opened) is not a collision until the hand has been clear once.
 //! 2. **Closing.** On `CloseHand` each finger closes on its own until its proximal or distal
-//!    box touches the object (or the table); the hand reports the largest finger closure
+//!    box touches the object (a fingertip that meets the table slides along it; a proximal
+//!    link in the table stops the finger); the hand reports the largest finger closure
 //!    ([`protograsp::physics::contact`]). The contact patches give contact points and normals.
 //! 3. **Lift.** When the arm has moved with the hand closed and come to rest, the statics
 //!    ([`protograsp::physics::statics`]) decide, with every finger pressing with at most the

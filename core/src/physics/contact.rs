@@ -26,10 +26,25 @@
 //! quasi-static, the object does not move until every finger has stalled. The closure `s`
 //! steps by 1 / [`CLOSING_STEPS`] until the finger's proximal or distal box touches the object
 //! or enters the table, then the first touching closure is refined by [`BISECTIONS`]
-//! bisections. The finger's contact patch on each of its two links is the set of samples
+//! bisections.
+//!
+//! A fingertip that meets the table does not stop there: the table backdrives the distal joint
+//! while the proximal closes on, so the tip slides along the table top (what the rigid-body
+//! grading shows, and what a pinch of a low object on a table needs). Such a finger's distal
+//! joint is turned off the closing line by the offset nearest the previous one (in steps of
+//! [`SLIDE_STEP`], up to [`MAX_SLIDE`]) that keeps both its links out of the table; it stalls on
+//! the table only when no offset does (the proximal link itself is in the table).
+//!
+//! The finger's contact patch on each of its two links is the set of samples
 //! within [`PAD_COMPLIANCE`] of the link box (the rubber pads give that much under the grip
 //! force), summarised by up to five points (centroid and the extremes along the patch's two
-//! principal tangent directions) sharing the patch's mean normal, oriented toward the link.
+//! principal tangent directions) sharing one normal, oriented toward the link: the mean of the
+//! samples' normals for a mesh; for a perceived object ([`ObjectModel::from_samples`]) the
+//! normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of the patch's
+//! centroid. Its normals come from single depth pixels' 6 mm neighbourhoods, and near an edge
+//! or a mirrored back they scatter by tens of degrees: on the dev scenes the preview then
+//! found "no opposing contacts" in grasps the rigid-body grading held (BENCHMARKS.md,
+//! session 11).
 
 use super::statics::Contact;
 use crate::geometry::{Obb, Pose};
@@ -64,6 +79,13 @@ pub const CLOSING_STEPS: usize = 100;
 pub const BISECTIONS: usize = 10;
 /// Seed of the surface sampling.
 pub const SAMPLE_SEED: u64 = 0x006a_7564_6765;
+/// Step of the distal offsets tried when a fingertip meets the table, radians (about 3 degrees).
+pub const SLIDE_STEP: f64 = 0.05;
+/// Largest distal offset off the closing line, radians (about 23 degrees).
+pub const MAX_SLIDE: f64 = 0.4;
+/// Radius of the plane fitted to a perceived object's samples for a patch normal, metres (a
+/// finger pad is 28 mm wide; 8 mm keeps a box's neighbouring face out of most patches).
+pub const PATCH_NORMAL_RADIUS: f64 = 0.008;
 /// Grid cell of the sample index, metres.
 const GRID_CELL: f64 = 0.005;
 
@@ -88,6 +110,10 @@ pub struct ObjectModel {
     pub mass: f64,
     /// Coulomb friction coefficient between the finger pads and the object.
     pub friction: f64,
+    /// Whether a contact patch's normal is the plane fitted to the samples around it rather
+    /// than the mean of their normals: for a perceived object, whose normals are estimated
+    /// from noisy depth pixels.
+    pub fitted_patch_normals: bool,
 }
 
 /// Why an object model cannot be built.
@@ -159,6 +185,7 @@ impl ObjectModel {
             radius,
             mass,
             friction,
+            fitted_patch_normals: false,
         })
     }
 
@@ -205,6 +232,7 @@ impl ObjectModel {
             radius,
             mass,
             friction,
+            fitted_patch_normals: true,
         })
     }
 
@@ -323,6 +351,9 @@ pub struct FingerClosing {
     pub closure: f64,
     /// What stopped it.
     pub stall: Stall,
+    /// How far the table turned the distal joint off the closing line, radians (0 unless the
+    /// fingertip slid along the table).
+    pub distal_offset: f64,
     /// Contact patches on the object (empty unless `stall` is `Object`).
     pub patches: Vec<Patch>,
 }
@@ -374,6 +405,23 @@ impl Closing {
     }
 }
 
+/// The hand's joints with finger `k` at closure `s` and its distal joint turned `delta` off the
+/// closing line, the other fingers open.
+fn finger_joints(
+    preshape: Preshape,
+    opening: f64,
+    k: usize,
+    s: f64,
+    delta: f64,
+) -> Vec<(&'static str, f64)> {
+    let mut ss = [0.0; 3];
+    ss[k] = s;
+    let mut j = hand_joints(preshape, preshape.knuckle(), ss, opening);
+    j[2 + 2 * k].1 += delta;
+    j
+}
+
+#[allow(clippy::too_many_arguments)]
 fn finger_blocked(
     obj: &ObjectModel,
     sdh: &Sdh,
@@ -382,10 +430,9 @@ fn finger_blocked(
     opening: f64,
     k: usize,
     s: f64,
+    delta: f64,
 ) -> Result<Option<Stall>, String> {
-    let mut ss = [0.0; 3];
-    ss[k] = s;
-    let boxes = hand_boxes(sdh, &hand_joints(preshape, preshape.knuckle(), ss, opening))?;
+    let boxes = hand_boxes(sdh, &finger_joints(preshape, opening, k, s, delta))?;
     let mut table = false;
     for i in [3 * k + 2, 3 * k + 3] {
         let b = boxes[i].transformed(wrist);
@@ -395,6 +442,37 @@ fn finger_blocked(
         table |= in_table(&b);
     }
     Ok(if table { Some(Stall::Table) } else { None })
+}
+
+/// The distal offset nearest `delta` (in [`SLIDE_STEP`]s, at most [`MAX_SLIDE`] from the
+/// closing line) at which finger `k` at closure `s` is out of the table, with what it then
+/// touches (`None`: nothing), or None when no offset frees it: the proximal link itself is in
+/// the table.
+#[allow(clippy::too_many_arguments)]
+fn slide(
+    obj: &ObjectModel,
+    sdh: &Sdh,
+    wrist: &Pose,
+    preshape: Preshape,
+    opening: f64,
+    k: usize,
+    s: f64,
+    delta: f64,
+) -> Result<Option<(f64, Option<Stall>)>, String> {
+    let n = libm::ceil(MAX_SLIDE / SLIDE_STEP) as i32;
+    for j in 1..=n {
+        for sign in [1.0, -1.0] {
+            let d = delta + sign * f64::from(j) * SLIDE_STEP;
+            if d.abs() > MAX_SLIDE {
+                continue;
+            }
+            match finger_blocked(obj, sdh, wrist, preshape, opening, k, s, d)? {
+                Some(Stall::Table) => {}
+                other => return Ok(Some((d, other))),
+            }
+        }
+    }
+    Ok(None)
 }
 
 fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
@@ -423,6 +501,11 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
     if outward == DVec3::ZERO {
         return None;
     }
+    let outward = if obj.fitted_patch_normals {
+        fitted_normal(obj, centroid).map_or(outward, |n| if n.dot(outward) >= 0.0 { n } else { -n })
+    } else {
+        outward
+    };
     // Principal tangent directions of the patch.
     let a = if outward.x.abs() < 0.9 {
         DVec3::X
@@ -466,6 +549,34 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
     })
 }
 
+/// Unit normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of `at`, when
+/// there are enough of them.
+fn fitted_normal(obj: &ObjectModel, at: DVec3) -> Option<DVec3> {
+    let mut n = 0usize;
+    let mut sum = DVec3::ZERO;
+    let idx = obj.grid.within_radius(at, PATCH_NORMAL_RADIUS);
+    if idx.len() < 8 {
+        return None;
+    }
+    for &i in &idx {
+        sum += obj.samples[i];
+        n += 1;
+    }
+    let c = sum / n as f64;
+    let mut m = [[0.0; 3]; 3];
+    for &i in &idx {
+        let d = obj.samples[i] - c;
+        let d = [d.x, d.y, d.z];
+        for a in 0..3 {
+            for b in 0..3 {
+                m[a][b] += d[a] * d[b];
+            }
+        }
+    }
+    let (v, _) = crate::snapshot::normals::smallest_eigenvector(m);
+    v.is_finite().then_some(v)
+}
+
 /// Close every finger of `preshape`, opened `opening` radians, at wrist pose `wrist` on `obj`
 /// (module docs).
 #[allow(clippy::needless_range_loop)]
@@ -479,18 +590,29 @@ pub fn close_hand(
     crate::kinematics::sdh::check_opening(opening).map_err(|e| e.to_string())?;
     let mut fingers: Vec<FingerClosing> = Vec::with_capacity(3);
     let mut stall_s = [1.0; 3];
+    let mut deltas = [0.0; 3];
     for k in 0..3 {
         let mut found = None;
         let mut prev = 0.0;
+        let mut delta = 0.0;
         for step in 0..=CLOSING_STEPS {
             let s = step as f64 / CLOSING_STEPS as f64;
-            if let Some(st) = finger_blocked(obj, sdh, wrist, preshape, opening, k, s)? {
+            let mut st = finger_blocked(obj, sdh, wrist, preshape, opening, k, s, delta)?;
+            if st == Some(Stall::Table) {
+                // The fingertip slides along the table: the table turns the distal joint off
+                // the closing line while the proximal closes on (module docs).
+                if let Some((d, what)) = slide(obj, sdh, wrist, preshape, opening, k, s, delta)? {
+                    delta = d;
+                    st = what;
+                }
+            }
+            if let Some(st) = st {
                 let (mut lo, mut hi) = (prev, s);
                 let mut what = st;
                 if step > 0 {
                     for _ in 0..BISECTIONS {
                         let mid = 0.5 * (lo + hi);
-                        match finger_blocked(obj, sdh, wrist, preshape, opening, k, mid)? {
+                        match finger_blocked(obj, sdh, wrist, preshape, opening, k, mid, delta)? {
                             Some(w) => {
                                 hi = mid;
                                 what = w;
@@ -506,16 +628,19 @@ pub fn close_hand(
         }
         let (s, stall) = found.unwrap_or((1.0, Stall::Nothing));
         stall_s[k] = s;
+        deltas[k] = delta;
         fingers.push(FingerClosing {
             closure: s,
             stall,
+            distal_offset: delta,
             patches: Vec::new(),
         });
     }
-    let local = hand_boxes(
-        sdh,
-        &hand_joints(preshape, preshape.knuckle(), stall_s, opening),
-    )?;
+    let mut joints = hand_joints(preshape, preshape.knuckle(), stall_s, opening);
+    for (k, d) in deltas.iter().enumerate() {
+        joints[2 + 2 * k].1 += d;
+    }
+    let local = hand_boxes(sdh, &joints)?;
     let mut boxes = local;
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
@@ -574,4 +699,91 @@ pub fn open_hand_collision(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::DQuat;
+    use glam::DMat3;
+
+    /// Palm +z down (world -z), closing axis (palm x) along world x.
+    fn down() -> DQuat {
+        DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z))
+    }
+
+    /// A pinch low over the table: a 5 cm cube of 2.5 cm height (a box lying flat), the hand
+    /// pointing down with its open fingertips 1 mm above the table. On the closing line the
+    /// fingertips swing below the table before they reach the box; sliding along the table,
+    /// they reach it, and no link ends in the table.
+    #[test]
+    fn a_fingertip_on_the_table_slides_to_the_object() {
+        let sdh = Sdh::new().unwrap();
+        let (pre, opening) = (Preshape::Parallel, sdh::DEFAULT_OPENING);
+        let open = hand_boxes(&sdh, &hand_joints(pre, pre.knuckle(), [0.0; 3], opening)).unwrap();
+        let at = |z: f64| Pose::new(down(), DVec3::new(0.6, 0.0, z));
+        // The wrist height that puts the open hand's lowest box 1 mm above the table.
+        let low =
+            Obb::lowest_above_plane(open.iter().map(|b| b.transformed(&at(0.0))), DVec3::Z, 0.0);
+        let wrist = at(0.001 - low);
+        let cube = TriMesh::cuboid(DVec3::new(0.025, 0.025, 0.0125));
+        let pose = Pose::new(DQuat::IDENTITY, DVec3::new(0.6 - 0.0095, 0.0, 0.0125));
+        let obj = ObjectModel::new(&cube, &pose, 0.1, 0.6).unwrap();
+        let c = close_hand(&obj, &sdh, &wrist, pre, opening).unwrap();
+        assert_eq!(c.fingers_in_contact(), 3, "{c:?}");
+        assert!(
+            c.boxes.iter().all(|b| !in_table(b)),
+            "a link in the table: {c:?}"
+        );
+        let mut slid = 0;
+        for (k, f) in c.fingers.iter().enumerate() {
+            if f.distal_offset == 0.0 {
+                continue;
+            }
+            slid += 1;
+            assert!(f.distal_offset.abs() <= MAX_SLIDE + 1e-12, "{f:?}");
+            // On the closing line itself, at the same closure, the finger is in the table.
+            let line = hand_boxes(&sdh, &finger_joints(pre, opening, k, f.closure, 0.0)).unwrap();
+            assert!(
+                [3 * k + 2, 3 * k + 3]
+                    .iter()
+                    .any(|&i| in_table(&line[i].transformed(&wrist))),
+                "finger {k} slid without the table in its way: {f:?}"
+            );
+        }
+        assert!(slid > 0, "no fingertip met the table: {c:?}");
+        // High above the table the closing line is followed exactly.
+        let high = Pose::new(down(), DVec3::new(0.6, 0.0, wrist.t.z + 0.05));
+        let lifted = Pose::new(DQuat::IDENTITY, pose.t + DVec3::Z * 0.05);
+        let obj = ObjectModel::new(&cube, &lifted, 0.1, 0.6).unwrap();
+        let c = close_hand(&obj, &sdh, &high, pre, opening).unwrap();
+        assert!(c.fingers.iter().all(|f| f.distal_offset == 0.0), "{c:?}");
+    }
+
+    /// A perceived face whose sample normals all lean 30 degrees off (as pixel normals near an
+    /// edge do): the patch normal is the face's own, from the fitted plane, while a mesh-like
+    /// model averages the given normals.
+    #[test]
+    fn perceived_patch_normals_come_from_the_points() {
+        let lean = DQuat::from_rotation_z(30f64.to_radians()) * -DVec3::X;
+        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
+        for i in -20..=20 {
+            for j in -20..=20 {
+                pts.push(DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3));
+                nrm.push(lean);
+            }
+        }
+        let link = Obb::new(
+            Pose::new(DQuat::IDENTITY, DVec3::new(-0.0095, 0.0, 0.0)),
+            DVec3::new(0.01, 0.01, 0.01),
+        );
+        let mut obj = ObjectModel::from_samples(pts, nrm, DVec3::X * 0.02, 0.1, 0.5).unwrap();
+        assert!(obj.fitted_patch_normals);
+        let p = patch(&obj, &link, "test").unwrap();
+        // Into the object: +x.
+        assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
+        obj.fitted_patch_normals = false;
+        let p = patch(&obj, &link, "test").unwrap();
+        assert!((p.normal.dot(-lean) - 1.0).abs() < 1e-9, "{p:?}");
+    }
 }

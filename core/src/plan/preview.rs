@@ -11,9 +11,9 @@
 //! 1. **Perceived object** ([`Perceived::from_scene`]): the full-resolution depth pixels of the
 //!    segmented object, with normals estimated from the pixels themselves (6 mm
 //!    neighbourhoods), completed by mirror symmetry (Bohg et al., "Mind the gap", ICRA 2011)
-//!    through the vertical plane checked against the space the camera saw through
-//!    ([`crate::snapshot::complete::scene_completion`]: a thin object seen broadside stays
-//!    thin). Without a depth image, the prepared scene's points and normals. Centre of mass:
+//!    through the prior plane, as the fit's `R` is, or through the plane checked against the
+//!    space the camera saw through ([`Priors::back`], [`crate::snapshot::complete::Completion`]).
+//!    Without a depth image, the prepared scene's points and normals. Centre of mass:
 //!    the centroid of the completed points. Mass and friction are the planner's priors
 //!    ([`Priors`]), not the object's.
 //! 2. **Motion**: [`super::motion::plan_motion`] against the completed points, from the robot's joints. A
@@ -72,6 +72,9 @@ pub struct Priors {
     pub mass: f64,
     /// Friction coefficient between the pads and the object (0.4: cardboard, plastic).
     pub friction: f64,
+    /// The unseen back: which mirror plane completes the visible surface.
+    #[serde(default)]
+    pub back: crate::snapshot::complete::Completion,
 }
 
 impl Default for Priors {
@@ -79,6 +82,7 @@ impl Default for Priors {
         Priors {
             mass: 0.5,
             friction: 0.4,
+            back: crate::snapshot::complete::Completion::Prior,
         }
     }
 }
@@ -175,7 +179,7 @@ impl Perceived {
         } else {
             (seen, seen_n)
         };
-        let (m, mn) = crate::snapshot::complete::scene_completion(scene, &pts, &nrm);
+        let (m, mn) = priors.back.complete(scene, &pts, &nrm);
         pts.extend(m);
         nrm.extend(mn);
         let com = pts.iter().sum::<DVec3>() / pts.len() as f64;

@@ -31,12 +31,46 @@
 //! smallest turn. When nothing contradicts the prior plane (a can, a bottle, or no depth image
 //! at all) it is kept: the search only ever makes the completion shallower or turns it.
 //!
-//! The fit's `R` keeps the prior plane ([`crate::fit::SnapshotView`]): there a back guessed
-//! too thin lets the fingers hit the true one. The host's preview of a grasp uses this one,
-//! where a back guessed too thick hides the faces the fingers would close on.
+//! **Which one the planner uses** ([`Completion`]). The fit's `R` keeps the prior plane
+//! ([`crate::fit::SnapshotView`]): there a back guessed too thin lets the fingers hit the true
+//! one. The preview's perceived object ([`crate::plan::preview::Perceived`]) used the checked
+//! plane from session 5 to 10, where a back guessed too thick hides the faces the fingers would
+//! close on (a drill seen broadside). Since the preview fits its contact normals to the points
+//! around each contact, the prior plane is better there too: on the dev split 92 of 120 grasps
+//! held with it and 83 with the checked plane (BENCHMARKS.md, session 11), so
+//! [`Completion::Prior`] is the default and the checked plane an option.
 
 use crate::geometry::DVec3;
 use alloc::vec::Vec;
+use serde::{Deserialize, Serialize};
+
+/// Which mirror plane completes an object's unseen back (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Completion {
+    /// The prior plane ([`mirror_completion`]).
+    #[default]
+    Prior,
+    /// The plane checked against the space the camera saw through ([`scene_completion`]).
+    Checked,
+}
+
+impl Completion {
+    /// The mirrored points and normals of `points` (with `normals`, base frame) of `scene`.
+    pub fn complete(
+        self,
+        scene: &crate::snapshot::Scene,
+        points: &[DVec3],
+        normals: &[DVec3],
+    ) -> (Vec<DVec3>, Vec<DVec3>) {
+        match self {
+            Completion::Prior => {
+                mirror_completion(points, normals, scene.camera_position(), scene.table.n)
+            }
+            Completion::Checked => scene_completion(scene, points, normals),
+        }
+    }
+}
 
 /// Largest turn of the plane normal away from the viewing direction, radians (60 degrees).
 pub const MAX_TURN: f64 = core::f64::consts::FRAC_PI_3;
