@@ -37,7 +37,7 @@
 //! plane from session 5 to 10, where a back guessed too thick hides the faces the fingers would
 //! close on (a drill seen broadside). Since the preview fits its contact normals to the points
 //! around each contact, the prior plane is better there too: on the dev split 92 of 120 grasps
-//! held with it and 83 with the checked plane (BENCHMARKS.md, session 11), so
+//! held with it and 84 with the checked plane (BENCHMARKS.md, session 11), so
 //! [`Completion::Prior`] is the default and the checked plane an option.
 
 use crate::geometry::DVec3;
