@@ -421,58 +421,55 @@ fn finger_joints(
     j
 }
 
-#[allow(clippy::too_many_arguments)]
-fn finger_blocked(
-    obj: &ObjectModel,
-    sdh: &Sdh,
-    wrist: &Pose,
+/// One finger closing at one wrist pose: what its links meet.
+struct Finger<'a> {
+    obj: &'a ObjectModel,
+    sdh: &'a Sdh,
+    wrist: &'a Pose,
     preshape: Preshape,
     opening: f64,
+    /// Finger index (finger 1, finger 2, thumb).
     k: usize,
-    s: f64,
-    delta: f64,
-) -> Result<Option<Stall>, String> {
-    let boxes = hand_boxes(sdh, &finger_joints(preshape, opening, k, s, delta))?;
-    let mut table = false;
-    for i in [3 * k + 2, 3 * k + 3] {
-        let b = boxes[i].transformed(wrist);
-        if obj.touches(&b, CONTACT_SAMPLES) {
-            return Ok(Some(Stall::Object));
-        }
-        table |= in_table(&b);
-    }
-    Ok(if table { Some(Stall::Table) } else { None })
 }
 
-/// The distal offset nearest `delta` (in [`SLIDE_STEP`]s, at most [`MAX_SLIDE`] from the
-/// closing line) at which finger `k` at closure `s` is out of the table, with what it then
-/// touches (`None`: nothing), or None when no offset frees it: the proximal link itself is in
-/// the table.
-#[allow(clippy::too_many_arguments)]
-fn slide(
-    obj: &ObjectModel,
-    sdh: &Sdh,
-    wrist: &Pose,
-    preshape: Preshape,
-    opening: f64,
-    k: usize,
-    s: f64,
-    delta: f64,
-) -> Result<Option<(f64, Option<Stall>)>, String> {
-    let n = libm::ceil(MAX_SLIDE / SLIDE_STEP) as i32;
-    for j in 1..=n {
-        for sign in [1.0, -1.0] {
-            let d = delta + sign * f64::from(j) * SLIDE_STEP;
-            if d.abs() > MAX_SLIDE {
-                continue;
+impl Finger<'_> {
+    /// What the finger's proximal or distal link meets at closure `s` with its distal joint
+    /// `delta` off the closing line: the object first, else the table, else nothing.
+    fn blocked(&self, s: f64, delta: f64) -> Result<Option<Stall>, String> {
+        let k = self.k;
+        let joints = finger_joints(self.preshape, self.opening, k, s, delta);
+        let boxes = hand_boxes(self.sdh, &joints)?;
+        let mut table = false;
+        for i in [3 * k + 2, 3 * k + 3] {
+            let b = boxes[i].transformed(self.wrist);
+            if self.obj.touches(&b, CONTACT_SAMPLES) {
+                return Ok(Some(Stall::Object));
             }
-            match finger_blocked(obj, sdh, wrist, preshape, opening, k, s, d)? {
-                Some(Stall::Table) => {}
-                other => return Ok(Some((d, other))),
+            table |= in_table(&b);
+        }
+        Ok(if table { Some(Stall::Table) } else { None })
+    }
+
+    /// The distal offset nearest `delta` (in [`SLIDE_STEP`]s, at most [`MAX_SLIDE`] from the
+    /// closing line) at which the finger at closure `s` is out of the table, with what it then
+    /// touches (`None`: nothing), or None when no offset frees it: the proximal link itself is
+    /// in the table.
+    fn slide(&self, s: f64, delta: f64) -> Result<Option<(f64, Option<Stall>)>, String> {
+        let n = libm::ceil(MAX_SLIDE / SLIDE_STEP) as i32;
+        for j in 1..=n {
+            for sign in [1.0, -1.0] {
+                let d = delta + sign * f64::from(j) * SLIDE_STEP;
+                if d.abs() > MAX_SLIDE {
+                    continue;
+                }
+                match self.blocked(s, d)? {
+                    Some(Stall::Table) => {}
+                    other => return Ok(Some((d, other))),
+                }
             }
         }
+        Ok(None)
     }
-    Ok(None)
 }
 
 fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
@@ -592,16 +589,24 @@ pub fn close_hand(
     let mut stall_s = [1.0; 3];
     let mut deltas = [0.0; 3];
     for k in 0..3 {
+        let finger = Finger {
+            obj,
+            sdh,
+            wrist,
+            preshape,
+            opening,
+            k,
+        };
         let mut found = None;
         let mut prev = 0.0;
         let mut delta = 0.0;
         for step in 0..=CLOSING_STEPS {
             let s = step as f64 / CLOSING_STEPS as f64;
-            let mut st = finger_blocked(obj, sdh, wrist, preshape, opening, k, s, delta)?;
+            let mut st = finger.blocked(s, delta)?;
             if st == Some(Stall::Table) {
                 // The fingertip slides along the table: the table turns the distal joint off
                 // the closing line while the proximal closes on (module docs).
-                if let Some((d, what)) = slide(obj, sdh, wrist, preshape, opening, k, s, delta)? {
+                if let Some((d, what)) = finger.slide(s, delta)? {
                     delta = d;
                     st = what;
                 }
@@ -612,7 +617,7 @@ pub fn close_hand(
                 if step > 0 {
                     for _ in 0..BISECTIONS {
                         let mid = 0.5 * (lo + hi);
-                        match finger_blocked(obj, sdh, wrist, preshape, opening, k, mid, delta)? {
+                        match finger.blocked(mid, delta)? {
                             Some(w) => {
                                 hi = mid;
                                 what = w;
