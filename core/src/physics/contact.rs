@@ -405,19 +405,18 @@ impl Closing {
     }
 }
 
-/// The hand's joints with finger `k` at closure `s` and its distal joint turned `delta` off the
-/// closing line, the other fingers open.
-fn finger_joints(
+/// The hand's joints with the fingers at `closures` ([`hand_joints`]) and their distal joints
+/// turned `offsets` off the closing line.
+fn closing_joints(
     preshape: Preshape,
     opening: f64,
-    k: usize,
-    s: f64,
-    delta: f64,
+    closures: [f64; 3],
+    offsets: [f64; 3],
 ) -> Vec<(&'static str, f64)> {
-    let mut ss = [0.0; 3];
-    ss[k] = s;
-    let mut j = hand_joints(preshape, preshape.knuckle(), ss, opening);
-    j[2 + 2 * k].1 += delta;
+    let mut j = hand_joints(preshape, preshape.knuckle(), closures, opening);
+    for (k, d) in offsets.iter().enumerate() {
+        j[2 + 2 * k].1 += d;
+    }
     j
 }
 
@@ -437,7 +436,10 @@ impl Finger<'_> {
     /// `delta` off the closing line: the object first, else the table, else nothing.
     fn blocked(&self, s: f64, delta: f64) -> Result<Option<Stall>, String> {
         let k = self.k;
-        let joints = finger_joints(self.preshape, self.opening, k, s, delta);
+        let (mut closures, mut offsets) = ([0.0; 3], [0.0; 3]);
+        closures[k] = s;
+        offsets[k] = delta;
+        let joints = closing_joints(self.preshape, self.opening, closures, offsets);
         let boxes = hand_boxes(self.sdh, &joints)?;
         let mut table = false;
         for i in [3 * k + 2, 3 * k + 3] {
@@ -549,34 +551,15 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
 /// Unit normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of `at`, when
 /// there are enough of them.
 fn fitted_normal(obj: &ObjectModel, at: DVec3) -> Option<DVec3> {
-    let mut n = 0usize;
-    let mut sum = DVec3::ZERO;
     let idx = obj.grid.within_radius(at, PATCH_NORMAL_RADIUS);
     if idx.len() < 8 {
         return None;
     }
-    for &i in &idx {
-        sum += obj.samples[i];
-        n += 1;
-    }
-    let c = sum / n as f64;
-    let mut m = [[0.0; 3]; 3];
-    for &i in &idx {
-        let d = obj.samples[i] - c;
-        let d = [d.x, d.y, d.z];
-        for a in 0..3 {
-            for b in 0..3 {
-                m[a][b] += d[a] * d[b];
-            }
-        }
-    }
-    let (v, _) = crate::snapshot::normals::smallest_eigenvector(m);
-    v.is_finite().then_some(v)
+    crate::snapshot::normals::least_variance_direction(idx.iter().map(|&i| obj.samples[i]))
 }
 
 /// Close every finger of `preshape`, opened `opening` radians, at wrist pose `wrist` on `obj`
 /// (module docs).
-#[allow(clippy::needless_range_loop)]
 pub fn close_hand(
     obj: &ObjectModel,
     sdh: &Sdh,
@@ -586,8 +569,6 @@ pub fn close_hand(
 ) -> Result<Closing, String> {
     crate::kinematics::sdh::check_opening(opening).map_err(|e| e.to_string())?;
     let mut fingers: Vec<FingerClosing> = Vec::with_capacity(3);
-    let mut stall_s = [1.0; 3];
-    let mut deltas = [0.0; 3];
     for k in 0..3 {
         let finger = Finger {
             obj,
@@ -632,8 +613,6 @@ pub fn close_hand(
             prev = s;
         }
         let (s, stall) = found.unwrap_or((1.0, Stall::Nothing));
-        stall_s[k] = s;
-        deltas[k] = delta;
         fingers.push(FingerClosing {
             closure: s,
             stall,
@@ -641,12 +620,13 @@ pub fn close_hand(
             patches: Vec::new(),
         });
     }
-    let mut joints = hand_joints(preshape, preshape.knuckle(), stall_s, opening);
-    for (k, d) in deltas.iter().enumerate() {
-        joints[2 + 2 * k].1 += d;
-    }
-    let local = hand_boxes(sdh, &joints)?;
-    let mut boxes = local;
+    let joints = closing_joints(
+        preshape,
+        opening,
+        core::array::from_fn(|k| fingers[k].closure),
+        core::array::from_fn(|k| fingers[k].distal_offset),
+    );
+    let mut boxes = hand_boxes(sdh, &joints)?;
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
     }
@@ -748,7 +728,9 @@ mod tests {
             slid += 1;
             assert!(f.distal_offset.abs() <= MAX_SLIDE + 1e-12, "{f:?}");
             // On the closing line itself, at the same closure, the finger is in the table.
-            let line = hand_boxes(&sdh, &finger_joints(pre, opening, k, f.closure, 0.0)).unwrap();
+            let mut closures = [0.0; 3];
+            closures[k] = f.closure;
+            let line = hand_boxes(&sdh, &closing_joints(pre, opening, closures, [0.0; 3])).unwrap();
             assert!(
                 [3 * k + 2, 3 * k + 3]
                     .iter()

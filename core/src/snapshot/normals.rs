@@ -67,6 +67,36 @@ pub(crate) fn smallest_eigenvector(m: [[f64; 3]; 3]) -> (DVec3, [f64; 3]) {
     (vecs[o[0]], [vals[o[0]], vals[o[1]], vals[o[2]]])
 }
 
+/// The direction of least variance of `points` (the unoriented normal of the plane fitted to
+/// them), or None for fewer than three points, points on a line, or a non-finite result.
+pub(crate) fn least_variance_direction(
+    points: impl Iterator<Item = DVec3> + Clone,
+) -> Option<DVec3> {
+    let (mut c, mut n) = (DVec3::ZERO, 0usize);
+    for p in points.clone() {
+        c += p;
+        n += 1;
+    }
+    if n < 3 {
+        return None;
+    }
+    c /= n as f64;
+    let mut m = [[0.0f64; 3]; 3];
+    for p in points {
+        let d = (p - c).to_array();
+        for a in 0..3 {
+            for b in a..3 {
+                m[a][b] += d[a] * d[b];
+            }
+        }
+    }
+    m[1][0] = m[0][1];
+    m[2][0] = m[0][2];
+    m[2][1] = m[1][2];
+    let (v, vals) = smallest_eigenvector(m);
+    (vals[1] > 1e-12 * vals[2] && v.is_finite()).then_some(v)
+}
+
 /// Options of [`estimate_normals`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NormalParams {
@@ -169,30 +199,9 @@ fn normal_at(
             nb.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             nb.truncate(k);
         }
-        if nb.len() < 3 {
+        let Some(n) = least_variance_direction(nb.iter().map(|&(_, i)| points[i as usize])) else {
             return fallback;
-        }
-        let mut c = DVec3::ZERO;
-        for &(_, i) in nb.iter() {
-            c += points[i as usize];
-        }
-        c /= nb.len() as f64;
-        let mut m = [[0.0f64; 3]; 3];
-        for &(_, i) in nb.iter() {
-            let d = (points[i as usize] - c).to_array();
-            for a in 0..3 {
-                for b in a..3 {
-                    m[a][b] += d[a] * d[b];
-                }
-            }
-        }
-        m[1][0] = m[0][1];
-        m[2][0] = m[0][2];
-        m[2][1] = m[1][2];
-        let (n, vals) = smallest_eigenvector(m);
-        if !(vals[1] > 1e-12 * vals[2]) || !n.is_finite() {
-            return fallback;
-        }
+        };
         let n = n.normalize_or(fallback);
         if n.dot(to_view) < 0.0 {
             -n
