@@ -36,9 +36,10 @@
 //! one. The preview's perceived object ([`crate::plan::preview::Perceived`]) used the checked
 //! plane from session 5 to 10, where a back guessed too thick hides the faces the fingers would
 //! close on (a drill seen broadside). Since the preview fits its contact normals to the points
-//! around each contact, the prior plane is better there too: on the dev split 92 of 120 grasps
-//! held with it and 84 with the checked plane (BENCHMARKS.md, session 11), so
-//! [`Completion::Prior`] is the default and the checked plane an option.
+//! around each contact, the prior plane is better there too. It was chosen on the dev split (92
+//! of 120 grasps held with it, 84 with the checked plane); on the held-out test split, measured
+//! once, the preview with it holds 142 of 180 against session 10's 121 (BENCHMARKS.md, session
+//! 11). So [`Completion::Prior`] is the default and the checked plane an option.
 
 use crate::geometry::DVec3;
 use alloc::vec::Vec;
