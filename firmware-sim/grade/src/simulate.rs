@@ -139,7 +139,10 @@ pub struct GradeParams {
     pub solver_iterations: usize,
     /// Inner projected Gauss-Seidel iterations per substep (rapier's
     /// `num_internal_pgs_iterations`): with fewer than 2 the pads' friction does not converge
-    /// and a held object slides (PHYSICS.md).
+    /// and a held object slides; with 3 (sessions 9-11) the grades of the dev grasps were still
+    /// biased towards slipping (76 firm and 28 failures of 120, against 84-86 firm and 21-24
+    /// failures for 6 to 16 iterations, or for 1 ms steps: PHYSICS.md, "Convergence, session
+    /// 12"); 8 is on that plateau for 20 % more time.
     #[serde(default = "default_pgs")]
     pub pgs_iterations: usize,
     /// Gravity, m/s^2.
@@ -178,7 +181,7 @@ pub struct GradeParams {
 }
 
 fn default_pgs() -> usize {
-    3
+    8
 }
 
 impl Default for GradeParams {
