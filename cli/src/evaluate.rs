@@ -1853,4 +1853,59 @@ mod tests {
         assert!(to_text(&again).contains("run 1: "));
         assert!(run(&EvalOptions { trials: 0, ..o }, &Silent).is_err());
     }
+
+    /// The perceived object of shared dev scene 21 (a KIT oil bottle, rendered as `evaluate`
+    /// renders it with run seed 0: pixels and their completed back, many on one plane) made
+    /// the convex hull's face list grow until memory ran out (session 12). Its hull must be a
+    /// closed surface (V - E + F = 2, every edge in two faces) holding every point. Reads
+    /// `../shared/data` (KIT scans are not vendorable): skips when it is absent.
+    #[test]
+    fn the_perceived_oil_bottle_has_a_closed_convex_hull() {
+        use protograsp::plan::preview::{Perceived, Priors};
+        use protograsp::scene::hull::ConvexHull;
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let path = root.join("data/scenes/generated/shared/dev.json");
+        let file = read_scenes(&path).unwrap();
+        let s = file
+            .scenes
+            .iter()
+            .find(|s| s.name == "dev_kit_LivioClassicOil_021")
+            .unwrap()
+            .clone();
+        let Ok((mesh, others, _)) = scene_meshes(&s, path.parent().unwrap()).unwrap() else {
+            eprintln!("skipping: the KIT scan under ../shared/data is absent");
+            return;
+        };
+        let scene = render_scene(&s, &mesh, &others, scene_seed(&s, 0)).unwrap();
+        let per = Perceived::from_scene(&scene, 0, &Priors::default()).unwrap();
+        let pts = &per.model.samples;
+        let h = ConvexHull::new(pts).unwrap();
+        let mut edges = std::collections::BTreeMap::new();
+        for f in &h.faces {
+            for e in 0..3 {
+                *edges.entry((f[e], f[(e + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        assert!(
+            edges
+                .iter()
+                .all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)),
+            "an edge not shared by exactly two faces"
+        );
+        let (v, e, f) = (
+            h.vertices.len() as i64,
+            edges.len() as i64 / 2,
+            h.faces.len() as i64,
+        );
+        assert_eq!(v - e + f, 2, "V {v} E {e} F {f}");
+        // Every point inside, within rounding of the 30 cm scene (the skipped points too).
+        for i in 0..h.faces.len() {
+            let [a, b, c] = h.triangle(i);
+            let n = (b - a).cross(c - a).normalize();
+            for q in pts {
+                assert!(n.dot(*q - a) < 1e-8, "a point outside face {i}");
+            }
+        }
+        assert!(h.volume() > 0.0);
+    }
 }

@@ -3,8 +3,14 @@
 //! Points are added one at a time to a hull started from four affinely independent extreme
 //! points; each new point outside the hull removes the faces it sees and closes the hole with
 //! a fan of triangles over the horizon. Visibility uses a tolerance relative to the size of
-//! the set, so near-coplanar scan points (a box's face) do not split into slivers. O(n f) for
-//! n points and f hull faces: milliseconds for the ~16k-vertex YCB scans.
+//! the set, so near-coplanar scan points (a box's face) do not split into slivers. When
+//! rounding makes the faces a point sees anything but a disc (their horizon not one loop), the
+//! region is grown over shared edges instead, and a point that still tangles it is skipped:
+//! the mesh stays a closed surface (before session 12 a noisy perceived scan tangled it and
+//! the face list grew until memory ran out; the CLI test
+//! `the_perceived_oil_bottle_has_a_closed_convex_hull` keeps that scan). Meshes whose horizons
+//! are all loops get the same hull as before. O(n f) for n points and f hull faces:
+//! milliseconds for the ~16k-vertex YCB scans.
 
 use alloc::collections::BTreeMap;
 use alloc::vec::Vec;
@@ -60,6 +66,7 @@ impl ConvexHull {
         }
         let size = (hi - lo).length();
         let eps = 1e-9 * size.max(1e-300);
+        let slack = 1e-6 * size.max(1e-300);
         // Initial tetrahedron from extreme points.
         let i0 = (0..p.len())
             .min_by(|&a, &b| p[a].x.total_cmp(&p[b].x))
@@ -111,8 +118,15 @@ impl ConvexHull {
             }
             let q = p[i];
             visible.clear();
+            // The faces q sees. In exact arithmetic they form a disc whose boundary (the
+            // horizon) is one loop. In rounding, faces tested one by one can leave holes or
+            // pinches whose boundaries tangle the mesh (a noisy perceived scan did, and the
+            // face list grew until memory ran out); then the region is grown instead from the
+            // face q sees most, over shared edges, first over the faces it sees, then also
+            // over those it is within `slack` of.
+            let dist = |f: &Face| f.n.dot(q) - f.d;
             for (k, f) in faces.iter().enumerate() {
-                if f.alive && f.n.dot(q) - f.d > eps {
+                if f.alive && dist(f) > eps {
                     visible.push(k);
                 }
             }
@@ -123,16 +137,46 @@ impl ConvexHull {
             for &k in &visible {
                 seen[k] = true;
             }
-            let mut horizon: Vec<(u32, u32)> = Vec::new();
-            for &k in &visible {
-                let v = faces[k].v;
-                for e in 0..3 {
-                    let (s, t) = (v[e], v[(e + 1) % 3]);
-                    match edges.get(&(t, s)) {
-                        Some(&o) if seen[o] => {}
-                        _ => horizon.push((s, t)),
+            let mut horizon = horizon_of(&faces, &visible, &seen, &edges);
+            let mut ok = single_loop(&horizon);
+            let start = visible
+                .iter()
+                .copied()
+                .max_by(|&a, &b| dist(&faces[a]).total_cmp(&dist(&faces[b])))
+                .unwrap_or(visible[0]);
+            for reach in [eps, -slack] {
+                if ok {
+                    break;
+                }
+                for &k in &visible {
+                    seen[k] = false;
+                }
+                visible.clear();
+                seen[start] = true;
+                visible.push(start);
+                let mut next = 0;
+                while next < visible.len() {
+                    let v = faces[visible[next]].v;
+                    next += 1;
+                    for e in 0..3 {
+                        if let Some(&o) = edges.get(&(v[(e + 1) % 3], v[e])) {
+                            if !seen[o] && faces[o].alive && dist(&faces[o]) > reach {
+                                seen[o] = true;
+                                visible.push(o);
+                            }
+                        }
                     }
                 }
+                horizon = horizon_of(&faces, &visible, &seen, &edges);
+                ok = single_loop(&horizon);
+            }
+            if !ok {
+                // Still tangled: skip q (on the scan that showed this, every point still ends
+                // within 1e-9 m of the hull).
+                for &k in &visible {
+                    seen[k] = false;
+                }
+                continue;
             }
             for &k in &visible {
                 let v = faces[k].v;
@@ -217,6 +261,53 @@ impl ConvexHull {
             (0.0, o)
         }
     }
+}
+
+/// The edges of the `visible` faces (marked in `seen`) whose other face is not visible.
+fn horizon_of(
+    faces: &[Face],
+    visible: &[usize],
+    seen: &[bool],
+    edges: &BTreeMap<(u32, u32), usize>,
+) -> Vec<(u32, u32)> {
+    let mut horizon = Vec::new();
+    for &k in visible {
+        let v = faces[k].v;
+        for e in 0..3 {
+            let (s, t) = (v[e], v[(e + 1) % 3]);
+            match edges.get(&(t, s)) {
+                Some(&o) if seen[o] => {}
+                _ => horizon.push((s, t)),
+            }
+        }
+    }
+    horizon
+}
+
+/// Whether directed `edges` form exactly one closed loop through distinct vertices.
+fn single_loop(edges: &[(u32, u32)]) -> bool {
+    if edges.len() < 3 {
+        return false;
+    }
+    let mut next: BTreeMap<u32, u32> = BTreeMap::new();
+    for &(s, t) in edges {
+        if next.insert(s, t).is_some() {
+            return false;
+        }
+    }
+    // From the first edge's end, the loop must come back to its start in exactly len steps.
+    let first = edges[0].0;
+    let mut v = edges[0].1;
+    for steps in 1..=edges.len() {
+        if v == first {
+            return steps == edges.len();
+        }
+        match next.get(&v) {
+            Some(&t) => v = t,
+            None => return false,
+        }
+    }
+    false
 }
 
 fn far(p: &[DVec3], f: impl Fn(DVec3) -> f64) -> usize {
