@@ -26,8 +26,9 @@ pub struct ObjectSpec {
 impl ObjectSpec {
     /// The object `mesh` at `pose` with its `mass` and `friction`: its convex parts from the
     /// shipped `collision` decomposition (one hull per connected component, [`convex_parts`])
-    /// when given and not empty, else the hull of the mesh itself; the centre of mass of the
-    /// uniform solid ([`solid_centroid`]). Not validated ([`ObjectSpec::validate`]).
+    /// when given and not empty, else parry's decomposition of the mesh itself
+    /// ([`decomposition`]); the centre of mass of the uniform solid ([`solid_centroid`]). Not
+    /// validated ([`ObjectSpec::validate`]).
     pub fn from_mesh(
         mesh: &TriMesh,
         collision: Option<&TriMesh>,
@@ -37,7 +38,7 @@ impl ObjectSpec {
     ) -> ObjectSpec {
         let parts = match collision.map(convex_parts) {
             Some(p) if !p.is_empty() => p,
-            _ => std::vec![mesh.vertices.iter().map(|v| v.to_array()).collect()],
+            _ => decomposition(mesh),
         };
         ObjectSpec {
             parts,
@@ -88,6 +89,79 @@ impl ObjectSpec {
             return Err(Error::param("object pose is not finite"));
         }
         Ok(())
+    }
+}
+
+/// Concavity bound of [`decomposition`] (parry's `VHACDParameters::concavity`, relative to
+/// the mesh's size; parry's default, its range for robotics being 0.001-0.01).
+pub const CONCAVITY: f32 = 0.01;
+
+/// A mesh whose solid volume is within this fraction of its hull's is convex: one part.
+pub const CONVEX_SLACK: f64 = 0.02;
+
+/// Convex parts of a visual mesh that comes without a convex decomposition: parry's VHACD
+/// (voxel resolution 64, concavity [`CONCAVITY`]), the parts' hull points. Until session 12
+/// such a mesh was one part, its convex hull: a pitcher's handle or a bowl's inside was solid,
+/// and the hand was pushed by what was not there (PHYSICS.md, "The decomposition, session
+/// 12"). A convex mesh (solid volume within [`CONVEX_SLACK`] of its hull's) stays one part,
+/// its hull. A mesh VHACD cannot decompose (no volume, a few points) stays its hull; flat parts are
+/// dropped. About 0.3-0.8 s
+/// for a 400-vertex KIT scan.
+pub fn decomposition(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
+    use rapier3d::parry::math::Vector;
+    use rapier3d::parry::transformation::vhacd::{VHACDParameters, VHACD};
+    let hull = || vec![mesh.vertices.iter().map(|v| v.to_array()).collect()];
+    let n = mesh.vertices.len() as u32;
+    if mesh.vertices.len() < 4
+        || mesh.faces.is_empty()
+        || mesh.faces.iter().flatten().any(|&i| i >= n)
+        || mesh.vertices.iter().any(|v| !v.is_finite())
+    {
+        return hull();
+    }
+    // A convex mesh (a box, a can) is its hull: one part, no seams across its faces.
+    let hull_volume =
+        protograsp::scene::ConvexHull::new(&mesh.vertices).map_or(0.0, |h| h.volume());
+    let solid: f64 = (0..mesh.faces.len())
+        .map(|i| {
+            let [a, b, c] = mesh.triangle(i);
+            a.dot(b.cross(c)) / 6.0
+        })
+        .sum();
+    if hull_volume > 0.0 && (libm::fabs(solid) / hull_volume - 1.0).abs() <= CONVEX_SLACK {
+        return hull();
+    }
+    let pts: Vec<Vector> = mesh
+        .vertices
+        .iter()
+        .map(|v| Vector::new(v.x as f32, v.y as f32, v.z as f32))
+        .collect();
+    let params = VHACDParameters {
+        concavity: CONCAVITY,
+        ..Default::default()
+    };
+    let parts: Vec<Vec<[f64; 3]>> = VHACD::decompose(&params, &pts, &mesh.faces, false)
+        .compute_convex_hulls(params.convex_hull_downsampling)
+        .into_iter()
+        .map(|(p, _)| {
+            p.iter()
+                .map(|q| [f64::from(q.x), f64::from(q.y), f64::from(q.z)])
+                .collect::<Vec<_>>()
+        })
+        // Flat parts enclose nothing: rapier builds no collider from them (the same test as
+        // the scene's).
+        .filter(|p| {
+            let v: Vec<Vector> = p
+                .iter()
+                .map(|q| Vector::new(q[0] as f32, q[1] as f32, q[2] as f32))
+                .collect();
+            rapier3d::prelude::ColliderBuilder::convex_hull(&v).is_some()
+        })
+        .collect();
+    if parts.is_empty() {
+        hull()
+    } else {
+        parts
     }
 }
 
@@ -252,5 +326,69 @@ mod tests {
         assert!(worst < 0.029, "a point is {worst} m from the kept ones");
         assert_eq!(s, simplified(&pts, 48));
         assert_eq!(simplified(&pts[..40], 48), pts[..40].to_vec());
+    }
+
+    /// A U of three 2 cm bars (a cup's section): its hull fills the gap between the arms,
+    /// the decomposition does not. Every part's points lie within the U's box, the gap's
+    /// centre lies outside every part (in no part's bounding box after a 2 mm margin), and
+    /// the arms' tips are covered.
+    #[test]
+    fn the_decomposition_leaves_a_concavity_empty() {
+        let bar = |lo: DVec3, hi: DVec3| {
+            let mut m = TriMesh::cuboid((hi - lo) / 2.0);
+            for v in &mut m.vertices {
+                *v += (lo + hi) / 2.0;
+            }
+            m
+        };
+        let mut u = bar(DVec3::new(-0.05, -0.01, 0.0), DVec3::new(0.05, 0.01, 0.02));
+        for m in [
+            bar(
+                DVec3::new(-0.05, -0.01, 0.02),
+                DVec3::new(-0.03, 0.01, 0.08),
+            ),
+            bar(DVec3::new(0.03, -0.01, 0.02), DVec3::new(0.05, 0.01, 0.08)),
+        ] {
+            let k = u.vertices.len() as u32;
+            u.vertices.extend(m.vertices);
+            u.faces
+                .extend(m.faces.iter().map(|f| [f[0] + k, f[1] + k, f[2] + k]));
+        }
+        let parts = decomposition(&u);
+        assert!(parts.len() >= 2, "{} parts", parts.len());
+        let gap = [0.0, 0.0, 0.05];
+        for p in &parts {
+            let lo = p.iter().fold([f64::MAX; 3], |a, q| {
+                [a[0].min(q[0]), a[1].min(q[1]), a[2].min(q[2])]
+            });
+            let hi = p.iter().fold([f64::MIN; 3], |a, q| {
+                [a[0].max(q[0]), a[1].max(q[1]), a[2].max(q[2])]
+            });
+            for k in 0..3 {
+                assert!(
+                    lo[k] > [-0.05, -0.01, 0.0][k] - 0.003 && hi[k] < [0.05, 0.01, 0.08][k] + 0.003
+                );
+            }
+            assert!(
+                (0..3).any(|k| gap[k] < lo[k] - 0.002 || gap[k] > hi[k] + 0.002),
+                "a part spans the gap: {lo:?}..{hi:?}"
+            );
+        }
+        for tip in [[-0.04, 0.0, 0.079], [0.04, 0.0, 0.079]] {
+            assert!(parts.iter().any(|p| p
+                .iter()
+                .any(|q| (0..3).all(|k| (q[k] - tip[k]).abs() < 0.012))));
+        }
+        // A box is convex: one part. A flat mesh cannot be decomposed: it stays its hull.
+        assert_eq!(
+            decomposition(&TriMesh::cuboid(DVec3::new(0.03, 0.03, 0.05))).len(),
+            1
+        );
+        let flat = TriMesh {
+            vertices: vec![DVec3::ZERO, DVec3::X, DVec3::Y],
+            normals: None,
+            faces: vec![[0, 1, 2]],
+        };
+        assert_eq!(decomposition(&flat).len(), 1);
     }
 }
