@@ -104,9 +104,8 @@ pub const CONVEX_SLACK: f64 = 0.02;
 /// such a mesh was one part, its convex hull: a pitcher's handle or a bowl's inside was solid,
 /// and the hand was pushed by what was not there (PHYSICS.md, "The decomposition, session
 /// 12"). A convex mesh (solid volume within [`CONVEX_SLACK`] of its hull's) stays one part,
-/// its hull. A mesh VHACD cannot decompose (no volume, a few points) stays its hull; flat parts are
-/// dropped. About 0.3-0.8 s
-/// for a 400-vertex KIT scan.
+/// its hull. A mesh VHACD cannot decompose (no volume, a few points) stays its hull; flat
+/// parts are dropped. About 0.3-0.8 s for a 400-vertex KIT scan.
 pub fn decomposition(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
     use rapier3d::parry::math::Vector;
     use rapier3d::parry::transformation::vhacd::{VHACDParameters, VHACD};
@@ -148,8 +147,8 @@ pub fn decomposition(mesh: &TriMesh) -> Vec<Vec<[f64; 3]>> {
                 .map(|q| [f64::from(q.x), f64::from(q.y), f64::from(q.z)])
                 .collect::<Vec<_>>()
         })
-        // Flat parts enclose nothing: rapier builds no collider from them (the same test as
-        // the scene's).
+        // Flat parts enclose nothing: rapier builds no collider from them (the same
+        // construction as the scene's object colliders).
         .filter(|p| {
             let v: Vec<Vector> = p
                 .iter()
