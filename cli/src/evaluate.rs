@@ -562,6 +562,33 @@ pub fn render_scene(
     Ok(scene)
 }
 
+/// The engine's object of scene `s`: its shipped convex decomposition (`paths.1`) when there
+/// is one, else the decomposition of `mesh` ([`protograsp_grade::ObjectSpec::from_mesh`]).
+/// Built once per scene: every run grasps the same object, and a decomposition takes up to a
+/// second.
+fn engine_object(
+    s: &SceneSpec,
+    mesh: &TriMesh,
+    paths: &(PathBuf, Option<PathBuf>),
+) -> Result<protograsp_grade::ObjectSpec, Error> {
+    let pose = pose7(&s.pose, "pose")?;
+    let collision = match &paths.1 {
+        Some(p) => {
+            let mut c = protograsp::io::read_mesh_file(p)?;
+            c.scale(s.scale);
+            Some(c)
+        }
+        None => None,
+    };
+    Ok(protograsp_grade::ObjectSpec::from_mesh(
+        mesh,
+        collision.as_ref(),
+        &pose,
+        s.mass,
+        s.friction,
+    ))
+}
+
 /// One scene: render, plan, execute on a fresh simulated robot.
 #[allow(clippy::too_many_arguments)]
 fn run_scene(
@@ -570,6 +597,7 @@ fn run_scene(
     mesh: &TriMesh,
     others: &[(TriMesh, Pose)],
     paths: (PathBuf, Option<PathBuf>),
+    object: &protograsp_grade::ObjectSpec,
     seed: u64,
     exec: &ExecOptions,
     select: Selection,
@@ -679,25 +707,9 @@ fn run_scene(
         .map_or(protograsp::kinematics::sdh::DEFAULT_OPENING, |m| m.opening);
     let preview = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
-    // The engine collides with the shipped convex decomposition when there is one.
-    let collision = match &paths.1 {
-        Some(p) => {
-            let mut c = protograsp::io::read_mesh_file(p)?;
-            c.scale(s.scale);
-            Some(c)
-        }
-        None => None,
-    };
-    let object = protograsp_grade::ObjectSpec::from_mesh(
-        mesh,
-        collision.as_ref(),
-        &pose,
-        s.mass,
-        s.friction,
-    );
     let judge = EngineJudge::new(
         preview,
-        object,
+        object.clone(),
         protograsp_grade::GradeParams::default(),
         match grading {
             EvalGrading::Engine => Grading::Engine,
@@ -817,11 +829,16 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
         .collect();
     let mut results = Vec::new();
     let mut skipped = Vec::new();
-    // The meshes are read once; every run grasps the same objects.
+    // The meshes are read, and the engine's objects built, once; every run grasps the same
+    // objects.
     let mut meshes = Vec::with_capacity(scenes.len());
     for (s, (_, base)) in scenes.iter().zip(&all) {
         match scene_meshes(s, base)? {
-            Ok(m) => meshes.push(Some(m)),
+            Ok(m) => {
+                let object = engine_object(s, &m.0, &m.2)
+                    .map_err(|e| e.context(format!("scene {}", s.name)))?;
+                meshes.push(Some((m, object)));
+            }
             Err(why) => {
                 skipped.push((s.name.clone(), why));
                 meshes.push(None);
@@ -834,7 +851,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
             if progress.cancelled() {
                 return Err(Error::cancelled());
             }
-            let Some((mesh, others, paths)) = m else {
+            let Some(((mesh, others, paths), object)) = m else {
                 progress.advance(1);
                 continue;
             };
@@ -845,6 +862,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 mesh,
                 others,
                 paths.clone(),
+                object,
                 seed,
                 &o.exec,
                 o.select,
