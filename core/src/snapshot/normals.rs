@@ -67,11 +67,11 @@ pub(crate) fn smallest_eigenvector(m: [[f64; 3]; 3]) -> (DVec3, [f64; 3]) {
     (vecs[o[0]], [vals[o[0]], vals[o[1]], vals[o[2]]])
 }
 
-/// The direction of least variance of `points` (the unoriented normal of the plane fitted to
-/// them), or None for fewer than three points, points on a line, or a non-finite result.
-pub(crate) fn least_variance_direction(
+/// The centroid of `points` and their scatter matrix about it (sum of the outer products of
+/// the offsets), or None for fewer than three points.
+pub(crate) fn centred_scatter(
     points: impl Iterator<Item = DVec3> + Clone,
-) -> Option<DVec3> {
+) -> Option<(DVec3, [[f64; 3]; 3])> {
     let (mut c, mut n) = (DVec3::ZERO, 0usize);
     for p in points.clone() {
         c += p;
@@ -93,6 +93,15 @@ pub(crate) fn least_variance_direction(
     m[1][0] = m[0][1];
     m[2][0] = m[0][2];
     m[2][1] = m[1][2];
+    Some((c, m))
+}
+
+/// The direction of least variance of `points` (the unoriented normal of the plane fitted to
+/// them), or None for fewer than three points, points on a line, or a non-finite result.
+pub(crate) fn least_variance_direction(
+    points: impl Iterator<Item = DVec3> + Clone,
+) -> Option<DVec3> {
+    let (_, m) = centred_scatter(points)?;
     let (v, vals) = smallest_eigenvector(m);
     (vals[1] > 1e-12 * vals[2] && v.is_finite()).then_some(v)
 }

@@ -4,7 +4,7 @@
 // `!(x > 0.0)` is meant: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::normals::sym3_eigen;
+use super::normals::{centred_scatter, sym3_eigen};
 use crate::error::{Error, ErrorKind, Result};
 use crate::geometry::{DMat3, DVec3, Pose};
 use crate::rng::Rng;
@@ -198,26 +198,7 @@ pub struct PlaneFit {
 /// scatter matrix) of `points[i]` for `i` in `idx`; None with fewer than three points or when
 /// they are collinear.
 pub fn fit_plane_least_squares(points: &[DVec3], idx: &[usize]) -> Option<Plane> {
-    if idx.len() < 3 {
-        return None;
-    }
-    let mut c = DVec3::ZERO;
-    for &i in idx {
-        c += points[i];
-    }
-    c /= idx.len() as f64;
-    let mut m = [[0.0f64; 3]; 3];
-    for &i in idx {
-        let p = (points[i] - c).to_array();
-        for a in 0..3 {
-            for b in a..3 {
-                m[a][b] += p[a] * p[b];
-            }
-        }
-    }
-    m[1][0] = m[0][1];
-    m[2][0] = m[0][2];
-    m[2][1] = m[1][2];
+    let (c, m) = centred_scatter(idx.iter().map(|&i| points[i]))?;
     let (vals, vecs) = sym3_eigen(m);
     // Collinear: two vanishing eigenvalues.
     let mut order = [0usize, 1, 2];
