@@ -41,10 +41,11 @@
 //! principal tangent directions) sharing one normal, oriented toward the link: the mean of the
 //! samples' normals for a mesh; for a perceived object ([`ObjectModel::from_samples`]) the
 //! normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of the patch's
-//! centroid. Its normals come from single depth pixels' 6 mm neighbourhoods, and near an edge
-//! or a mirrored back they scatter by tens of degrees: on the dev scenes the preview then
-//! found "no opposing contacts" in grasps the rigid-body grading held (BENCHMARKS.md,
-//! session 11).
+//! centroid (within [`SPARSE_PATCH_NORMAL_RADIUS`] where the samples are sparse). Its normals
+//! come from single depth pixels' 6 mm neighbourhoods, and near an edge or a mirrored back
+//! they scatter by tens of degrees, or are the estimator's fallback toward the camera where
+//! pixels lie far apart: on the dev scenes the preview then found "no opposing contacts" in
+//! grasps the rigid-body grading held (BENCHMARKS.md, sessions 11 and 13).
 
 use super::statics::Contact;
 use crate::geometry::{Obb, Pose};
@@ -86,6 +87,15 @@ pub const MAX_SLIDE: f64 = 0.4;
 /// Radius of the plane fitted to a perceived object's samples for a patch normal, metres (a
 /// finger pad is 28 mm wide; 8 mm keeps a box's neighbouring face out of most patches).
 pub const PATCH_NORMAL_RADIUS: f64 = 0.008;
+/// Radius of that plane where fewer than [`PATCH_NORMAL_SAMPLES`] samples lie within
+/// [`PATCH_NORMAL_RADIUS`], metres. A side the camera sees at a grazing angle, and its mirror
+/// on the completed back, has its depth pixels several millimetres apart: their own normals
+/// are then the estimator's fallback, the direction to the camera, and their mean turned the
+/// two sides of a box into surfaces facing the same way (dev, session 13: "no opposing
+/// contacts" on grasps the engine held firm).
+pub const SPARSE_PATCH_NORMAL_RADIUS: f64 = 0.016;
+/// Fewest samples a patch-normal plane is fitted to.
+pub const PATCH_NORMAL_SAMPLES: usize = 8;
 /// Grid cell of the sample index, metres.
 const GRID_CELL: f64 = 0.005;
 
@@ -548,14 +558,17 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
     })
 }
 
-/// Unit normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of `at`, when
-/// there are enough of them.
+/// Unit normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of `at`, or
+/// where fewer than [`PATCH_NORMAL_SAMPLES`] lie that near, within
+/// [`SPARSE_PATCH_NORMAL_RADIUS`]; `None` when even that is too few.
 fn fitted_normal(obj: &ObjectModel, at: DVec3) -> Option<DVec3> {
-    let idx = obj.grid.within_radius(at, PATCH_NORMAL_RADIUS);
-    if idx.len() < 8 {
-        return None;
-    }
-    crate::snapshot::normals::least_variance_direction(idx.iter().map(|&i| obj.samples[i]))
+    [PATCH_NORMAL_RADIUS, SPARSE_PATCH_NORMAL_RADIUS]
+        .into_iter()
+        .map(|r| obj.grid.within_radius(at, r))
+        .find(|idx| idx.len() >= PATCH_NORMAL_SAMPLES)
+        .and_then(|idx| {
+            crate::snapshot::normals::least_variance_direction(idx.iter().map(|&i| obj.samples[i]))
+        })
 }
 
 /// Close every finger of `preshape`, opened `opening` radians, at wrist pose `wrist` on `obj`
@@ -772,5 +785,35 @@ mod tests {
         obj.fitted_patch_normals = false;
         let p = patch(&obj, &link, "test").unwrap();
         assert!((p.normal.dot(-lean) - 1.0).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
+    fn a_sparse_perceived_patch_takes_its_normal_from_a_wider_plane() {
+        // A side seen at a grazing angle: pixels 6 mm apart on the plane x = 0, each with the
+        // normal estimator's fallback (toward the camera, up and along -x).
+        let camera = DVec3::new(-0.74, 0.33, 0.58).normalize();
+        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
+        for i in -6..=6 {
+            for j in -6..=6 {
+                pts.push(DVec3::new(0.0, f64::from(i) * 6e-3, f64::from(j) * 6e-3));
+                nrm.push(camera);
+            }
+        }
+        let obj = ObjectModel::from_samples(pts, nrm, DVec3::X * 0.02, 0.1, 0.5).unwrap();
+        // Fewer than PATCH_NORMAL_SAMPLES within PATCH_NORMAL_RADIUS of the centre (5: the
+        // centre and its four neighbours at 6 mm; the diagonals are 8.5 mm away).
+        assert!(
+            obj.grid
+                .within_radius(DVec3::ZERO, PATCH_NORMAL_RADIUS)
+                .len()
+                < PATCH_NORMAL_SAMPLES
+        );
+        let link = Obb::new(
+            Pose::new(DQuat::IDENTITY, DVec3::new(-0.0095, 0.0, 0.0)),
+            DVec3::new(0.01, 0.01, 0.01),
+        );
+        let p = patch(&obj, &link, "test").unwrap();
+        // Into the object (+x), not along the camera ray (45 degrees and more off).
+        assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
     }
 }
