@@ -308,6 +308,117 @@ pub struct SceneResult {
     pub split: String,
     /// Object name.
     pub object: String,
+    /// The executed grasp's contact patches as the preview saw them (the hand closed on the
+    /// perceived object) beside the true mesh's, at the planned wrist pose: diagnostics.
+    pub perceived: Vec<PerceivedPatch>,
+}
+
+/// One link's contact patch on the perceived object, and the true mesh's normal under the
+/// same link when the hand closed at the same wrist pose touches the mesh there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerceivedPatch {
+    /// Finger (0 finger 1, 1 finger 2, 2 thumb).
+    pub finger: usize,
+    /// Link name.
+    pub link: &'static str,
+    /// Perceived samples in the patch.
+    pub samples: usize,
+    /// Perceived normal into the object, base frame.
+    pub normal: protograsp::geometry::DVec3,
+    /// The true mesh's normal into the object under the same link, base frame.
+    pub true_normal: Option<protograsp::geometry::DVec3>,
+}
+
+impl PerceivedPatch {
+    /// Angle between the perceived and the true normal, degrees.
+    pub fn error_deg(&self) -> Option<f64> {
+        self.true_normal
+            .map(|t| self.normal.dot(t).clamp(-1.0, 1.0).acos().to_degrees())
+    }
+}
+
+/// The patches of the hand closed at `choice`'s executed grasp on the perceived object
+/// (what the preview judged), each beside the true mesh's normal under the same link
+/// ([`PerceivedPatch`]); empty without an executed motion or a perceived object.
+fn perceived_patches(
+    scene: &protograsp::snapshot::Scene,
+    truth: &PhysicsJudge,
+    choice: &protograsp::plan::GraspChoice,
+    robot: &protograsp::plan::Robot,
+) -> Vec<PerceivedPatch> {
+    use protograsp::physics::judge::{JudgeParams as StaticsParams, StaticsJudge};
+    use protograsp::plan::preview::{Perceived, Priors};
+    let (Some(m), Some(g)) = (&choice.motion, &choice.grasp) else {
+        return Vec::new();
+    };
+    let Some(k) = scene.object_nearest(g.part_pose.t) else {
+        return Vec::new();
+    };
+    let Ok(per) = Perceived::from_scene(scene, k, &Priors::default()) else {
+        return Vec::new();
+    };
+    let Ok(flange) = robot.arm.forward(&m.grasp) else {
+        return Vec::new();
+    };
+    let wrist = flange.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
+    let Ok(judge) = StaticsJudge::new(per.model, StaticsParams::default()) else {
+        return Vec::new();
+    };
+    let Ok(seen) = judge.close_at_opening(&per.to_table.mul_pose(&wrist), g.preshape, m.opening)
+    else {
+        return Vec::new();
+    };
+    let truth = protograsp::physics::contact::close_hand(
+        truth.object(),
+        truth.sdh(),
+        &wrist,
+        g.preshape,
+        m.opening,
+    )
+    .ok();
+    let back = per.to_table.inverse();
+    let mut out = Vec::new();
+    for (f, fc) in seen.fingers.iter().enumerate() {
+        for p in &fc.patches {
+            let true_normal = truth.as_ref().and_then(|t| {
+                t.fingers[f]
+                    .patches
+                    .iter()
+                    .find(|q| q.link == p.link)
+                    .map(|q| q.normal)
+            });
+            out.push(PerceivedPatch {
+                finger: f,
+                link: p.link,
+                samples: p.samples,
+                normal: back.transform_vector(p.normal),
+                true_normal,
+            });
+        }
+    }
+    out
+}
+
+/// The median, the largest and the count over 30 degrees of the perceived normals' errors
+/// ([`PerceivedPatch::error_deg`]) of `results`, and how many patches had a true normal.
+pub fn normal_errors<'a>(
+    results: impl IntoIterator<Item = &'a SceneResult>,
+) -> Option<(f64, f64, usize, usize)> {
+    let mut e: Vec<f64> = results
+        .into_iter()
+        .flat_map(|r| r.perceived.iter().filter_map(PerceivedPatch::error_deg))
+        .collect();
+    if e.is_empty() {
+        return None;
+    }
+    e.sort_by(f64::total_cmp);
+    let n = e.len();
+    let median = if n % 2 == 1 {
+        e[n / 2]
+    } else {
+        0.5 * (e[n / 2 - 1] + e[n / 2])
+    };
+    Some((median, e[n - 1], e.iter().filter(|x| **x > 30.0).count(), n))
 }
 
 /// Table I counts.
@@ -650,6 +761,7 @@ fn run_scene(
         paths: paths.clone(),
         split: s.split.clone().unwrap_or_default(),
         object: s.object_label(),
+        perceived: Vec::new(),
     };
     // A predicted failure is not executed (the planner's verdict): the robot is not moved.
     if choice.verdict == protograsp::plan::Verdict::NoGrasp && choice.grasp.is_some() {
@@ -707,6 +819,7 @@ fn run_scene(
         .map_or(protograsp::kinematics::sdh::DEFAULT_OPENING, |m| m.opening);
     let preview = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
+    let perceived = perceived_patches(&scene, &preview, &choice, &robot_model);
     let judge = EngineJudge::new(
         preview,
         object.clone(),
@@ -784,6 +897,7 @@ fn run_scene(
         ),
     };
     out.engine = engine;
+    out.perceived = perceived;
     Ok(out)
 }
 
@@ -1055,6 +1169,14 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "lambda_force": st.map(|s| s.lambda_force),
                 "squeeze": st.map(|s| s.squeeze),
                 "fingers_in_contact": r.report.as_ref().and_then(|x| x.closing.as_ref()).map(|c| c.fingers_in_contact()),
+                "perceived_patches": r.perceived.iter().map(|p| serde_json::json!({
+                    "finger": FINGER_NAMES[p.finger],
+                    "link": p.link,
+                    "samples": p.samples,
+                    "normal": v3(p.normal),
+                    "true_normal": p.true_normal.map(v3),
+                    "error_deg": p.error_deg(),
+                })).collect::<Vec<_>>(),
                 "seconds": r.seconds,
                 "plan_seconds": r.plan_seconds,
                 "engine": r.engine.as_ref().map(engine_json),
@@ -1076,14 +1198,24 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
         "engine": engine_table,
         "quasi_static": {"firm": qf, "loose": ql, "failure": qx, "not_graded": qn},
         "causes": causes,
+        "perceived_normals": normals_json(e.results.iter()),
         "splits": split_tables(e).iter().map(|(name, t, per)| serde_json::json!({
             "split": name,
             "table": table_json(t),
+            "perceived_normals": normals_json(e.results.iter().filter(|r| &r.split == name)),
             "objects": per.iter().map(|(o, t)| serde_json::json!({"object": o, "table": table_json(t)})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
         "scenes": scenes,
         "skipped": e.skipped.iter().map(|(n, w)| serde_json::json!({"name": n, "why": w})).collect::<Vec<_>>(),
         "learn_seconds": e.learn_seconds,
+    })
+}
+
+/// [`normal_errors`] for `--json`: median and largest error in degrees, patches over 30
+/// degrees, patches compared (null without any).
+fn normals_json<'a>(results: impl IntoIterator<Item = &'a SceneResult>) -> serde_json::Value {
+    normal_errors(results).map_or(serde_json::Value::Null, |(median, max, over, n)| {
+        serde_json::json!({"median_error_deg": median, "max_error_deg": max, "over_30_deg": over, "patches": n})
     })
 }
 
@@ -1232,6 +1364,11 @@ pub fn to_text(e: &Evaluation) -> String {
         t.seconds_per_grasp,
         plan_time_summary(e)
     ));
+    if let Some((median, max, over, n)) = normal_errors(&e.results) {
+        s.push_str(&format!(
+            "\nPerceived contact normals against the true mesh's at the executed grasps: median error {median:.0} deg, max {max:.0} deg, {over} of {n} patches over 30 deg"
+        ));
+    }
     let ([_, _, _, en], esecs) = engine_counts(e);
     if graded_by_engine(e) {
         let [qf, ql, qx, qn] = quasi_static_counts(e);
@@ -1842,6 +1979,27 @@ mod tests {
                 ["firm", "loose", "failure"].contains(&s["outcome"].as_str().unwrap()),
                 "{s}"
             );
+        }
+        // The preview's contacts beside the true mesh's: every executed grasp's perceived
+        // patches are reported, with unit normals, and where the true mesh is touched under
+        // the same link the error is the angle between the two normals.
+        for (r, j) in e.results.iter().zip(v["scenes"].as_array().unwrap()) {
+            let pp = j["perceived_patches"].as_array().unwrap();
+            assert_eq!(pp.len(), r.perceived.len());
+            for p in &r.perceived {
+                assert!((p.normal.length() - 1.0).abs() < 1e-9, "{p:?}");
+                match (p.true_normal, p.error_deg()) {
+                    (Some(t), Some(d)) => {
+                        assert!((t.length() - 1.0).abs() < 1e-9);
+                        let c = p.normal.dot(t);
+                        assert!(
+                            (d.to_radians().cos() - c).abs() < 1e-9 && (0.0..=180.0).contains(&d)
+                        );
+                    }
+                    (None, None) => {}
+                    other => panic!("{other:?}"),
+                }
+            }
         }
         let text = to_text(&e);
         assert!(
