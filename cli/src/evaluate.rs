@@ -342,7 +342,7 @@ impl PerceivedPatch {
 /// ([`PerceivedPatch`]); empty without an executed motion or a perceived object.
 fn perceived_patches(
     scene: &protograsp::snapshot::Scene,
-    truth: &PhysicsJudge,
+    truth: &protograsp::physics::contact::ObjectModel,
     choice: &protograsp::plan::GraspChoice,
     robot: &protograsp::plan::Robot,
 ) -> Vec<PerceivedPatch> {
@@ -368,14 +368,9 @@ fn perceived_patches(
     else {
         return Vec::new();
     };
-    let truth = protograsp::physics::contact::close_hand(
-        truth.object(),
-        truth.sdh(),
-        &wrist,
-        g.preshape,
-        m.opening,
-    )
-    .ok();
+    let truth =
+        protograsp::physics::contact::close_hand(truth, &robot.hand, &wrist, g.preshape, m.opening)
+            .ok();
     let back = per.to_table.inverse();
     let mut out = Vec::new();
     for (f, fc) in seen.fingers.iter().enumerate() {
@@ -819,7 +814,6 @@ fn run_scene(
         .map_or(protograsp::kinematics::sdh::DEFAULT_OPENING, |m| m.opening);
     let preview = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
         .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
-    let perceived = perceived_patches(&scene, &preview, &choice, &robot_model);
     let judge = EngineJudge::new(
         preview,
         object.clone(),
@@ -863,6 +857,10 @@ fn run_scene(
         open_hand_collision(j.object(), &b, &plan.wrist_pose)
     });
     let t = t0.elapsed().as_secs_f64();
+    // Diagnostics, after the clock: the preview's contacts beside the true mesh's.
+    let perceived = judge.map_or_else(Vec::new, |j| {
+        perceived_patches(&scene, j.object(), &choice, &robot_model)
+    });
     let mut out = match result {
         Ok(ex) => {
             let outcome = ex.outcome.unwrap_or(GraspOutcome::Failure);
@@ -1931,9 +1929,8 @@ mod tests {
         assert_eq!(e.results.len() + e.skipped.len(), 2);
         assert_eq!(e.table.n(), e.results.len());
         let v = to_json(&e);
-        // When the engine grades, an executed grasp's outcome is the engine's, the
-        // quasi-static verdict is reported beside it (the default grading is quasi-static:
-        // the engine takes minutes per grasp on the scanned meshes).
+        // When the engine grades (the default), an executed grasp's outcome is the engine's,
+        // and the quasi-static verdict is reported beside it.
         assert_eq!(
             v["grading"],
             if graded_by_engine(&e) {

@@ -813,7 +813,7 @@ mod tests {
             DVec3::new(0.01, 0.01, 0.01),
         );
         let p = patch(&obj, &link, "test").unwrap();
-        // Into the object (+x), not along the camera ray (45 degrees and more off).
+        // Into the object (+x), not against the camera ray (42 degrees off).
         assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
     }
 }

@@ -10,8 +10,8 @@ use protograsp_grade::ObjectSpec;
 
 /// The engine's object of a mesh at `pose` (base frame, table `z = 0`): the convex parts of
 /// the collision mesh when given (a shipped `*_collision.obj` convex decomposition), else the
-/// visual mesh's own decomposition (its hull when convex); the centre of mass of the uniform solid the visual mesh
-/// bounds ([`ObjectSpec::from_mesh`], the simulator's rule), validated.
+/// visual mesh's own decomposition (its hull when convex); the centre of mass of the uniform
+/// solid the visual mesh bounds ([`ObjectSpec::from_mesh`], the simulator's rule), validated.
 pub fn mesh_object(
     mesh: &TriMesh,
     collision: Option<&TriMesh>,
