@@ -84,6 +84,12 @@ GRASPS = [
     # the object's length; the fingertips keep clear of the table (the rule's table_z).
     ("sugar-flat", "parallel", "flat", 90, 0.0), ("sugar-flat", "parallel", "flat", 90, 0.05),
     ("soup-lying", "parallel", "flat", 0, 0.0), ("chefcan-lying", "parallel", "flat", 0, 0.02),
+    # Wide pinches (a sixth element: the preshape opening, degrees): a box lying flat that is
+    # longer than the standard 30-degree fingers span (their inner faces 11 cm apart), the
+    # sugar box along its 17.6 cm at 75 degrees (19.5 cm apart). The cracker box across its
+    # 16.4 cm fails at any opening: it is 7.2 cm tall, and the closing proximal links come
+    # down on its top face.
+    ("sugar-flat", "parallel", "flat", 0, 0.0, 75), ("sugar-flat", "parallel", "flat", 0, 0.02, 75),
 ]
 
 PLACE = (0.6, 0.0)  # where each object stands on the table (z = 0 is the table top)
@@ -91,7 +97,7 @@ PLACE = (0.6, 0.0)  # where each object stands on the table (z = 0 is the table 
 def main():
     rules = []
     counts = {}
-    for obj, preshape, kind, az, frac in GRASPS:
+    for obj, preshape, kind, az, frac, *wide in GRASPS:
         mesh, q = OBJECTS[obj]
         vs = [rotate(q, v) for v in load_vertices(mesh)]
         lo = [min(v[i] for v in vs) for i in range(3)]
@@ -135,6 +141,9 @@ def main():
         if kind == "flat":
             rule["grip"] = "tips"
             rule["table_z"] = 0.0
+        if wide:
+            rule["opening"] = math.radians(wide[0])
+            rule["note"] += f", opened {wide[0]} deg"
         rules.append(rule)
     out = {
         "provenance": "Placed by the protograsp team (not converted from any grasp dataset): "

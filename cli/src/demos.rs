@@ -47,11 +47,7 @@ pub fn learn_file(
     let meshes = load_meshes(&base_of(path), set.demos.iter().map(|d| d.object.as_str()))?;
     let refs: Vec<&TriMesh> = set.demos.iter().map(|d| &meshes[&d.object]).collect();
     let sdh = Sdh::new()?;
-    let boxes = |p| {
-        let mut b = sdh.finger_boxes(p);
-        b.push(sdh.palm_box());
-        b
-    };
+    let boxes = |p, o| sdh.hand_boxes_opened(p, o);
     learn(&set.demos, &refs, &boxes, params, bar)
 }
 

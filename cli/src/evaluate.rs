@@ -592,11 +592,7 @@ fn learn(demos: &Path, seed: u64, progress: &dyn Progress) -> Result<Dictionary,
         .filter_map(|d| meshes.get(&d.object))
         .collect();
     let sdh = protograsp::kinematics::Sdh::new()?;
-    let boxes = |p| {
-        let mut b = sdh.finger_boxes(p);
-        b.push(sdh.palm_box());
-        b
-    };
+    let boxes = |p, o| sdh.hand_boxes_opened(p, o);
     let params = protograsp::learn::LearnParams {
         seed,
         ..Default::default()

@@ -60,6 +60,10 @@ pub struct Prototype {
     /// Grip of its demos (default: the pads).
     #[serde(default)]
     pub grip: crate::grasp::Grip,
+    /// Preshape opening of its demo, radians (default: the standard 30 degrees): the fit keeps
+    /// the fingers of this opening clear, and the preview opens at least this far.
+    #[serde(default = "crate::grasp::default_opening")]
+    pub opening: f64,
     /// Surface points in the part frame.
     pub points: Vec<DVec3>,
     /// Unit normals, one per point.
@@ -99,6 +103,9 @@ pub struct PreshapeEmbedding {
     /// Grip (default: the pads).
     #[serde(default)]
     pub grip: crate::grasp::Grip,
+    /// Preshape opening of its demos, radians (default: the standard 30 degrees).
+    #[serde(default = "crate::grasp::default_opening")]
+    pub opening: f64,
     /// Candidate indices, in matrix order.
     pub candidates: Vec<usize>,
     /// Leading two embedding coordinates per candidate.
@@ -115,14 +122,19 @@ pub struct PreshapeEmbedding {
 
 impl PreshapeEmbedding {
     /// What its candidates are, for titles (Fig. 4, the page's plots, `learn`'s summary):
-    /// `"parallel preshape"`, `"parallel preshape, fingertip pinches"`.
+    /// `"parallel preshape"`, `"parallel preshape, fingertip pinches"`,
+    /// `"parallel preshape, fingertip pinches, opened 75 deg"`.
     pub fn group(&self) -> String {
-        match self.grip {
+        let g = match self.grip {
             crate::grasp::Grip::Pads => alloc::format!("{} preshape", self.preshape.name()),
             crate::grasp::Grip::Tips => {
                 alloc::format!("{} preshape, fingertip pinches", self.preshape.name())
             }
+        };
+        if crate::grasp::is_default_opening(&self.opening) {
+            return g;
         }
+        alloc::format!("{g}, opened {:.0} deg", self.opening.to_degrees())
     }
 }
 
@@ -185,6 +197,8 @@ impl Dictionary {
                     alloc::format!("prototype {} has a non-finite point", p.id),
                 ));
             }
+            crate::kinematics::sdh::check_opening(p.opening)
+                .map_err(|e| Error::param(alloc::format!("prototype {}: {e}", p.id)))?;
         }
         Ok(())
     }

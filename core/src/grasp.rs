@@ -96,9 +96,27 @@ pub struct Demo {
     /// Which part of the fingers holds the object (default: the pads).
     #[serde(default, skip_serializing_if = "Grip::is_pads")]
     pub grip: Grip,
+    /// How far the fingers were opened at the preshape, radians (default: the standard
+    /// [`DEFAULT_OPENING`](crate::kinematics::sdh::DEFAULT_OPENING), 30 degrees; a pinch
+    /// across a box wider than the standard fingers span is demonstrated wider).
+    #[serde(
+        default = "default_opening",
+        skip_serializing_if = "is_default_opening"
+    )]
+    pub opening: f64,
     /// Free text (how the grasp was placed).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub note: String,
+}
+
+/// The standard preshape opening (for serde's default): 30 degrees.
+pub fn default_opening() -> f64 {
+    crate::kinematics::sdh::DEFAULT_OPENING
+}
+
+/// Whether `o` is the standard opening (for serde's skip).
+pub fn is_default_opening(o: &f64) -> bool {
+    *o == crate::kinematics::sdh::DEFAULT_OPENING
 }
 
 impl Demo {
@@ -159,6 +177,8 @@ impl DemoSet {
                     a.id
                 )));
             }
+            crate::kinematics::sdh::check_opening(a.opening)
+                .map_err(|e| Error::param(alloc::format!("demo {:?}: {e}", a.id)))?;
         }
         Ok(d)
     }

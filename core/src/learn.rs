@@ -119,8 +119,9 @@ impl LearnParams {
     }
 }
 
-/// The finger and palm boxes of a preshape in the hand frame, supplied by the hand model.
-pub type HandBoxes<'a> = &'a dyn Fn(Preshape) -> Vec<Obb>;
+/// The finger and palm boxes of a preshape opened this many radians, in the hand frame,
+/// supplied by the hand model ([`Sdh::hand_boxes_opened`](crate::kinematics::Sdh::hand_boxes_opened)).
+pub type HandBoxes<'a> = &'a dyn Fn(Preshape, f64) -> Result<Vec<Obb>>;
 
 /// Learn a dictionary from demos; `meshes[i]` is the object mesh of `demos[i]`.
 pub fn learn(
@@ -174,18 +175,37 @@ pub fn learn(
         embeddings: Vec::new(),
     };
 
-    // One clustering per preshape and grip; the pads first, so a demo set without pinches
-    // learns the paper's dictionary, prototype ids included.
+    // One clustering per preshape, grip and opening; the pads first, so a demo set without
+    // pinches learns the paper's dictionary, prototype ids included, and the standard opening
+    // first within each (a demo set without wide demos learns the dictionary it did before
+    // openings were demonstrated). A wider opening is its own group for the reason the grip
+    // is: the hand sits differently on a part that may look alike.
+    let mut groups: Vec<(Grip, Preshape, f64)> = Vec::new();
     for (grip, preshape) in Grip::ALL
         .into_iter()
         .flat_map(|g| Preshape::ALL.map(|p| (g, p)))
     {
-        let idx: Vec<usize> = (0..cands.len())
-            .filter(|&i| cands[i].preshape == preshape && cands[i].grip == grip)
+        let mut openings: Vec<f64> = cands
+            .iter()
+            .filter(|c| c.preshape == preshape && c.grip == grip)
+            .map(|c| c.opening)
             .collect();
-        if idx.is_empty() {
-            continue;
-        }
+        openings.sort_by(|a, b| {
+            let key = |o: &f64| (!crate::grasp::is_default_opening(o), *o);
+            let (ka, kb) = (key(a), key(b));
+            ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+        });
+        openings.dedup();
+        groups.extend(openings.into_iter().map(|o| (grip, preshape, o)));
+    }
+    for (grip, preshape, opening) in groups {
+        let idx: Vec<usize> = (0..cands.len())
+            .filter(|&i| {
+                cands[i].preshape == preshape
+                    && cands[i].grip == grip
+                    && cands[i].opening == opening
+            })
+            .collect();
         progress.begin("preparing parts", idx.len() as u64);
         let parts = prepare_parts(&cands, &idx, &dp, progress)?;
         let m = pairwise(&parts, &dp, progress)?;
@@ -202,16 +222,20 @@ pub fn learn(
             (Grip::Pads, Preshape::Parallel) => params.clusters_parallel,
             (Grip::Pads, Preshape::Cylindric) => params.clusters_cylindric,
         };
-        // The pads' streams are the paper dictionary's; the tips' are their own.
-        let stream: &[u64] = match grip {
-            Grip::Pads => &[3, preshape as u64],
-            Grip::Tips => &[3, preshape as u64, 1],
+        // The pads' streams are the paper dictionary's; the tips' are their own, and so is
+        // each wider opening's (its angle in millidegrees).
+        let mut stream: Vec<u64> = match grip {
+            Grip::Pads => alloc::vec![3, preshape as u64],
+            Grip::Tips => alloc::vec![3, preshape as u64, 1],
         };
+        if !crate::grasp::is_default_opening(&opening) {
+            stream.push(libm::round(opening.to_degrees() * 1000.0) as u64);
+        }
         let count = match count {
             ClusterCount::Fixed(k) => ClusterCount::Fixed(k.min(n)),
             a => a,
         };
-        let cl = normalized_cuts(&d2, n, count, Rng::stream(params.seed, stream).next_u64())?;
+        let cl = normalized_cuts(&d2, n, count, Rng::stream(params.seed, &stream).next_u64())?;
         for c in 0..cl.k {
             let members: Vec<usize> = (0..n).filter(|&i| cl.labels[i] == c).collect();
             let dim = emb.dim();
@@ -261,7 +285,7 @@ pub fn learn(
                 .collect();
             member_demos.sort();
             member_demos.dedup();
-            let boxes = hand_boxes(preshape)
+            let boxes = hand_boxes(preshape, cand.opening)?
                 .iter()
                 .map(|b| b.transformed(&to_part))
                 .collect();
@@ -269,6 +293,7 @@ pub fn learn(
                 id: dict.prototypes.len(),
                 preshape,
                 grip,
+                opening: cand.opening,
                 points: cand
                     .cloud
                     .points
@@ -296,6 +321,7 @@ pub fn learn(
         dict.embeddings.push(PreshapeEmbedding {
             preshape,
             grip,
+            opening,
             candidates: idx.clone(),
             coords: emb.plane(),
             labels: cl.labels.clone(),

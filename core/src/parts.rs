@@ -86,6 +86,9 @@ pub struct PartCandidate {
     pub preshape: Preshape,
     /// Grip of the demo.
     pub grip: crate::grasp::Grip,
+    /// Preshape opening of the demo, radians.
+    #[serde(default = "crate::grasp::default_opening")]
+    pub opening: f64,
     /// Surface points and normals in the hand frame.
     pub cloud: PointCloud,
 }
@@ -160,6 +163,7 @@ pub fn candidates(
             roi: String::from(roi.name),
             preshape: demo.preshape,
             grip: demo.grip,
+            opening: demo.opening,
             cloud: cloud.select(&idx),
         });
     }
@@ -197,6 +201,7 @@ mod tests {
             wrist_pose: Pose::IDENTITY,
             preshape: Preshape::Parallel,
             grip: Default::default(),
+            opening: crate::kinematics::sdh::DEFAULT_OPENING,
             note: String::new(),
         };
         let params = CandidateParams {

@@ -5,7 +5,7 @@
 //! approach direction, the closing axis and the point the grasp should centre on, it slides the
 //! hand along its approach axis to the deepest pose where no palm or finger box touches the
 //! object at the preshape (minus a margin), and then checks the grasp by closing the fingers
-//! ([`Sdh::closing_joints`]): each finger's first contact with the object surface is recorded,
+//! from the demo's opening ([`Sdh::closing_joints_from`]): each finger's first contact with the object surface is recorded,
 //! and a grasp passes when the object lies between the fingers (parallel: the thumb and at least
 //! one finger touch; cylindric: all three touch), the touched surfaces oppose (their normals
 //! face apart: [`OPPOSING_COSINE`], [`CYLINDRIC_RESULTANT`]; fingertips landing on one top face
@@ -90,7 +90,7 @@ fn check_points(demo: &Demo, samples: &[DVec3], normals: &[DVec3], sdh: &Sdh) ->
     let pts = hand_points(demo, samples);
     let to_hand = demo.object_in_hand().r;
     let palm = sdh.palm_box();
-    let boxes = sdh.finger_boxes(demo.preshape);
+    let boxes = sdh.finger_boxes_opened(demo.preshape, demo.opening)?;
     let penetrating = pts
         .iter()
         .filter(|p| palm.contains(**p) || boxes.iter().any(|b| b.contains(**p)))
@@ -106,7 +106,7 @@ fn check_points(demo: &Demo, samples: &[DVec3], normals: &[DVec3], sdh: &Sdh) ->
     let mut contact_normals = [None::<DVec3>; 3];
     for step in 0..=CLOSING_STEPS {
         let s = step as f64 / CLOSING_STEPS as f64;
-        let joints = sdh.closing_joints(demo.preshape, s)?;
+        let joints = sdh.closing_joints_from(demo.preshape, demo.opening, s)?;
         let bx = sdh.boxes_at(&joints)?;
         for (f, c) in contacts.iter_mut().enumerate() {
             if c.is_some() {
@@ -224,6 +224,14 @@ pub struct Placement {
     /// teleoperated demonstrations).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub table_z: Option<f64>,
+    /// How far the fingers open at the preshape, radians (default: the standard 30 degrees;
+    /// at most [`MAX_OPENING`](crate::kinematics::sdh::MAX_OPENING)). A pinch across a box
+    /// wider than the standard fingers span needs a wider one.
+    #[serde(
+        default = "crate::grasp::default_opening",
+        skip_serializing_if = "crate::grasp::is_default_opening"
+    )]
+    pub opening: f64,
 }
 
 /// Hand orientation from approach (+z) and closing axis (+x).
@@ -263,7 +271,9 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
     let normals = sampled.normals.unwrap_or_default();
     let samples = sampled.points;
     let palm = sdh.palm_box();
-    let boxes = sdh.finger_boxes(p.preshape);
+    let boxes = sdh
+        .finger_boxes_opened(p.preshape, p.opening)
+        .map_err(|e| Error::param(alloc::format!("{}: {e}", p.id)))?;
     let grown: Vec<_> = core::iter::once(palm)
         .chain(boxes.iter().copied())
         .map(|mut b| {
@@ -282,6 +292,7 @@ pub fn place(p: &Placement, mesh: &TriMesh, sdh: &Sdh) -> Result<(Demo, DemoChec
             wrist_pose: Pose::new(r, wrist_t),
             preshape: p.preshape,
             grip: p.grip,
+            opening: p.opening,
             note: p.note.clone(),
         }
     };
@@ -338,12 +349,14 @@ mod tests {
             closing_axis: [0.0, 1.0, 0.0],
             note: String::new(),
             table_z,
+            opening: crate::kinematics::sdh::DEFAULT_OPENING,
         };
         (p, TriMesh::cuboid(half))
     }
 
     fn lowest(d: &Demo, sdh: &Sdh) -> f64 {
-        let hand = core::iter::once(sdh.palm_box()).chain(sdh.finger_boxes(d.preshape));
+        let fingers = sdh.finger_boxes_opened(d.preshape, d.opening).unwrap();
+        let hand = core::iter::once(sdh.palm_box()).chain(fingers);
         Obb::lowest_above_plane(hand.map(|b| b.transformed(&d.wrist_pose)), DVec3::Z, 0.0)
     }
 
@@ -392,6 +405,31 @@ mod tests {
         let (p, mesh) = flat_box(Some(0.0));
         let (_, check) = place(&p, &mesh, &sdh).unwrap();
         assert!(check.opposition.unwrap() < -0.95, "{check:?}");
+    }
+
+    /// The sugar-box-sized block pinched along its 17.6 cm: at the standard opening the
+    /// fingers' inner faces are 11 cm apart and the tips come down on the top face; opened
+    /// 75 degrees (19.5 cm apart) they pass around it and squeeze its end faces.
+    #[test]
+    fn a_wider_opening_pinches_a_box_the_standard_fingers_land_on() {
+        let sdh = Sdh::new().unwrap();
+        let (mut p, mesh) = flat_box(Some(0.0));
+        p.closing_axis = [1.0, 0.0, 0.0];
+        let (standard, check) = place(&p, &mesh, &sdh).unwrap();
+        assert!(!check.ok, "{check:?}");
+        assert_eq!(standard.opening, crate::kinematics::sdh::DEFAULT_OPENING);
+        p.opening = 75f64.to_radians();
+        let (wide, check) = place(&p, &mesh, &sdh).unwrap();
+        assert!(check.ok, "{:?}", check.problems);
+        assert!(check.opposition.unwrap() < -0.95, "{check:?}");
+        assert_eq!(wide.opening, p.opening);
+        // The wide hand keeps its margin above the table too.
+        let low = lowest(&wide, &sdh);
+        assert!((MARGIN - 1e-9..MARGIN + 0.0011).contains(&low), "{low}");
+        // An opening the hand cannot reach is refused, naming the grasp.
+        p.opening = 2.0;
+        let e = place(&p, &mesh, &sdh).unwrap_err();
+        assert!(e.to_string().contains("flat"), "{e}");
     }
 
     #[test]

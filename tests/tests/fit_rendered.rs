@@ -105,11 +105,7 @@ fn dictionary() -> Dictionary {
         .collect();
     let refs: Vec<&TriMesh> = meshes.iter().collect();
     let sdh = Sdh::new().unwrap();
-    let boxes = |p| {
-        let mut b = sdh.finger_boxes(p);
-        b.push(sdh.palm_box());
-        b
-    };
+    let boxes = |p, o| sdh.hand_boxes_opened(p, o);
     let mut p = LearnParams::default();
     p.dissimilarity.perturbations = 10;
     p.dissimilarity.samples = 300;

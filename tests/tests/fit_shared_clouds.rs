@@ -22,7 +22,7 @@ fn dictionary() -> Dictionary {
         .collect();
     let refs: Vec<_> = meshes.iter().collect();
     let sdh = Sdh::new().unwrap();
-    let boxes = |p| sdh.finger_boxes(p);
+    let boxes = |p, o| sdh.finger_boxes_opened(p, o);
     let mut p = LearnParams::default();
     p.dissimilarity.perturbations = 10;
     p.dissimilarity.samples = 300;

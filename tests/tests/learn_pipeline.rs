@@ -39,14 +39,14 @@ fn quick_params() -> LearnParams {
 fn run(set: &DemoSet, meshes: &BTreeMap<String, TriMesh>, params: &LearnParams) -> Dictionary {
     let refs: Vec<&TriMesh> = set.demos.iter().map(|d| &meshes[&d.object]).collect();
     let sdh = Sdh::new().unwrap();
-    let boxes = |p| sdh.finger_boxes(p);
+    let boxes = |p, o| sdh.finger_boxes_opened(p, o);
     learn(&set.demos, &refs, &boxes, params, &Silent).unwrap().0
 }
 
 #[test]
 fn shipped_demos_pass_the_geometric_checks() {
     let (set, meshes) = load();
-    assert_eq!(set.demos.len(), 36);
+    assert_eq!(set.demos.len(), 38);
     let sdh = Sdh::new().unwrap();
     for d in &set.demos {
         let c = check(d, &meshes[&d.object], &sdh).unwrap();
@@ -56,9 +56,10 @@ fn shipped_demos_pass_the_geometric_checks() {
     // The fingertip pinches were placed with the table (z = 0, where every demo object
     // rests): the open hand stays above it, where a real hand would have to be.
     let tips: Vec<_> = set.demos.iter().filter(|d| d.grip == Grip::Tips).collect();
-    assert_eq!(tips.len(), 4);
+    assert_eq!(tips.len(), 6);
     for d in tips {
-        let hand = std::iter::once(sdh.palm_box()).chain(sdh.finger_boxes(d.preshape));
+        let fingers = sdh.finger_boxes_opened(d.preshape, d.opening).unwrap();
+        let hand = std::iter::once(sdh.palm_box()).chain(fingers);
         let lowest = protograsp::geometry::Obb::lowest_above_plane(
             hand.map(|b| b.transformed(&d.wrist_pose)),
             protograsp::geometry::DVec3::Z,
@@ -93,7 +94,7 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     let a = one.install(|| run(&set, &meshes, &params));
     let b = two.install(|| run(&set, &meshes, &params));
     assert!(a == b, "thread count changed the dictionary");
-    assert_eq!(a.candidates.len(), 108);
+    assert_eq!(a.candidates.len(), 114);
     let per = |p, g| {
         a.candidates
             .iter()
@@ -102,19 +103,37 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     };
     assert_eq!(per(Preshape::Parallel, Grip::Pads), 81);
     assert_eq!(per(Preshape::Cylindric, Grip::Pads), 15);
-    assert_eq!(per(Preshape::Parallel, Grip::Tips), 12);
-    // The paper's 3 and 2 clusters of the wrapping grasps, and one of the pinches.
+    assert_eq!(per(Preshape::Parallel, Grip::Tips), 18);
+    // The paper's 3 and 2 clusters of the wrapping grasps, and one of the pinches at each
+    // demonstrated opening: the standard one, and the two 75-degree demos' own.
     let protos = |p, g| a.of(p).filter(|q| q.grip == g).count();
     assert_eq!(protos(Preshape::Parallel, Grip::Pads), 3);
     assert_eq!(protos(Preshape::Cylindric, Grip::Pads), 2);
-    assert_eq!(protos(Preshape::Parallel, Grip::Tips), 1);
-    assert_eq!(a.embeddings.len(), 3);
+    assert_eq!(protos(Preshape::Parallel, Grip::Tips), 2);
+    assert_eq!(a.embeddings.len(), 4);
+    let wide = 75f64.to_radians();
+    let e = &a.embeddings[3];
+    assert_eq!(
+        (e.grip, e.opening, e.candidates.len()),
+        (Grip::Tips, wide, 6)
+    );
+    assert!(e.group().ends_with("opened 75 deg"), "{}", e.group());
+    // Every prototype keeps its demo's opening, and its finger boxes are that opening's.
+    for p in &a.prototypes {
+        let demo = set
+            .demos
+            .iter()
+            .find(|d| d.id == p.provenance.demo)
+            .unwrap();
+        assert_eq!(p.opening, demo.opening, "prototype {}", p.id);
+    }
+    assert_eq!(a.prototypes.iter().filter(|p| p.opening == wide).count(), 1);
     // Each prototype is a member of its own cluster, and clusters partition the candidates.
     for e in &a.embeddings {
         let mut all: Vec<usize> = a
             .prototypes
             .iter()
-            .filter(|p| p.preshape == e.preshape && p.grip == e.grip)
+            .filter(|p| p.preshape == e.preshape && p.grip == e.grip && p.opening == e.opening)
             .flat_map(|p| p.provenance.members.clone())
             .collect();
         all.sort();
@@ -166,12 +185,13 @@ fn dictionary_round_trips_and_refuses_other_versions() {
     let json = d.to_json();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let protos = v["prototypes"].as_array().unwrap();
-    assert_eq!(protos.len(), 6);
+    assert_eq!(protos.len(), 7);
     assert!(protos
         .iter()
         .all(|p| p["preshape"] == "parallel" || p["preshape"] == "cylindric"));
-    assert_eq!(protos.iter().filter(|p| p["grip"] == "tips").count(), 1);
+    assert_eq!(protos.iter().filter(|p| p["grip"] == "tips").count(), 2);
     assert_eq!(protos[5]["grip"], "tips");
+    assert_eq!(protos[6]["grip"], "tips");
     assert!(
         Dictionary::from_json(&json).unwrap() == d,
         "JSON round trip changed the dictionary"
@@ -215,6 +235,23 @@ fn dictionary_round_trips_and_refuses_other_versions() {
         before == expect,
         "a dictionary without grips did not load as pads"
     );
+    // One written before openings were demonstrated (no "opening") loads at the standard
+    // opening; an opening the hand cannot reach is refused, naming the prototype.
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for key in ["prototypes", "embeddings"] {
+        for x in v[key].as_array_mut().unwrap() {
+            x.as_object_mut().unwrap().remove("opening").unwrap();
+        }
+    }
+    let standard = Dictionary::from_json(&v.to_string()).unwrap();
+    assert!(standard
+        .prototypes
+        .iter()
+        .all(|p| p.opening == protograsp::kinematics::sdh::DEFAULT_OPENING));
+    assert_eq!(standard.prototypes[..6], d.prototypes[..6]);
+    v["prototypes"][6]["opening"] = serde_json::json!(2.0);
+    let e = Dictionary::from_json(&v.to_string()).unwrap_err();
+    assert!(e.to_string().contains("prototype 6"), "{e}");
     other.version = 7;
     assert_eq!(
         Dictionary::from_postcard(&other.to_postcard().unwrap())

@@ -54,6 +54,7 @@ impl Dict {
                     "id": p.id,
                     "preshape": p.preshape,
                     "grip": p.grip,
+                    "opening": p.opening,
                     "points": p.points.len(),
                     "bounds": [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z],
                     "wrist_in_part": pose7(&p.grasp.wrist_in_part),

@@ -156,11 +156,7 @@ impl Learner {
             params.dissimilarity.perturbations = perturbations;
         }
         let h = sdh()?;
-        let boxes = |p| {
-            let mut b = h.finger_boxes(p);
-            b.push(h.palm_box());
-            b
-        };
+        let boxes = |p, o| h.hand_boxes_opened(p, o);
         let (dict, _) = learn(&set.demos, &refs, &boxes, &params, progress)?;
         Ok(dict.to_json())
     }
@@ -225,6 +221,7 @@ pub fn make_demo(
             wrist_pose: crate::robot::pose_from(wrist_pose)?,
             preshape: crate::robot::preshape(preshape)?,
             grip: Default::default(),
+            opening: protograsp::kinematics::sdh::DEFAULT_OPENING,
             note: note.to_string(),
         })
     })()

@@ -86,8 +86,8 @@ fn bad_input_is_an_error_naming_the_file() {
 fn dictionaries_round_trip_and_refuse_other_versions() {
     let d = Dict::parse_impl(DICT, "dictionary.json").unwrap();
     let s = d.summary_value();
-    assert_eq!(s["prototypes"].as_array().unwrap().len(), 6);
-    assert_eq!(s["candidates"].as_array().unwrap().len(), 108);
+    assert_eq!(s["prototypes"].as_array().unwrap().len(), 7);
+    assert_eq!(s["candidates"].as_array().unwrap().len(), 114);
     assert_eq!(s["embeddings"][0]["coords"].as_array().unwrap().len(), 81);
     // The pinches' embedding comes last, with its prototype.
     assert_eq!(s["embeddings"][2]["grip"], "tips");
@@ -98,6 +98,14 @@ fn dictionaries_round_trip_and_refuse_other_versions() {
     assert_eq!(s["embeddings"][0]["group"], "parallel preshape");
     assert_eq!(s["embeddings"][2]["coords"].as_array().unwrap().len(), 12);
     assert_eq!(s["prototypes"][5]["grip"], "tips");
+    // The wide pinches' own embedding and prototype (the 75-degree demos).
+    assert_eq!(
+        s["embeddings"][3]["group"],
+        "parallel preshape, fingertip pinches, opened 75 deg"
+    );
+    assert_eq!(s["embeddings"][3]["coords"].as_array().unwrap().len(), 6);
+    assert_eq!(s["prototypes"][6]["grip"], "tips");
+    assert_eq!(s["prototypes"][6]["opening"], 75f64.to_radians());
     assert_eq!(s["prototypes"][0]["grip"], "pads");
     assert_eq!(
         s["prototypes"][0]["finger_boxes"].as_array().unwrap().len(),

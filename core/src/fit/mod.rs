@@ -99,8 +99,12 @@ pub struct GraspPlan {
     pub joints: Vec<f64>,
     /// Mount `iiwa_link_ee` to `sdh_palm_link`.
     pub flange_to_palm: Pose,
-    /// SDH joint name to angle at the preshape (before closing).
+    /// SDH joint name to angle at the preshape (before closing), opened [`GraspPlan::opening`].
     pub hand_joints: BTreeMap<String, f64>,
+    /// How far the fingers open at the preshape, radians: the prototype's opening (the
+    /// preview may open wider, never narrower).
+    #[serde(default = "crate::grasp::default_opening")]
+    pub opening: f64,
     /// Pose of the prototype's part frame in the base frame.
     pub part_pose: Pose,
 }
@@ -130,6 +134,9 @@ pub struct PrototypeFit {
     /// the one above.
     #[serde(default)]
     pub candidates: Vec<Candidate>,
+    /// Preshape opening of the prototype, radians ([`crate::dictionary::Prototype::opening`]).
+    #[serde(default = "crate::grasp::default_opening")]
+    pub opening: f64,
 }
 
 /// One feasible pose of a prototype.
@@ -187,7 +194,7 @@ fn ranked_plans(prototypes: &[PrototypeFit], sdh: &Sdh) -> Vec<GraspPlan> {
     let mut out: Vec<GraspPlan> = prototypes
         .iter()
         .flat_map(|p| {
-            let hj = hand_joints(sdh, p.preshape);
+            let hj = hand_joints(sdh, p.preshape, p.opening);
             p.candidates.iter().map(move |c| GraspPlan {
                 prototype: p.prototype,
                 preshape: p.preshape,
@@ -196,6 +203,7 @@ fn ranked_plans(prototypes: &[PrototypeFit], sdh: &Sdh) -> Vec<GraspPlan> {
                 joints: c.joints.clone(),
                 flange_to_palm: FLANGE_TO_PALM,
                 hand_joints: hj.clone(),
+                opening: p.opening,
                 part_pose: c.part,
             })
         })
@@ -230,9 +238,9 @@ fn global_proposal(model: &Model, pts: &[DVec3], nrm: &[DVec3], rng: &mut Rng) -
     Some(Pose { r, t: sp - r * mp })
 }
 
-/// The hand joints of a preshape as a name -> angle map.
-pub fn hand_joints(sdh: &Sdh, p: Preshape) -> BTreeMap<String, f64> {
-    sdh.hand_joints(p)
+/// The hand joints of a preshape opened `opening` radians as a name -> angle map.
+pub fn hand_joints(sdh: &Sdh, p: Preshape, opening: f64) -> BTreeMap<String, f64> {
+    sdh.opened_joints(p, opening)
         .into_iter()
         .map(|(n, a)| (String::from(n), a))
         .collect()
@@ -363,6 +371,7 @@ pub fn fit(
             evaluations: 0,
             terms: None,
             candidates: Vec::new(),
+            opening: proto.opening,
         };
         let polished: Vec<(Pose, f64)> = ranked
             .iter()

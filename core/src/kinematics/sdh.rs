@@ -435,6 +435,29 @@ impl Sdh {
         self.boxes[preshape.index()].clone()
     }
 
+    /// The nine finger link boxes ([`FINGER_LINKS`] order) at the preshape opened `opening`
+    /// radians ([`Sdh::opened_joints`]), palm frame; at [`DEFAULT_OPENING`] the boxes of
+    /// [`Sdh::finger_boxes`]. Refuses an opening outside `[0, MAX_OPENING]`.
+    pub fn finger_boxes_opened(&self, preshape: Preshape, opening: f64) -> Result<Vec<Obb>> {
+        check_opening(opening)?;
+        if opening == DEFAULT_OPENING {
+            return Ok(self.finger_boxes(preshape));
+        }
+        Ok(self
+            .boxes_at(&self.opened_joints(preshape, opening))?
+            .into_iter()
+            .map(|(_, b)| b)
+            .collect())
+    }
+
+    /// The nine finger link boxes at the preshape opened `opening` radians, then the palm
+    /// box, palm frame: the whole open hand (the learning's `B` of Eq. 6).
+    pub fn hand_boxes_opened(&self, preshape: Preshape, opening: f64) -> Result<Vec<Obb>> {
+        let mut b = self.finger_boxes_opened(preshape, opening)?;
+        b.push(self.palm_box());
+        Ok(b)
+    }
+
     /// The palm box, palm frame.
     pub fn palm_box(&self) -> Obb {
         Obb::from_aabb(&PALM_MESH_BOX)

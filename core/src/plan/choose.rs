@@ -76,7 +76,8 @@ pub fn opened_dictionary(
     opening: f64,
 ) -> Result<crate::dictionary::Dictionary, Error> {
     let mut out = dict.clone();
-    for p in &mut out.prototypes {
+    // A prototype demonstrated at least this wide keeps its own boxes.
+    for p in out.prototypes.iter_mut().filter(|p| p.opening < opening) {
         let boxes = sdh.boxes_at(&sdh.opened_joints(p.preshape, opening))?;
         p.finger_boxes = boxes
             .into_iter()
@@ -154,7 +155,7 @@ pub fn retry_search(search: &Search) -> Search {
 
 /// What to execute after the choice: the picked preview's plan with its hand joints at
 /// the preview's opening (what the robot is told), and that opening; without a pick, the
-/// best-scoring plan at the standard opening. `plans` must not be empty.
+/// best-scoring plan at its own opening. `plans` must not be empty.
 pub fn executed_plan(
     sdh: &Sdh,
     previews: &[Preview],
@@ -165,7 +166,7 @@ pub fn executed_plan(
         let plan = plans
             .first()
             .ok_or_else(|| Error::new(ErrorKind::Empty, "no grasp planned"))?;
-        return Ok((plan.clone(), crate::kinematics::sdh::DEFAULT_OPENING));
+        return Ok((plan.clone(), plan.opening));
     };
     let mut plan = p.plan.clone();
     plan.hand_joints = sdh

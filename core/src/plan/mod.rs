@@ -642,7 +642,11 @@ pub fn plan_start(
     let check = path_check(scene)?;
     if opts.select == Selection::BestScore {
         let best = plans[0].clone();
-        match plan_motion(robot, &best, Some(&check), start, &motion_opts) {
+        let at_own = MotionOptions {
+            opening: best.opening,
+            ..motion_opts
+        };
+        match plan_motion(robot, &best, Some(&check), start, &at_own) {
             Ok(m) => {
                 out.verdict = Verdict::Grasp;
                 out.motion = Some(m);

@@ -324,13 +324,15 @@ impl<'a> Previewer<'a> {
         }
     }
 
-    /// Preview `plan` from joints `start` at every opening of [`OPENINGS`] and keep the best
-    /// ([`Preview::rank`]; ties keep the narrower opening). The narrowest opening that previews
-    /// firm ends the search.
+    /// Preview `plan` from joints `start` at its own opening ([`GraspPlan::opening`]), then
+    /// at every wider opening of [`OPENINGS`], and keep the best ([`Preview::rank`]; ties keep
+    /// the narrower opening). The narrowest opening that previews firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
         let at = |opening: f64| self.preview_at(plan, start, &MotionOptions { opening, ..*exec });
-        let mut best = at(OPENINGS[0]);
-        for &opening in &OPENINGS[1..] {
+        // Narrower than the demo's would put the fingers where the demo had none.
+        let own = plan.opening.max(OPENINGS[0]);
+        let mut best = at(own);
+        for &opening in OPENINGS.iter().filter(|&&o| o > own + 1e-9) {
             if best.outcome == GraspOutcome::Firm {
                 break;
             }
@@ -641,12 +643,12 @@ mod tests {
 
     /// The prepared snapshot of `m` at `truth` on the table, by a Kinect 0.9 m above the base.
     fn snapshot(m: &TriMesh, truth: Pose) -> (Camera, Scene) {
-        let cam = Camera::look_at(
-            DVec3::new(0.0, 0.0, 0.9),
-            DVec3::new(0.6, 0.0, 0.05),
-            DVec3::Z,
-        )
-        .unwrap();
+        snapshot_from(DVec3::new(0.0, 0.0, 0.9), m, truth)
+    }
+
+    /// The prepared snapshot of `m` at `truth` on the table, by a Kinect at `eye`.
+    fn snapshot_from(eye: DVec3, m: &TriMesh, truth: Pose) -> (Camera, Scene) {
+        let cam = Camera::look_at(eye, DVec3::new(0.6, 0.0, 0.05), DVec3::Z).unwrap();
         let img = render(
             &cam,
             &[Placed::new(m, truth)],
@@ -813,6 +815,68 @@ mod tests {
             .close_at_opening(&wrist, chosen.plan.preshape, chosen.opening)
             .unwrap();
         let (outcome, reason, _) = judge.assess(&closing, exec.force);
+        assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
+    }
+
+    /// A box lying flat that is wider than the standard fingers span both ways (17 x 13 x
+    /// 4.5 cm, about a coffee-filter box), seen by the paper's Kinect 1.5 m from the robot:
+    /// the planner's choice is the pinch of the prototype demonstrated at 75 degrees. Every
+    /// plan carries its prototype's opening, no preview opens one narrower, and the chosen
+    /// pinch holds on the true box.
+    #[test]
+    fn a_wide_pinch_is_previewed_at_its_own_opening_and_holds() {
+        use crate::dictionary::Dictionary;
+        use crate::progress::Silent;
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let dict = Dictionary::from_json(
+            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
+        )
+        .unwrap();
+        let wide = 75f64.to_radians();
+        let id = dict
+            .prototypes
+            .iter()
+            .position(|p| p.opening == wide)
+            .unwrap();
+        let half = DVec3::new(0.085, 0.065, 0.0225);
+        let m = TriMesh::cuboid(half);
+        let truth = Pose::new(DQuat::from_rotation_z(0.3), DVec3::new(0.6, 0.0, half.z));
+        let (_, scene) = snapshot_from(DVec3::new(1.15, -1.3, 1.08), &m, truth);
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = super::super::ready_joints(&robot.arm).unwrap();
+        let opts = super::super::PlanOptions::default();
+        let choice = super::super::plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        for c in &choice.candidates {
+            let own = dict.prototypes[c.preview.plan.prototype].opening;
+            assert_eq!(c.preview.plan.opening, own);
+            let proximal = c.preview.plan.hand_joints["sdh_finger_12_joint"];
+            assert!((proximal + own).abs() < 1e-12, "{proximal} at {own}");
+            assert!(c.preview.opening >= own, "{} < {own}", c.preview.opening);
+        }
+        let (grasp, motion) = choice.executable().unwrap();
+        assert_eq!(
+            choice.verdict,
+            super::super::Verdict::Grasp,
+            "{:?}",
+            choice.reasons
+        );
+        assert_eq!(grasp.prototype, id);
+        assert!(motion.opening >= wide);
+        // The judge on the true box (150 g, friction 0.5) at the chosen opening.
+        let judge = StaticsJudge::new(
+            ObjectModel::new(&m, &truth, 0.15, 0.5).unwrap(),
+            JudgeParams::default(),
+        )
+        .unwrap();
+        let wrist = robot
+            .arm
+            .forward(&motion.grasp)
+            .unwrap()
+            .mul_pose(&FLANGE_TO_PALM);
+        let closing = judge
+            .close_at_opening(&wrist, grasp.preshape, motion.opening)
+            .unwrap();
+        let (outcome, reason, _) = judge.assess(&closing, opts.motion.force);
         assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
     }
 }
