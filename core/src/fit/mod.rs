@@ -373,11 +373,19 @@ pub fn fit(
             candidates: Vec::new(),
             opening: proto.opening,
         };
-        let polished: Vec<(Pose, f64)> = ranked
-            .iter()
-            .take(params.polish_top.max(1))
-            .map(|c| polish(&f_fine, &check, c.pose, pivot, &p, params.polish_steps))
-            .collect();
+        // Each polish draws from its own stream (anneal::polish), so polishing them in
+        // parallel gives the same poses in the same order.
+        let top = &ranked[..ranked.len().min(params.polish_top.max(1))];
+        let polish_one = |c: &&anneal::ChainResult| {
+            polish(&f_fine, &check, c.pose, pivot, &p, params.polish_steps)
+        };
+        #[cfg(feature = "std")]
+        let polished: Vec<(Pose, f64)> = {
+            use rayon::prelude::*;
+            top.par_iter().map(polish_one).collect()
+        };
+        #[cfg(not(feature = "std"))]
+        let polished: Vec<(Pose, f64)> = top.iter().map(polish_one).collect();
         // Every feasible polished pose is a candidate (best first, near-duplicates dropped);
         // the best is the prototype's result.
         let mut cands: Vec<Candidate> = Vec::new();
