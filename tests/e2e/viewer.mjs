@@ -189,9 +189,9 @@ try {
   await page.screenshot({ path: shot });
   console.log(`screenshot: ${shot}`);
   if (process.env.E2E_LEARN === '1') {
-    await page.click('#demo-list li a'); // the demo added above: learn the shipped 36 only
+    await page.click('#demo-list li a'); // the demo added above: learn the shipped 38 only
     await page.click('#teach-shipped');
-    await page.waitForFunction(() => document.querySelectorAll('#demo-list li').length === 36);
+    await page.waitForFunction(() => document.querySelectorAll('#demo-list li').length === 38);
     const tl = Date.now();
     await page.click('#teach-learn');
     await waitState(['done', 'error'], 600000);
@@ -224,6 +224,17 @@ try {
     const shippedDemo = JSON.parse(readFileSync(join(ROOT, 'data/demos.json'), 'utf8')).demos.find((d) => d.id === 'sugar-flat-parallel-1');
     const dz = Math.abs(wrist[2] - shippedDemo.wrist_pose.position[2]);
     check(dz < 1.5e-3, 'and lands where `protograsp teach` put it', `wrist z ${wrist[2].toFixed(4)} vs ${shippedDemo.wrist_pose.position[2].toFixed(4)}`);
+    // A shipped wide pinch opens at its 75 degrees, is drawn and snapped at it, and lands where
+    // `protograsp teach` put it (at 30 degrees the hand would sit lower and fail the check).
+    await page.evaluate(() => [...document.querySelectorAll('#demo-list li')].find((li) => li.textContent.startsWith('sugar-flat-parallel-3 ')).click());
+    await page.waitForFunction(() => document.getElementById('teach-opening').value === '75', null, { timeout: 30000 });
+    await page.click('#teach-snap');
+    await page.waitForFunction(() => /placed: .*grasp (OK|fails)/.test(document.getElementById('teach-result').textContent), null, { timeout: 60000 });
+    const wideSnap = await page.locator('#teach-result').textContent();
+    const wideDemo = JSON.parse(readFileSync(join(ROOT, 'data/demos.json'), 'utf8')).demos.find((d) => d.id === 'sugar-flat-parallel-3');
+    const wideWrist = await page.evaluate(() => Array.from(window.protograsp.teach.wrist));
+    const wdz = Math.abs(wideWrist[2] - wideDemo.wrist_pose.position[2]);
+    check(/grasp OK/.test(wideSnap) && wdz < 1.5e-3, 'a shipped 75-degree pinch snaps and checks OK at its opening', `${wideSnap.slice(0, 60)}; wrist z ${wideWrist[2].toFixed(4)} vs ${wideDemo.wrist_pose.position[2].toFixed(4)}`);
   }
 
   // ---- The real Kinect cloud (PCL test data, rgb) loads and draws.

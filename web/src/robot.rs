@@ -67,9 +67,24 @@ pub(crate) fn arm_info_impl() -> Result<Value, Error> {
     }))
 }
 
-pub(crate) fn hand_link_poses_impl(preshape: &str, s: f64) -> Result<Value, Error> {
+/// The closing joints of `preshape` at `s` from `opening` (default: the standard opening).
+fn closing(
+    h: &Sdh,
+    preshape: &str,
+    s: f64,
+    opening: Option<f64>,
+) -> Result<Vec<(&'static str, f64)>, Error> {
+    let o = opening.unwrap_or(protograsp::kinematics::sdh::DEFAULT_OPENING);
+    h.closing_joints_from(self::preshape(preshape)?, o, s)
+}
+
+pub(crate) fn hand_link_poses_impl(
+    preshape: &str,
+    s: f64,
+    opening: Option<f64>,
+) -> Result<Value, Error> {
     let h = sdh()?;
-    let j = h.closing_joints(self::preshape(preshape)?, s)?;
+    let j = closing(h, preshape, s, opening)?;
     let poses = h.link_poses(&j)?;
     let joints: serde_json::Map<String, Value> =
         j.iter().map(|(n, v)| (n.to_string(), json!(v))).collect();
@@ -79,9 +94,13 @@ pub(crate) fn hand_link_poses_impl(preshape: &str, s: f64) -> Result<Value, Erro
     }))
 }
 
-pub(crate) fn hand_boxes_impl(preshape: &str, s: f64) -> Result<Vec<f64>, Error> {
+pub(crate) fn hand_boxes_impl(
+    preshape: &str,
+    s: f64,
+    opening: Option<f64>,
+) -> Result<Vec<f64>, Error> {
     let h = sdh()?;
-    let j = h.closing_joints(self::preshape(preshape)?, s)?;
+    let j = closing(h, preshape, s, opening)?;
     let mut boxes = vec![h.palm_box()];
     boxes.extend(h.boxes_at(&j)?.into_iter().map(|(_, b)| b));
     Ok(boxes10(&boxes))
@@ -156,20 +175,21 @@ pub fn arm_ik(wrist: &[f64], preferred: Option<Vec<f64>>, seed: u64) -> Result<V
 }
 
 /// Hand link poses in the palm frame along the closing motion of `preshape` (`s` = 0: the
-/// preshape, 1: closed): `{"links": [{link, pose: [7]}], "joints": {name: angle}}` (JSON).
+/// preshape, 1: closed) from the fingers opened `opening` radians (default: the standard 30
+/// degrees): `{"links": [{link, pose: [7]}], "joints": {name: angle}}` (JSON).
 #[wasm_bindgen(js_name = handLinkPoses)]
-pub fn hand_link_poses(preshape: &str, s: f64) -> Result<String, JsError> {
-    hand_link_poses_impl(preshape, s)
+pub fn hand_link_poses(preshape: &str, s: f64, opening: Option<f64>) -> Result<String, JsError> {
+    hand_link_poses_impl(preshape, s, opening)
         .map(|v| v.to_string())
         .map_err(err)
 }
 
 /// The palm box then the nine finger boxes (knuckle, proximal, distal of finger 1, finger 2,
-/// thumb) in the palm frame at closing `s`: 10 numbers per box
-/// `[cx, cy, cz, qw, qx, qy, qz, hx, hy, hz]`.
+/// thumb) in the palm frame at closing `s` from `opening` (as [`hand_link_poses`]): 10 numbers
+/// per box `[cx, cy, cz, qw, qx, qy, qz, hx, hy, hz]`.
 #[wasm_bindgen(js_name = handBoxes)]
-pub fn hand_boxes(preshape: &str, s: f64) -> Result<Vec<f64>, JsError> {
-    hand_boxes_impl(preshape, s).map_err(err)
+pub fn hand_boxes(preshape: &str, s: f64, opening: Option<f64>) -> Result<Vec<f64>, JsError> {
+    hand_boxes_impl(preshape, s, opening).map_err(err)
 }
 
 /// The URDF visuals of both robots: `{"arm": {link: [shape]}, "hand": {link: [shape]}}` where

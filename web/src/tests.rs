@@ -158,12 +158,25 @@ fn robot_kinematics_for_drawing() {
     assert!((back.t - flange.t).length() < 1e-3 && back.angle_to(&flange) < 1e-2);
     assert!(arm_ik_impl(&[5.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], None, 0).is_err());
     assert!(arm_ik_impl(&[0.0; 3], None, 0).is_err());
-    let h = hand_link_poses_impl("cylindric", 0.0).unwrap();
+    let h = hand_link_poses_impl("cylindric", 0.0, None).unwrap();
     assert!(h["links"].as_array().unwrap().len() >= 10);
     assert_eq!(h["joints"].as_object().unwrap().len(), 8);
-    assert_eq!(hand_boxes_impl("parallel", 0.5).unwrap().len(), 100);
-    assert!(hand_boxes_impl("parallel", 1.5).is_err());
-    assert!(hand_boxes_impl("pinch", 0.0).is_err());
+    // Opened 75 degrees, the proximal joints stand at -75 degrees at the preshape.
+    let wide = 75f64.to_radians();
+    let w = hand_link_poses_impl("parallel", 0.0, Some(wide)).unwrap();
+    assert!((w["joints"]["sdh_finger_12_joint"].as_f64().unwrap() + wide).abs() < 1e-12);
+    assert_eq!(hand_boxes_impl("parallel", 0.5, None).unwrap().len(), 100);
+    // The wide preshape's boxes are the core's (finger 1's distal box first after the palm's
+    // and finger 1's knuckle and proximal boxes).
+    let boxes = hand_boxes_impl("parallel", 0.0, Some(wide)).unwrap();
+    let core = protograsp::kinematics::Sdh::new()
+        .unwrap()
+        .finger_boxes_opened(protograsp::grasp::Preshape::Parallel, wide)
+        .unwrap();
+    assert!((boxes[30] - core[2].pose.t.x).abs() < 1e-12);
+    assert!(hand_boxes_impl("parallel", 1.5, None).is_err());
+    assert!(hand_boxes_impl("parallel", 0.0, Some(2.0)).is_err());
+    assert!(hand_boxes_impl("pinch", 0.0, None).is_err());
     let v = robot_visuals_impl().unwrap();
     assert_eq!(v["arm"]["iiwa_link_3"][0]["shape"]["mesh"], "link_3.stl");
     assert_eq!(v["hand"]["sdh_palm_link"][0]["shape"]["mesh"], "palm.stl");

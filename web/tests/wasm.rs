@@ -81,8 +81,8 @@ fn kinematics_for_drawing() {
     let n = info["links"].as_array().unwrap().len();
     assert_eq!(robot::arm_link_poses(&[0.0; 7]).unwrap().len(), 7 * n);
     assert!(robot::arm_link_poses(&[0.0; 6]).is_err());
-    assert_eq!(robot::hand_boxes("parallel", 0.0).unwrap().len(), 100);
-    assert!(robot::hand_link_poses("cylindric", 1.0).is_ok());
+    assert_eq!(robot::hand_boxes("parallel", 0.0, None).unwrap().len(), 100);
+    assert!(robot::hand_link_poses("cylindric", 1.0, Some(1.0)).is_ok());
 }
 
 #[wasm_bindgen_test]

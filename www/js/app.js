@@ -26,6 +26,8 @@ import { Robot } from './robot.js';
 import { Player } from './player.js';
 
 const MAX_BYTES = 200e6;
+// The demonstrations' standard preshape opening, 30 degrees in radians (the core's DEFAULT_OPENING).
+const STANDARD_OPENING = Math.PI / 6;
 /// Snapshots shipped in www/assets (see assets/README.md), with their camera pose when known.
 /// A rendered snapshot also names its true object (assets/README.md), which the simulation uses.
 const SAMPLES = [
@@ -459,7 +461,7 @@ function selectFit(p) {
     viewer.set('review/fit/boxes', 'lines', { positions: boxLines(boxes), color: [0.1, 0.3, 0.8] }, { model: M.poseMatrix(part), group: 'review/fit' });
   }
   viewer.set('review/fit/wrist', 'lines', axes(0.06), { model: M.poseMatrix(wrist), group: 'review/fit' });
-  robot.drawHand('review/robot/hand', wrist, p.preshape, 0);
+  robot.drawHand('review/robot/hand', wrist, p.preshape, 0, 1, p.opening);
   if (p.joints) robot.drawArm('review/robot/arm', p.joints);
   reapplyToggles();
 }
@@ -492,12 +494,18 @@ const simPlayer = new Player({
 app.motionPlayer = motionPlayer;
 app.simPlayer = simPlayer;
 
+/// The finger opening the robot is told for the shown plan: the motion's (the preview may
+/// open wider than the prototype), else the plan's own.
+function executedOpening(ex) {
+  return ex.motion?.opening ?? ex.grasp?.opening;
+}
+
 function drawRobotAt(q, closing) {
   const ex = plan.shown;
   if (!ex) return;
   const poses = robot.drawArm('review/robot/arm', q);
   const wrist = M.composePose(poses[poses.length - 1], robot.info.flange_to_palm);
-  robot.drawHand('review/robot/hand', wrist, ex.grasp.preshape, closing);
+  robot.drawHand('review/robot/hand', wrist, ex.grasp.preshape, closing, 1, executedOpening(ex));
   reapplyToggles();
 }
 
@@ -664,7 +672,7 @@ function drawSimAt(st) {
   else viewer.set('review/sim/object', 'points', { positions: sh.positions, color: [0.2, 0.62, 0.35] }, { model, size: 3, group: 'review/sim' });
   // The engine's palm alone: the arm is not part of the grading.
   viewer.clear('review/robot/arm');
-  robot.drawHand('review/robot/hand', palm, ex.grasp.preshape, st.closing);
+  robot.drawHand('review/robot/hand', palm, ex.grasp.preshape, st.closing, 1, executedOpening(ex));
   reapplyToggles();
 }
 
@@ -765,7 +773,7 @@ const dictView = {
     viewer.set('dict/boxes', 'lines', { positions: lines, color: [0.1, 0.3, 0.8] });
     viewer.set('dict/part-frame', 'lines', axes(0.04));
     viewer.set('dict/grasp-frame', 'lines', axes(0.06), { model: M.poseMatrix(p.wrist_in_part) });
-    robot.drawHand('dict/hand', p.wrist_in_part, p.preshape, 0, 0.35);
+    robot.drawHand('dict/hand', p.wrist_in_part, p.preshape, 0, 0.35, p.opening);
     viewer.setVisible('dict/', view === 'dictionary');
     if (frame && view === 'dictionary') viewer.frame(bounds);
     if (view !== 'dictionary' && !cams.dictionary) {
@@ -866,6 +874,7 @@ const teach = {
     if (!this.wrist && o.demo) {
       this.wrist = M.poseFromJson(o.demo.wrist_pose);
       $('teach-preshape').value = o.demo.preshape;
+      $('teach-opening').value = String(Math.round(((o.demo.opening ?? STANDARD_OPENING) * 180) / Math.PI));
     } else if (!this.wrist) {
       // Side grasp at mid height, approaching along +x, closing vertically.
       const c = [(wb[0] + wb[3]) / 2, (wb[1] + wb[4]) / 2, (wb[2] + wb[5]) / 2];
@@ -941,8 +950,17 @@ const teach = {
       wrist_pose: M.poseToJson(this.wrist),
       preshape: $('teach-preshape').value,
       grip: $('teach-grip').value,
+      ...(this.opening() !== STANDARD_OPENING ? { opening: this.opening() } : {}),
       note: 'placed in the browser viewer',
     };
+  },
+
+  /// The preshape opening chosen in the Teach view, radians.
+  opening() {
+    const deg = Number($('teach-opening').value);
+    // Degrees to radians as the core and the rules script convert them, so the same opening
+    // groups with theirs when learning.
+    return deg === 30 ? STANDARD_OPENING : deg * (Math.PI / 180);
   },
 
   /// Redraw the hand, the ROIs and (debounced, in the worker) the candidates they cut.
@@ -950,7 +968,7 @@ const teach = {
     if (!this.current || !this.wrist) return;
     $('teach-result').textContent = '';
     const pre = $('teach-preshape').value, s = Number($('teach-close').value);
-    robot.drawHand('teach/hand', this.wrist, pre, s, 0.5);
+    robot.drawHand('teach/hand', this.wrist, pre, s, 0.5, this.opening());
     const model = M.poseMatrix(this.wrist);
     const rois = JSON.parse(wasm.rois(pre));
     const colors = { small: [0.84, 0.15, 0.16], medium: [1.0, 0.5, 0.05], large: [0.12, 0.47, 0.71] };
@@ -1007,6 +1025,7 @@ const teach = {
         target: centre, approach: M.quatRotate(q, [0, 0, 1]), closing_axis: M.quatRotate(q, [1, 0, 0]), note: '',
         // A pinch is snapped with the table (the objects rest on z = 0), as the CLI's rules do.
         ...($('teach-grip').value === 'tips' ? { table_z: 0 } : {}),
+        ...(this.opening() !== STANDARD_OPENING ? { opening: this.opening() } : {}),
       },
     });
     this.wrist = M.poseFromJson(r.demo.wrist_pose);
@@ -1036,6 +1055,7 @@ const teach = {
         this.wrist = M.poseFromJson(d.wrist_pose);
         $('teach-preshape').value = d.preshape;
         $('teach-grip').value = d.grip || 'pads';
+        $('teach-opening').value = String(Math.round(((d.opening ?? STANDARD_OPENING) * 180) / Math.PI));
         // The demo's object pose, also when its mesh was not loaded yet (select would give it
         // the pose of the first shipped demo on that mesh: an upright box for a flat one).
         await this.select(d.object);
@@ -1087,6 +1107,7 @@ function grid(b) {
 $('teach-object').onchange = (e) => task('loading', 'loading object', async () => { teach.wrist = null; await teach.select(e.target.value); });
 $('teach-file').onchange = (e) => e.target.files[0] && teach.openFile(e.target.files[0]);
 $('teach-preshape').onchange = () => teach.update();
+$('teach-opening').onchange = () => teach.update();
 $('teach-close').oninput = () => teach.update();
 $('teach-arm').onchange = () => teach.update();
 $('teach-check').onclick = () => task('loading', 'checking the grasp', () => teach.check());

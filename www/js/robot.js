@@ -80,21 +80,22 @@ export class Robot {
     return poses;
   }
 
-  /// The hand with its palm frame at wristPose (7 numbers, base frame), at closing s of a preshape.
-  drawHand(prefix, wristPose, preshape, s = 0, alpha = 1) {
+  /// The hand with its palm frame at wristPose (7 numbers, base frame), at closing s of a
+  /// preshape opened `opening` radians (undefined: the standard 30 degrees).
+  drawHand(prefix, wristPose, preshape, s = 0, alpha = 1, opening = undefined) {
     this.v.clear(prefix);
-    const h = JSON.parse(wasm.handLinkPoses(preshape, s));
+    const h = JSON.parse(wasm.handLinkPoses(preshape, s, opening));
     let drawn = 0;
     for (const { link, pose } of h.links) drawn += this._drawLink(prefix, 'hand', link, composePose(wristPose, pose), HAND_COLOR, alpha);
     if (!drawn) {
-      const boxes = wasm.handBoxes(preshape, s);
+      const boxes = wasm.handBoxes(preshape, s, opening);
       this.v.set(`${prefix}/boxes`, 'mesh', { ...boxMesh(boxes), color: HAND_COLOR }, { model: poseMatrix(wristPose), alpha, group: prefix });
     }
     return h;
   }
 
   /// Palm and finger boxes (10 numbers each) in the palm frame.
-  boxes(preshape, s = 0) {
-    return wasm.handBoxes(preshape, s);
+  boxes(preshape, s = 0, opening = undefined) {
+    return wasm.handBoxes(preshape, s, opening);
   }
 }
