@@ -553,8 +553,13 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 }
                 println!("prototypes: {}", dict.prototypes.len());
                 for p in &dict.prototypes {
+                    let opened = if protograsp::grasp::is_default_opening(&p.opening) {
+                        String::new()
+                    } else {
+                        format!(" opened {:.0} deg", p.opening.to_degrees())
+                    };
                     println!(
-                        "  #{} {:9} cluster {} of {:2} members, from demo {} ({} ROI), {} points; member demos: {}",
+                        "  #{} {:9}{opened} cluster {} of {:2} members, from demo {} ({} ROI), {} points; member demos: {}",
                         p.id,
                         p.preshape.name(),
                         p.provenance.cluster,

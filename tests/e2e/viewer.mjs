@@ -116,7 +116,7 @@ try {
     const msg = await page.evaluate(() => document.getElementById('message-text').textContent);
     check(s === 'done', 'fit reaches state done', s === 'done' ? '' : msg);
     const r = await page.evaluate(() => window.protograsp.lastResult);
-    check(r && Array.isArray(r.prototypes) && r.prototypes.length === 6, 'result lists the 6 prototypes', r ? `${r.prototypes?.length}` : 'no result');
+    check(r && Array.isArray(r.prototypes) && r.prototypes.length === 7, 'result lists the 7 prototypes', r ? `${r.prototypes?.length}` : 'no result');
     const b = r?.best;
     check(!!b, 'a best grasp', b ? '' : r?.reason);
     if (b) {
@@ -163,8 +163,8 @@ try {
   await page.click('nav button[data-tab=dictionary]');
   const nProto = await page.locator('#proto-list li').count();
   const nDots = await page.locator('#plot circle').count();
-  check(nProto === 6, 'dictionary lists 6 prototypes', String(nProto));
-  check(nDots === 108, 'embedding plot has the 108 candidates', String(nDots));
+  check(nProto === 7, 'dictionary lists 7 prototypes', String(nProto));
+  check(nDots === 114, 'embedding plot has the 114 candidates', String(nDots));
   await page.locator('#plot circle:not([stroke="#000"])').last().dispatchEvent('click');
   const info = await page.locator('#candidate-info').textContent();
   check(/candidate/.test(info) && /demo/.test(info), 'clicking a candidate shows it', info.slice(0, 60));

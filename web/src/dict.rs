@@ -66,7 +66,7 @@ impl Dict {
         let emb: Vec<Value> = d
             .embeddings
             .iter()
-            .map(|e| json!({"preshape": e.preshape, "grip": e.grip, "group": e.group(), "candidates": e.candidates, "coords": e.coords, "labels": e.labels, "k": e.k, "eigenvalues": e.eigenvalues}))
+            .map(|e| json!({"preshape": e.preshape, "grip": e.grip, "opening": e.opening, "group": e.group(), "candidates": e.candidates, "coords": e.coords, "labels": e.labels, "k": e.k, "eigenvalues": e.eigenvalues}))
             .collect();
         json!({
             "format": d.format,

@@ -67,7 +67,7 @@ fn bad_files_throw_errors_with_the_core_message() {
 #[wasm_bindgen_test]
 fn dictionary_json_and_postcard() {
     let d = Dict::parse(DICT, "dictionary.json").unwrap();
-    assert_eq!(d.length(), 6);
+    assert_eq!(d.length(), 7);
     let pc = d.to_postcard().unwrap();
     let back = Dict::parse(&pc, "d.postcard").unwrap();
     assert_eq!(back.summary(), d.summary());
@@ -127,7 +127,7 @@ fn fit_in_the_browser() {
     let cb = js_sys::Function::new_with_args("stage, done, total", "return false;");
     let json = fit::fit(MUG, "mug.pcd", DICT, Some(MUG_CAMERA.to_vec()), 0, Some(cb)).unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["prototypes"].as_array().unwrap().len(), 6);
+    assert_eq!(v["prototypes"].as_array().unwrap().len(), 7);
     let best = &v["best"];
     assert!(best.is_object(), "{}", v["reason"]);
     assert_eq!(best["joints"].as_array().unwrap().len(), 7);

@@ -750,9 +750,10 @@ const dictView = {
     s.prototypes.forEach((p, i) => {
       byCand.set(p.provenance.candidate, p.id);
       const li = document.createElement('li');
-      const e = s.embeddings.find((x) => x.preshape === p.preshape && x.grip === p.grip);
+      const e = s.embeddings.find((x) => x.preshape === p.preshape && x.grip === p.grip && x.opening === p.opening);
+      const wide = p.opening !== undefined && p.opening !== STANDARD_OPENING ? `, opened ${Math.round((p.opening * 180) / Math.PI)}°` : '';
       const color = PALETTE[p.provenance.cluster % PALETTE.length];
-      li.innerHTML = `<span class="swatch" style="background:${color}"></span>#${p.id} <b>${p.preshape}</b>${p.grip === 'tips' ? ' (fingertips)' : ''} cluster ${p.provenance.cluster} (${p.provenance.members.length}${e ? ` of ${e.candidates.length}` : ''}): ${esc(p.provenance.demo)}, ${p.provenance.roi} ROI, ${p.points} points`;
+      li.innerHTML = `<span class="swatch" style="background:${color}"></span>#${p.id} <b>${p.preshape}</b>${p.grip === 'tips' ? ` (fingertips${wide})` : wide ? ` (${wide.slice(2)})` : ''} cluster ${p.provenance.cluster} (${p.provenance.members.length}${e ? ` of ${e.candidates.length}` : ''}): ${esc(p.provenance.demo)}, ${p.provenance.roi} ROI, ${p.points} points`;
       li.dataset.index = i;
       li.onclick = () => this.select(i);
       list.appendChild(li);

@@ -101,8 +101,8 @@ pub struct GraspPlan {
     pub flange_to_palm: Pose,
     /// SDH joint name to angle at the preshape (before closing), opened [`GraspPlan::opening`].
     pub hand_joints: BTreeMap<String, f64>,
-    /// How far the fingers open at the preshape, radians: the prototype's opening (the
-    /// preview may open wider, never narrower).
+    /// How far the fingers open at the preshape, radians: the prototype's opening in the
+    /// fit's plans; in the executed plan the preview's, which may be wider, never narrower.
     #[serde(default = "crate::grasp::default_opening")]
     pub opening: f64,
     /// Pose of the prototype's part frame in the base frame.

@@ -153,8 +153,8 @@ pub fn retry_search(search: &Search) -> Search {
     }
 }
 
-/// What to execute after the choice: the picked preview's plan with its hand joints at
-/// the preview's opening (what the robot is told), and that opening; without a pick, the
+/// What to execute after the choice: the picked preview's plan with its hand joints and its
+/// opening at the preview's (what the robot is told), and that opening; without a pick, the
 /// best-scoring plan at its own opening. `plans` must not be empty.
 pub fn executed_plan(
     sdh: &Sdh,
@@ -174,6 +174,7 @@ pub fn executed_plan(
         .into_iter()
         .map(|(n, q)| (n.to_string(), q))
         .collect();
+    plan.opening = p.opening;
     Ok((plan, p.opening))
 }
 

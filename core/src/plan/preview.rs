@@ -862,6 +862,10 @@ mod tests {
         );
         assert_eq!(grasp.prototype, id);
         assert!(motion.opening >= wide);
+        // The executed plan says the opening the robot is told, its joints that opening's.
+        assert_eq!(grasp.opening, motion.opening);
+        let proximal = grasp.hand_joints["sdh_finger_12_joint"];
+        assert!((proximal + motion.opening).abs() < 1e-12);
         // The judge on the true box (150 g, friction 0.5) at the chosen opening.
         let judge = StaticsJudge::new(
             ObjectModel::new(&m, &truth, 0.15, 0.5).unwrap(),
