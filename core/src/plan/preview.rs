@@ -24,8 +24,9 @@
 //! 4. **Closing and statics**: the fingers close on the perceived object and the same
 //!    friction-cone statics the simulator uses ([`crate::physics::judge`]) classify the
 //!    grasp as firm, loose or failure under the priors.
-//! 5. **Opening**: steps 2-4 run with the fingers opened 30 degrees (the demonstrations'
-//!    preshape), then 45, 60 and 75 ([`OPENINGS`]) until one previews firm; the best of them
+//! 5. **Opening**: steps 2-4 run with the fingers opened as the prototype's demos were (30
+//!    degrees, the standard; 75 for the wide pinch, [`GraspPlan::opening`]), then at each wider
+//!    one of 45, 60 and 75 ([`OPENINGS`]) until one previews firm; the best of them
 //!    ([`Preview::rank`]) is the candidate's preview, and the execution sends its opening with
 //!    the preshape (protocol 2, `SetPreshapeOpening`). A wider opening lets the fingers pass
 //!    around an object larger than the training objects, the paper's kettle case (Sec. IV-B),
