@@ -190,11 +190,9 @@ pub fn learn(
             .filter(|c| c.preshape == preshape && c.grip == grip)
             .map(|c| c.opening)
             .collect();
-        openings.sort_by(|a, b| {
-            let key = |o: &f64| (!crate::grasp::is_default_opening(o), *o);
-            let (ka, kb) = (key(a), key(b));
-            ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-        });
+        // The standard opening first, then the others from narrow to wide.
+        let wider = |o: &f64| !crate::grasp::is_default_opening(o);
+        openings.sort_by(|a, b| wider(a).cmp(&wider(b)).then(a.total_cmp(b)));
         openings.dedup();
         groups.extend(openings.into_iter().map(|o| (grip, preshape, o)));
     }

@@ -11,7 +11,6 @@ use crate::kinematics::Sdh;
 use crate::snapshot::Scene;
 use crate::wire::{GraspOutcome, DOF};
 use crate::{Error, ErrorKind};
-use alloc::string::ToString;
 use alloc::vec::Vec;
 use serde::{Deserialize, Serialize};
 
@@ -78,10 +77,10 @@ pub fn opened_dictionary(
     let mut out = dict.clone();
     // A prototype demonstrated at least this wide keeps its own boxes.
     for p in out.prototypes.iter_mut().filter(|p| p.opening < opening) {
-        let boxes = sdh.boxes_at(&sdh.opened_joints(p.preshape, opening))?;
-        p.finger_boxes = boxes
+        p.finger_boxes = sdh
+            .finger_boxes_opened(p.preshape, opening)?
             .into_iter()
-            .map(|(_, b)| b.transformed(&p.grasp.wrist_in_part))
+            .map(|b| b.transformed(&p.grasp.wrist_in_part))
             .collect();
     }
     Ok(out)
@@ -169,11 +168,7 @@ pub fn executed_plan(
         return Ok((plan.clone(), plan.opening));
     };
     let mut plan = p.plan.clone();
-    plan.hand_joints = sdh
-        .opened_joints(plan.preshape, p.opening)
-        .into_iter()
-        .map(|(n, q)| (n.to_string(), q))
-        .collect();
+    plan.hand_joints = crate::fit::hand_joints(sdh, plan.preshape, p.opening);
     plan.opening = p.opening;
     Ok((plan, p.opening))
 }

@@ -331,7 +331,7 @@ impl<'a> Previewer<'a> {
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
         let at = |opening: f64| self.preview_at(plan, start, &MotionOptions { opening, ..*exec });
         // Narrower than the demo's would put the fingers where the demo had none.
-        let own = plan.opening.max(OPENINGS[0]);
+        let own = plan.opening;
         let mut best = at(own);
         for &opening in OPENINGS.iter().filter(|&&o| o > own + 1e-9) {
             if best.outcome == GraspOutcome::Firm {
@@ -642,6 +642,38 @@ mod tests {
     use crate::snapshot::{prepare, PrepareParams};
     use crate::TriMesh;
 
+    fn repo_root() -> std::path::PathBuf {
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The shipped default dictionary (`www/assets/dictionary.json`).
+    fn shipped_dictionary() -> crate::dictionary::Dictionary {
+        let path = repo_root().join("www/assets/dictionary.json");
+        crate::dictionary::Dictionary::from_json(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    /// The quasi-static judge of the *true* mesh `m` at `truth` (mass `mass`, friction 0.5) on
+    /// `plan`'s hand closed at `wrist` from `opening` under the default grip force.
+    fn on_truth(
+        m: &TriMesh,
+        truth: &Pose,
+        mass: f64,
+        wrist: &Pose,
+        plan: &GraspPlan,
+        opening: f64,
+    ) -> (GraspOutcome, String) {
+        let judge = StaticsJudge::new(
+            ObjectModel::new(m, truth, mass, 0.5).unwrap(),
+            JudgeParams::default(),
+        )
+        .unwrap();
+        let closing = judge
+            .close_at_opening(wrist, plan.preshape, opening)
+            .unwrap();
+        let (outcome, reason, _) = judge.assess(&closing, MotionOptions::default().force);
+        (outcome, reason)
+    }
+
     /// The prepared snapshot of `m` at `truth` on the table, by a Kinect 0.9 m above the base.
     fn snapshot(m: &TriMesh, truth: Pose) -> (Camera, Scene) {
         snapshot_from(DVec3::new(0.0, 0.0, 0.9), m, truth)
@@ -762,14 +794,10 @@ mod tests {
     /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
     #[test]
     fn the_chosen_grasp_holds_on_the_true_object() {
-        use crate::dictionary::Dictionary;
         use crate::fit::{fit, FitParams, SnapshotView};
         use crate::progress::Silent;
-        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let dict = Dictionary::from_json(
-            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
-        )
-        .unwrap();
+        let root = repo_root();
+        let dict = shipped_dictionary();
         let m =
             crate::io::read_mesh_file(&root.join("data/meshes/ycb/tomato_soup_can.obj")).unwrap();
         let lo = m.vertices.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
@@ -798,12 +826,6 @@ mod tests {
         let chosen = &previews[i];
         assert_eq!(chosen.outcome, GraspOutcome::Firm, "{}", chosen.reason);
         let motion = chosen.motion.as_ref().unwrap();
-        // The judge on the true can (349 g, friction 0.5).
-        let judge = StaticsJudge::new(
-            ObjectModel::new(&m, &truth, 0.349, 0.5).unwrap(),
-            JudgeParams::default(),
-        )
-        .unwrap();
         let wrist = arm
             .forward(&motion.grasp)
             .unwrap()
@@ -812,10 +834,8 @@ mod tests {
             (wrist.t - chosen.plan.wrist_pose.t).length() < 0.031,
             "the motion grasps where the plan said"
         );
-        let closing = judge
-            .close_at_opening(&wrist, chosen.plan.preshape, chosen.opening)
-            .unwrap();
-        let (outcome, reason, _) = judge.assess(&closing, exec.force);
+        // The judge on the true can (349 g, friction 0.5).
+        let (outcome, reason) = on_truth(&m, &truth, 0.349, &wrist, &chosen.plan, chosen.opening);
         assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
     }
 
@@ -826,13 +846,8 @@ mod tests {
     /// pinch holds on the true box.
     #[test]
     fn a_wide_pinch_is_previewed_at_its_own_opening_and_holds() {
-        use crate::dictionary::Dictionary;
         use crate::progress::Silent;
-        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let dict = Dictionary::from_json(
-            &std::fs::read_to_string(root.join("www/assets/dictionary.json")).unwrap(),
-        )
-        .unwrap();
+        let dict = shipped_dictionary();
         let wide = 75f64.to_radians();
         let id = dict
             .prototypes
@@ -868,20 +883,12 @@ mod tests {
         let proximal = grasp.hand_joints["sdh_finger_12_joint"];
         assert!((proximal + motion.opening).abs() < 1e-12);
         // The judge on the true box (150 g, friction 0.5) at the chosen opening.
-        let judge = StaticsJudge::new(
-            ObjectModel::new(&m, &truth, 0.15, 0.5).unwrap(),
-            JudgeParams::default(),
-        )
-        .unwrap();
         let wrist = robot
             .arm
             .forward(&motion.grasp)
             .unwrap()
             .mul_pose(&FLANGE_TO_PALM);
-        let closing = judge
-            .close_at_opening(&wrist, grasp.preshape, motion.opening)
-            .unwrap();
-        let (outcome, reason, _) = judge.assess(&closing, opts.motion.force);
+        let (outcome, reason) = on_truth(&m, &truth, 0.15, &wrist, grasp, motion.opening);
         assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
     }
 }
