@@ -67,18 +67,22 @@ pub fn candidate_params(seed: u64, search: &Search) -> crate::fit::FitParams {
 /// The finger opening of the wide fit ([`FitKind::Wide`]), radians (60 degrees).
 pub const WIDE_OPENING: f64 = 60.0 * core::f64::consts::PI / 180.0;
 
-/// `dict` with every prototype's finger boxes at the preshape opened `opening` radians (the
-/// fit then keeps the fingers of that opening out of the snapshot and the table).
+/// `dict` with every prototype demonstrated narrower than `opening` radians, its hand boxes
+/// (the nine finger boxes and the palm, as learning makes them) at the preshape opened
+/// `opening`: the fit then keeps the fingers of that opening out of the snapshot and the table.
+///
+/// A prototype demonstrated at least this wide is left out: its fit would be the standard
+/// fit's (the chains are seeded by the prototype's id), so its plans were previewed already.
 pub fn opened_dictionary(
     sdh: &Sdh,
     dict: &crate::dictionary::Dictionary,
     opening: f64,
 ) -> Result<crate::dictionary::Dictionary, Error> {
     let mut out = dict.clone();
-    // A prototype demonstrated at least this wide keeps its own boxes.
-    for p in out.prototypes.iter_mut().filter(|p| p.opening < opening) {
+    out.prototypes.retain(|p| p.opening < opening);
+    for p in &mut out.prototypes {
         p.finger_boxes = sdh
-            .finger_boxes_opened(p.preshape, opening)?
+            .hand_boxes_opened(p.preshape, opening)?
             .into_iter()
             .map(|b| b.transformed(&p.grasp.wrist_in_part))
             .collect();
@@ -122,6 +126,9 @@ pub fn fallback_fit(
             candidate_params(seed ^ RETRY_SEED, &retry_search(search)),
         ),
     };
+    if dict.prototypes.is_empty() {
+        return Ok(Vec::new());
+    }
     let view = match target {
         Some(k) => crate::fit::SnapshotView::of_object(scene, k),
         None => crate::fit::SnapshotView::new(scene),
@@ -248,4 +255,43 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
         .or(least_friction)
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
         .or(if out.is_empty() { None } else { Some(0) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wide_dictionary_opens_every_narrower_prototype_palm_included_and_leaves_out_the_rest() {
+        let dict = super::super::preview::tests::shipped_dictionary();
+        let sdh = Sdh::new().unwrap();
+        let wide = opened_dictionary(&sdh, &dict, WIDE_OPENING).unwrap();
+        let narrow: Vec<usize> = dict
+            .prototypes
+            .iter()
+            .filter(|p| p.opening < WIDE_OPENING)
+            .map(|p| p.id)
+            .collect();
+        // The shipped dictionary has both kinds (the 75-degree pinch is left out).
+        assert!(!narrow.is_empty() && narrow.len() < dict.prototypes.len());
+        assert_eq!(
+            wide.prototypes.iter().map(|p| p.id).collect::<Vec<_>>(),
+            narrow
+        );
+        for w in &wide.prototypes {
+            let p = &dict.prototypes[w.id];
+            // The whole hand as learning makes it: nine finger boxes and the palm.
+            assert_eq!(w.finger_boxes.len(), 10, "prototype {}", w.id);
+            assert_eq!(w.finger_boxes.len(), p.finger_boxes.len());
+            // The palm does not move with the opening; the outer finger links do.
+            let (wp, pp) = (&w.finger_boxes[9], &p.finger_boxes[9]);
+            assert!((wp.pose.t - pp.pose.t).length() < 1e-12, "prototype {}", w.id);
+            let moved = w.finger_boxes[..9]
+                .iter()
+                .zip(&p.finger_boxes[..9])
+                .filter(|(a, b)| (a.pose.t - b.pose.t).length() > 1e-3)
+                .count();
+            assert!(moved >= 6, "prototype {}: {moved} finger boxes moved", w.id);
+        }
+    }
 }

@@ -635,7 +635,7 @@ impl Previewer<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::kinematics::Chain;
     use crate::render::{render, Camera, Placed, RenderOptions, Table};
@@ -647,7 +647,7 @@ mod tests {
     }
 
     /// The shipped default dictionary (`www/assets/dictionary.json`).
-    fn shipped_dictionary() -> crate::dictionary::Dictionary {
+    pub(in crate::plan) fn shipped_dictionary() -> crate::dictionary::Dictionary {
         let path = repo_root().join("www/assets/dictionary.json");
         crate::dictionary::Dictionary::from_json(&std::fs::read_to_string(path).unwrap()).unwrap()
     }
