@@ -36,7 +36,7 @@ fn centred(points: Vec<DVec3>) -> Vec<DVec3> {
         .collect()
 }
 
-pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
+pub fn run(quick: bool, demos: &Path, only: Option<&str>, scenes: &Path) -> Result<(), Error> {
     match only {
         None => {
             learning(quick, demos)?;
@@ -44,7 +44,7 @@ pub fn run(quick: bool, demos: &Path, only: Option<&str>) -> Result<(), Error> {
         }
         Some("learn") => learning(quick, demos),
         Some("fit") => fitting(quick, demos),
-        Some("plan") => planning(quick, demos),
+        Some("plan") => planning(quick, demos, scenes),
         Some(o) => Err(Error::param(format!(
             "--only must be learn, fit or plan, got {o:?}"
         ))),
@@ -377,9 +377,8 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
 /// the previous one ([`protograsp::plan::Search::THOROUGH`]) on the same scenes: seconds per
 /// plan and whether both come to the same verdict and expectation (the planner told the
 /// scene's target, as `evaluate` does).
-fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
+fn planning(quick: bool, demos: &Path, file: &Path) -> Result<(), Error> {
     use protograsp::plan::{plan, PlanOptions, Robot, Search};
-    let file = Path::new("data/scenes/generated/default/dev.json");
     let scenes = crate::evaluate::read_scenes(file)?;
     let base = file.parent().unwrap_or(Path::new("."));
     let bar = Bar::new(true);
@@ -393,8 +392,8 @@ fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
         file.display(),
         rayon::current_num_threads()
     );
-    println!("| scene | default s | thorough s | ratio | default: verdict, expected | thorough: verdict, expected |");
-    println!("|---|---|---|---|---|---|");
+    println!("| scene | default s | thorough s | ratio | default: verdict, expected | thorough: verdict, expected | default, by stage: fit + preview s |");
+    println!("|---|---|---|---|---|---|---|");
     let (mut td, mut tt) = (Vec::new(), Vec::new());
     for s in scenes.scenes.iter().take(n) {
         let Ok((mesh, others, _)) = crate::evaluate::scene_meshes(s, base)? else {
@@ -432,8 +431,9 @@ fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
         };
         let (a, va) = run(Search::DEFAULT)?;
         let (b, vb) = run(Search::THOROUGH)?;
+        let phases = plan_phases(&scene, &dict, &robot, &start, target)?;
         println!(
-            "| {} | {a:.2} | {b:.2} | {:.2} | {va} | {vb} |",
+            "| {} | {a:.2} | {b:.2} | {:.2} | {va} | {vb} | {phases} |",
             s.name,
             a / b
         );
@@ -450,4 +450,57 @@ fn planning(quick: bool, demos: &Path) -> Result<(), Error> {
         a / b
     );
     Ok(())
+}
+
+/// Where the default plan of `scene` spends its time, stage by stage (the same plan as
+/// [`protograsp::plan::plan`], driven through its steps): "standard 0.12 + 0.08, wide ...",
+/// each stage's fit seconds, then its preview seconds.
+fn plan_phases(
+    scene: &protograsp::snapshot::Scene,
+    dict: &protograsp::dictionary::Dictionary,
+    robot: &protograsp::plan::Robot,
+    start: &[f64; protograsp::wire::DOF],
+    target: [f64; 3],
+) -> Result<String, Error> {
+    use protograsp::plan::{candidate_params, fallback_plans, plan_start, PlanOptions, Step};
+    let opts = PlanOptions {
+        target: Some(target),
+        ..PlanOptions::default()
+    };
+    let silent = &protograsp::progress::Silent;
+    // The standard fit alone (plan_start repeats it, then previews).
+    let k = scene.object_nearest(DVec3::from_array(target));
+    let view = match k {
+        Some(k) => protograsp::fit::SnapshotView::of_object(scene, k),
+        None => protograsp::fit::SnapshotView::new(scene),
+    };
+    let t0 = Instant::now();
+    protograsp::fit::fit(
+        dict,
+        &view,
+        &robot.arm,
+        &candidate_params(opts.seed, &opts.search),
+        silent,
+    )?;
+    let fit = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let mut step = plan_start(scene, dict, robot, start, &opts, silent)?;
+    let mut out = format!(
+        "standard {fit:.2} + {:.2}",
+        t0.elapsed().as_secs_f64() - fit
+    );
+    while let Step::Needs(pending) = step {
+        let kind = pending.needs();
+        let t0 = Instant::now();
+        let plans = fallback_plans(scene, dict, robot, &opts, kind, silent)?;
+        let fit = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        step = pending.resume(scene, robot, start, &opts, kind, plans)?;
+        out.push_str(&format!(
+            ", {} {fit:.2} + {:.2}",
+            format!("{kind:?}").to_lowercase(),
+            t0.elapsed().as_secs_f64()
+        ));
+    }
+    Ok(out)
 }

@@ -325,6 +325,9 @@ enum Cmd {
         /// Only `learn`, `fit` or `plan` figures.
         #[arg(long)]
         only: Option<String>,
+        /// Scene file of the `plan` figures.
+        #[arg(long, default_value = "data/scenes/generated/default/dev.json")]
+        scenes: PathBuf,
     },
 }
 
@@ -595,7 +598,12 @@ fn run(cmd: Cmd) -> Result<(), Error> {
         Cmd::CheckDemos { demos, json } => demos::check_file(&demos, json),
         Cmd::Serve { port, root } => serve::run(port, &root),
         Cmd::Teach { rules, out, json } => demos::teach_file(&rules, &out, json),
-        Cmd::Bench { quick, demos, only } => bench::run(quick, &demos, only.as_deref()),
+        Cmd::Bench {
+            quick,
+            demos,
+            only,
+            scenes,
+        } => bench::run(quick, &demos, only.as_deref(), &scenes),
         Cmd::Fit {
             snapshot,
             dict,

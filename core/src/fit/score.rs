@@ -196,9 +196,10 @@ pub fn score_terms(
                 continue;
             }
             terms.facing += 1;
-            let x = r * *q + tt;
+            // The base-frame point only where the surface is read (most are).
+            let x = || r * *q + tt;
             if xc.z <= 0.0 {
-                terms.surface += surface.eval(x).min(1.0) as f64;
+                terms.surface += surface.eval(x()).min(1.0) as f64;
                 continue;
             }
             let u = libm::roundf(fx * xc.x / xc.z + cx);
@@ -215,7 +216,7 @@ pub fn score_terms(
                 terms.occluded += 1;
             } else {
                 // Seen, or no measurement (NaN compares false both ways).
-                terms.surface += surface.eval(x).min(1.0) as f64;
+                terms.surface += surface.eval(x()).min(1.0) as f64;
             }
         }
     } else {

@@ -99,7 +99,7 @@ pub fn opened_dictionary(
 /// ([`WIDE_OPENING`], [`opened_dictionary`]: it finds poses around objects larger than the
 /// training objects, where the standard fingers would go through the visible surface; the
 /// fallback, not the rule, because the demonstrations were made at the standard opening),
-/// then the retry ([`RETRY_SEED`], [`retry_search`]).
+/// then the retry: the same search with another seed ([`RETRY_SEED`]).
 #[allow(clippy::too_many_arguments)]
 pub fn fallback_fit(
     robot: &Robot,
@@ -123,7 +123,7 @@ pub fn fallback_fit(
         ),
         FitKind::Retry => (
             alloc::borrow::Cow::Borrowed(dict),
-            candidate_params(seed ^ RETRY_SEED, &retry_search(search)),
+            candidate_params(seed ^ RETRY_SEED, search),
         ),
     };
     if dict.prototypes.is_empty() {
@@ -150,14 +150,6 @@ pub fn holds(previews: &[Preview], pick: Option<usize>) -> bool {
 /// Mixed into the seed of the retry fit ([`FitKind::Retry`]; any constant: it only has to
 /// differ from the first fit's).
 pub const RETRY_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
-
-/// The search of the retry fit: twice the chains of `search`, the same steps.
-pub fn retry_search(search: &Search) -> Search {
-    Search {
-        chains: search.chains * 2,
-        ..*search
-    }
-}
 
 /// What to execute after the choice: the picked preview's plan with its hand joints and its
 /// opening at the preview's (what the robot is told), and that opening; without a pick, the
@@ -285,7 +277,11 @@ mod tests {
             assert_eq!(w.finger_boxes.len(), p.finger_boxes.len());
             // The palm does not move with the opening; the outer finger links do.
             let (wp, pp) = (&w.finger_boxes[9], &p.finger_boxes[9]);
-            assert!((wp.pose.t - pp.pose.t).length() < 1e-12, "prototype {}", w.id);
+            assert!(
+                (wp.pose.t - pp.pose.t).length() < 1e-12,
+                "prototype {}",
+                w.id
+            );
             let moved = w.finger_boxes[..9]
                 .iter()
                 .zip(&p.finger_boxes[..9])

@@ -38,7 +38,9 @@ pub mod motion;
 pub mod preview;
 
 pub use choose::{candidate_params, executed_plan, fallback_fit, path_check, Search};
-pub use motion::{plan_motion, MotionOptions, MotionPlan, Move, SceneCheck};
+pub use motion::{
+    plan_motion, plan_motion_with, IkMemo, MotionOptions, MotionPlan, Move, SceneCheck,
+};
 pub use preview::{Preview, Previewer, Priors};
 
 use crate::dictionary::Dictionary;
@@ -187,8 +189,8 @@ pub enum FitKind {
     Standard,
     /// The refit with the fingers at [`choose::WIDE_OPENING`].
     Wide,
-    /// The second search at the standard opening when neither fit held
-    /// ([`choose::retry_search`]).
+    /// The second search at the demonstrated opening when neither fit held: the same search
+    /// with another seed ([`choose::RETRY_SEED`]).
     Retry,
 }
 

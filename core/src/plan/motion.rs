@@ -78,6 +78,48 @@ fn ik(arm: &Chain, wrist: &Pose, near: &[f64], seed: u64) -> Result<[f64; DOF], 
     to_array(&s.q)
 }
 
+/// An IK question, bit for bit (the wrist pose's rotation and translation, the starting
+/// joints, the seed), and its answer.
+type IkAnswers = alloc::collections::BTreeMap<[u64; 15], Result<[f64; DOF], Error>>;
+
+/// The arm's inverse kinematics answers already computed for one grasp ([`plan_motion_with`]):
+/// the preview plans one grasp's motion at several finger openings, and its arm
+/// configurations, lift and approach lines do not depend on the opening. An answer is reused
+/// only for the very same question (pose, starting joints and seed, bit for bit), so the
+/// motion is the one computed afresh.
+#[derive(Debug, Default)]
+pub struct IkMemo {
+    answers: core::cell::RefCell<IkAnswers>,
+    hits: core::cell::Cell<usize>,
+}
+
+impl IkMemo {
+    /// How many questions were answered from the memo.
+    pub fn answered(&self) -> usize {
+        self.hits.get()
+    }
+
+    /// [`ik`], remembered.
+    fn ik(&self, arm: &Chain, wrist: &Pose, near: &[f64], seed: u64) -> Result<[f64; DOF], Error> {
+        if near.len() != DOF {
+            return ik(arm, wrist, near, seed);
+        }
+        let mut key = [0u64; 15];
+        let (r, t) = (wrist.r.to_array(), wrist.t.to_array());
+        for (k, v) in key.iter_mut().zip(r.iter().chain(&t).chain(near)) {
+            *k = v.to_bits();
+        }
+        key[14] = seed;
+        if let Some(a) = self.answers.borrow().get(&key) {
+            self.hits.set(self.hits.get() + 1);
+            return a.clone();
+        }
+        let a = ik(arm, wrist, near, seed);
+        self.answers.borrow_mut().insert(key, a.clone());
+        a
+    }
+}
+
 /// What the host knows of the scene from the snapshot: the object points and the table plane
 /// (base frame), for checking the open hand's path.
 #[derive(Debug, Clone)]
@@ -232,6 +274,7 @@ pub struct MotionPlan {
 /// starting near `start` (the joints at `a`); the first element is at the first step past
 /// `a`, the last at `b`.
 fn line_ik(
+    memo: &IkMemo,
     arm: &Chain,
     a: &Pose,
     b: &Pose,
@@ -243,7 +286,7 @@ fn line_ik(
     let mut out = Vec::with_capacity(n);
     let mut prev = *start;
     for k in 1..=n {
-        let q = ik(arm, &lerp(a, b, k as f64 / n as f64), &prev, seed)?;
+        let q = memo.ik(arm, &lerp(a, b, k as f64 / n as f64), &prev, seed)?;
         out.push(q);
         prev = q;
     }
@@ -303,6 +346,19 @@ pub fn plan_motion(
     start: &[f64; DOF],
     o: &MotionOptions,
 ) -> Result<MotionPlan, Error> {
+    plan_motion_with(robot, plan, scene, start, o, &IkMemo::default())
+}
+
+/// [`plan_motion`], reusing the inverse kinematics answers in `memo` (those of the same
+/// grasp's motion at another opening) and adding its own: the same motion, computed faster.
+pub fn plan_motion_with(
+    robot: &Robot,
+    plan: &GraspPlan,
+    scene: Option<&SceneCheck>,
+    start: &[f64; DOF],
+    o: &MotionOptions,
+    memo: &IkMemo,
+) -> Result<MotionPlan, Error> {
     let arm = &robot.arm;
     let sdh = &robot.hand;
     let plan_q = to_array(&plan.joints)?;
@@ -329,7 +385,7 @@ pub fn plan_motion(
         if low < CLOSING_TABLE_CLEARANCE {
             let dz = (CLOSING_TABLE_CLEARANCE - low).min(MAX_CLOSING_LIFT);
             let raised = Pose::new(grasp.r, grasp.t + up * dz);
-            if ik(arm, &raised, &plan_q, o.seed).is_ok() {
+            if memo.ik(arm, &raised, &plan_q, o.seed).is_ok() {
                 grasp = raised;
                 closing_lift = dz;
                 notes.push(format!(
@@ -353,7 +409,7 @@ pub fn plan_motion(
         prefs.push(arm.random_configuration(&mut rng));
     }
     for p in &prefs {
-        if let Ok(q) = ik(arm, &grasp, p, o.seed) {
+        if let Ok(q) = memo.ik(arm, &grasp, p, o.seed) {
             if candidates
                 .iter()
                 .all(|c| c.iter().zip(&q).any(|(a, b)| (a - b).abs() > 1e-3))
@@ -366,7 +422,7 @@ pub fn plan_motion(
     let mut best: Option<(f64, [f64; DOF])> = None;
     let mut lift_path = Vec::new();
     for q in &candidates {
-        let Ok(path) = line_ik(arm, &grasp, &lifted, q, o.seed) else {
+        let Ok(path) = line_ik(memo, arm, &grasp, &lifted, q, o.seed) else {
             continue;
         };
         let margin = path
@@ -391,7 +447,7 @@ pub fn plan_motion(
         None => {
             notes.push("no configuration reaches the lift pose: keeping the plan's".into());
             if closing_lift > 0.0 {
-                ik(arm, &grasp, &plan_q, o.seed)?
+                memo.ik(arm, &grasp, &plan_q, o.seed)?
             } else {
                 plan_q
             }
@@ -414,7 +470,7 @@ pub fn plan_motion(
                 return None;
             }
             let hover = Pose::new(pre.r, pre.t + up * need);
-            line_ik(arm, pre, &hover, pre_q, o.seed)
+            line_ik(memo, arm, pre, &hover, pre_q, o.seed)
                 .ok()
                 .map(|r| (hover, r))
         };
@@ -430,7 +486,7 @@ pub fn plan_motion(
             3.0 * o.pregrasp,
         ] {
             let pre = Pose::new(grasp.r, grasp.t + dir * d);
-            let Ok(back) = line_ik(arm, &grasp, &pre, &grasp_q, o.seed) else {
+            let Ok(back) = line_ik(memo, arm, &grasp, &pre, &grasp_q, o.seed) else {
                 continue;
             };
             let pre_q = back.last().copied().unwrap_or(grasp_q);
@@ -522,7 +578,7 @@ pub fn plan_motion(
             let hq = rise.last().copied().unwrap_or(pre_q);
             let ws = arm.forward(start).map(|f| f.mul_pose(&FLANGE_TO_PALM));
             if let Ok(ws) = ws {
-                if let Ok(back) = line_ik(arm, &h, &ws, &hq, o.seed) {
+                if let Ok(back) = line_ik(memo, arm, &h, &ws, &hq, o.seed) {
                     let t0 = back.last().copied().unwrap_or(hq);
                     let mut fwd: Vec<[f64; DOF]> = back.iter().rev().copied().collect();
                     fwd.push(hq);

@@ -46,9 +46,9 @@
 //! its fingers at [`super::choose::WIDE_OPENING`] (the fit then keeps those wider fingers out of the
 //! snapshot, which finds poses around a large object that the standard fingers would go
 //! through) and chooses among those candidates the same way; when those fail too, it searches
-//! once more at the standard opening with another seed and twice the chains.
+//! once more at the demonstrated opening with another seed.
 
-use super::motion::{plan_motion, MotionOptions, MotionPlan, SceneCheck};
+use super::motion::{plan_motion_with, IkMemo, MotionOptions, MotionPlan, SceneCheck};
 use super::Robot;
 use crate::fit::GraspPlan;
 use crate::geometry::Obb;
@@ -329,7 +329,11 @@ impl<'a> Previewer<'a> {
     /// at every wider opening of [`OPENINGS`], and keep the best ([`Preview::rank`]; ties keep
     /// the narrower opening). The narrowest opening that previews firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
-        let at = |opening: f64| self.preview_at(plan, start, &MotionOptions { opening, ..*exec });
+        // Most of a motion's inverse kinematics is the same at every opening.
+        let memo = IkMemo::default();
+        let at = |opening: f64| {
+            self.preview_with(plan, start, &MotionOptions { opening, ..*exec }, &memo)
+        };
         // Narrower than the demo's would put the fingers where the demo had none.
         let own = plan.opening;
         let mut best = at(own);
@@ -352,6 +356,17 @@ impl<'a> Previewer<'a> {
         start: &[f64; DOF],
         exec: &MotionOptions,
     ) -> Preview {
+        self.preview_with(plan, start, exec, &IkMemo::default())
+    }
+
+    /// [`Previewer::preview_at`] with the motion's inverse kinematics answers kept in `memo`.
+    fn preview_with(
+        &self,
+        plan: &GraspPlan,
+        start: &[f64; DOF],
+        exec: &MotionOptions,
+        memo: &IkMemo,
+    ) -> Preview {
         let fail = |reason: String, motion: Option<MotionPlan>| Preview {
             plan: plan.clone(),
             outcome: GraspOutcome::Failure,
@@ -368,7 +383,7 @@ impl<'a> Previewer<'a> {
             Some(Err(e)) => return fail(format!("no perceived object: {e}"), None),
             None => return fail("no object in the scene".into(), None),
         };
-        let motion = match plan_motion(self.robot, plan, Some(self.check), start, exec) {
+        let motion = match plan_motion_with(self.robot, plan, Some(self.check), start, exec, memo) {
             Ok(m) => m,
             Err(e) => return fail(format!("motion: {e}"), None),
         };
@@ -890,5 +905,22 @@ pub(super) mod tests {
             .mul_pose(&FLANGE_TO_PALM);
         let (outcome, reason) = on_truth(&m, &truth, 0.15, &wrist, grasp, motion.opening);
         assert_ne!(outcome, GraspOutcome::Failure, "{reason}");
+        // One grasp's motions at every opening, planned through one shared IK memo (as the
+        // preview does), are the motions planned afresh; the memo answered some of them.
+        let check = super::super::path_check(&scene).unwrap();
+        let memo = IkMemo::default();
+        for &opening in &OPENINGS {
+            let o = MotionOptions {
+                opening,
+                ..MotionOptions::default()
+            };
+            let fresh = super::super::plan_motion(&robot, grasp, Some(&check), &start, &o);
+            let kept = plan_motion_with(&robot, grasp, Some(&check), &start, &o, &memo);
+            assert_eq!(fresh.is_ok(), kept.is_ok());
+            if let (Ok(a), Ok(b)) = (fresh, kept) {
+                assert_eq!(a, b, "at {} deg", opening.to_degrees());
+            }
+        }
+        assert!(memo.answered() > 0);
     }
 }
