@@ -181,29 +181,34 @@ pub fn score_terms(
         ..Default::default()
     };
     if let Some((dm, base_to_cam)) = scene.depth_map() {
-        // Fast path: move the model straight into the camera frame in f32; the same nearest-
-        // pixel test as `DepthMap::visibility`.
+        // Fast path: move the model straight into the camera frame in f32 and read the
+        // nearest pixel, as `DepthMap::visibility` does.
         let tc = base_to_cam.mul_pose(t);
         let rc = Mat3::from_quat(tc.r.as_quat());
         let tcc = tc.t.as_vec3();
+        // The camera centre in the model's frame: a point faces the camera when its normal
+        // points toward it, decided before the point is moved at all.
+        let eye = -(rc.transpose() * tcc);
         let k = dm.intrinsics;
         let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
         let (w, h) = (k.width as f32, k.height as f32);
         let tol = p.free_tolerance as f32;
         for (q, n) in model.points.iter().zip(&model.normals) {
-            let xc = rc * *q + tcc;
-            if (rc * *n).dot(-xc) <= 0.0 {
+            if n.dot(eye - *q) <= 0.0 {
                 continue;
             }
             terms.facing += 1;
+            let xc = rc * *q + tcc;
             // The base-frame point only where the surface is read (most are).
             let x = || r * *q + tt;
             if xc.z <= 0.0 {
                 terms.surface += surface.eval(x()).min(1.0) as f64;
                 continue;
             }
-            let u = libm::roundf(fx * xc.x / xc.z + cx);
-            let v = libm::roundf(fy * xc.y / xc.z + cy);
+            // Pixel coordinates plus one half: the nearest pixel is their integer part.
+            let iz = 1.0 / xc.z;
+            let u = fx * xc.x * iz + cx + 0.5;
+            let v = fy * xc.y * iz + cy + 0.5;
             let measured = if u >= 0.0 && v >= 0.0 && u < w && v < h {
                 dm.depth[v as usize * k.width + u as usize]
             } else {

@@ -240,12 +240,42 @@ pub fn closing_flexion(preshape: Preshape, opening: f64, s: f64) -> (f64, f64) {
     )
 }
 
+/// The seven joints a hand configuration sets, in the order of the arrays the closing
+/// search passes ([`Sdh::finger_link_pose`]): the knuckle, then the proximal and distal
+/// joints of finger 1, finger 2 and the thumb (`sdh_finger_21_joint` mimics the knuckle).
+pub const HAND_INPUTS: [&str; 7] = [
+    "sdh_knuckle_joint",
+    "sdh_finger_12_joint",
+    "sdh_finger_13_joint",
+    "sdh_finger_22_joint",
+    "sdh_finger_23_joint",
+    "sdh_thumb_2_joint",
+    "sdh_thumb_3_joint",
+];
+
+/// Where a joint on a finger link's chain takes its position from.
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    /// A fixed joint.
+    Fixed,
+    /// Entry `i` of [`HAND_INPUTS`].
+    Input(usize),
+    /// `multiplier * input + offset` (a URDF mimic joint).
+    Mimic(usize, f64, f64),
+}
+
+/// One joint of a finger link's chain from the palm: type, origin, axis, position source.
+type ChainJoint = (JointType, Pose, DVec3, Source);
+
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]
 pub struct Sdh {
     urdf: Urdf,
     boxes: [Vec<Obb>; 2],
     regions: [Aabb; 2],
+    /// The joints from the palm to each finger link ([`FINGER_LINKS`] order): the closing
+    /// search poses one link thousands of times, without walking the URDF by name.
+    chains: [Vec<ChainJoint>; 9],
 }
 
 impl Sdh {
@@ -286,14 +316,46 @@ impl Sdh {
                 ))
             }
         }
-        for l in FINGER_LINKS {
-            urdf.path(PALM_LINK, l)
+        let mut chains: [Vec<ChainJoint>; 9] = Default::default();
+        for (chain, l) in chains.iter_mut().zip(FINGER_LINKS) {
+            let path = urdf
+                .path(PALM_LINK, l)
                 .map_err(|e| Error::new(ErrorKind::Mismatch, e.message()).context("SDH URDF"))?;
+            for j in path {
+                let input = |n: &str| HAND_INPUTS.iter().position(|i| *i == n);
+                let source = match (&j.mimic, input(&j.name)) {
+                    _ if !j.joint_type.is_movable() => Source::Fixed,
+                    (Some(m), _) => match input(&m.joint) {
+                        Some(i) => Source::Mimic(i, m.multiplier, m.offset),
+                        None => {
+                            return Err(Error::new(
+                                ErrorKind::Mismatch,
+                                format!(
+                                    "SDH joint '{}' mimics '{}', which is not a hand joint",
+                                    j.name, m.joint
+                                ),
+                            ))
+                        }
+                    },
+                    (None, Some(i)) => Source::Input(i),
+                    (None, None) => {
+                        return Err(Error::new(
+                            ErrorKind::Mismatch,
+                            format!(
+                                "SDH joint '{}' on the way to {l} is not a hand joint",
+                                j.name
+                            ),
+                        ))
+                    }
+                };
+                chain.push((j.joint_type, j.origin, j.axis, source));
+            }
         }
         let mut sdh = Sdh {
             urdf,
             boxes: [Vec::new(), Vec::new()],
             regions: [Aabb::EMPTY; 2],
+            chains,
         };
         for p in Preshape::ALL {
             let joints = sdh.hand_joints(p);
@@ -307,6 +369,48 @@ impl Sdh {
     /// The parsed URDF.
     pub fn urdf(&self) -> &Urdf {
         &self.urdf
+    }
+
+    /// The pose of finger link `i` ([`FINGER_LINKS`] order) in the palm frame with the hand
+    /// joints at `q` ([`HAND_INPUTS`] order): the pose [`Sdh::link_poses`] gives that link,
+    /// bit for bit, without the rest of the hand.
+    pub fn finger_link_pose(&self, i: usize, q: &[f64; 7]) -> Result<Pose> {
+        let chain = self.chains.get(i).ok_or_else(|| {
+            Error::param(format!(
+                "finger link {i}: the SDH has {}",
+                FINGER_LINKS.len()
+            ))
+        })?;
+        if let Some(k) = q.iter().position(|v| !v.is_finite()) {
+            return Err(Error::new(
+                ErrorKind::NonFinite,
+                format!(
+                    "joint '{}': position {} is not finite",
+                    HAND_INPUTS[k], q[k]
+                ),
+            ));
+        }
+        let mut pose = Pose::IDENTITY;
+        for &(ty, origin, axis, source) in chain {
+            let v = match source {
+                Source::Fixed => 0.0,
+                Source::Input(k) => q[k],
+                Source::Mimic(k, multiplier, offset) => multiplier * q[k] + offset,
+            };
+            pose = pose.mul_pose(&crate::kinematics::urdf::motion(ty, origin, axis, v));
+        }
+        Ok(pose)
+    }
+
+    /// The box of finger link `i` ([`FINGER_LINKS`] order) in the palm frame at joints `q`
+    /// ([`HAND_INPUTS`] order): the box [`Sdh::boxes_at`] gives that link.
+    pub fn finger_link_box(&self, i: usize, q: &[f64; 7]) -> Result<Obb> {
+        let mesh = match i % 3 {
+            0 => KNUCKLE_MESH_BOX,
+            1 => PROXIMAL_MESH_BOX,
+            _ => DISTAL_MESH_BOX,
+        };
+        Ok(Obb::from_aabb(&mesh).transformed(&self.finger_link_pose(i, q)?))
     }
 
     fn joints_with(&self, knuckle: f64, proximal: f64, distal: f64) -> Vec<(&'static str, f64)> {
@@ -531,6 +635,32 @@ fn region(p: Preshape, boxes: &[Obb]) -> Aabb {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_finger_link_posed_alone_is_where_the_whole_hand_puts_it_bit_for_bit() {
+        let sdh = Sdh::new().unwrap();
+        let mut rng = crate::rng::Rng::new(7);
+        for _ in 0..50 {
+            let q: [f64; 7] = core::array::from_fn(|_| (rng.uniform() - 0.5) * 2.5);
+            let named: Vec<(&str, f64)> = HAND_INPUTS.iter().copied().zip(q).collect();
+            let poses = sdh.link_poses(&named).unwrap();
+            for (i, name) in FINGER_LINKS.iter().enumerate() {
+                let whole = poses.iter().find(|(n, _)| n == name).unwrap().1;
+                assert_eq!(sdh.finger_link_pose(i, &q).unwrap(), whole, "{name}");
+            }
+            let boxes = sdh.boxes_at(&named).unwrap();
+            for (i, (_, b)) in boxes.iter().enumerate() {
+                assert_eq!(sdh.finger_link_box(i, &q).unwrap(), *b);
+            }
+        }
+        let mut q = [0.0; 7];
+        q[3] = f64::NAN;
+        assert_eq!(
+            sdh.finger_link_pose(4, &q).unwrap_err().kind(),
+            ErrorKind::NonFinite
+        );
+        assert!(sdh.finger_link_pose(9, &[0.0; 7]).is_err());
+    }
 
     #[test]
     fn builds_and_regions_are_sane() {

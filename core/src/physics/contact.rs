@@ -288,16 +288,16 @@ pub fn hand_joints(
     s: [f64; 3],
     opening: f64,
 ) -> Vec<(&'static str, f64)> {
+    sdh::HAND_INPUTS
+        .into_iter()
+        .zip(hand_inputs(preshape, knuckle, s, opening))
+        .collect()
+}
+
+/// [`hand_joints`] as positions in [`sdh::HAND_INPUTS`] order.
+pub fn hand_inputs(preshape: Preshape, knuckle: f64, s: [f64; 3], opening: f64) -> [f64; 7] {
     let [f1, f2, th] = s.map(|s| sdh::closing_flexion(preshape, opening, s));
-    vec![
-        (sdh::JOINTS[0], knuckle),
-        ("sdh_finger_12_joint", f1.0),
-        ("sdh_finger_13_joint", f1.1),
-        ("sdh_finger_22_joint", f2.0),
-        ("sdh_finger_23_joint", f2.1),
-        ("sdh_thumb_2_joint", th.0),
-        ("sdh_thumb_3_joint", th.1),
-    ]
+    [knuckle, f1.0, f1.1, f2.0, f2.1, th.0, th.1]
 }
 
 /// The hand's boxes: palm, then the nine finger links in [`FINGER_LINKS`] order, in the palm
@@ -422,12 +422,21 @@ fn closing_joints(
     opening: f64,
     closures: [f64; 3],
     offsets: [f64; 3],
-) -> Vec<(&'static str, f64)> {
-    let mut j = hand_joints(preshape, preshape.knuckle(), closures, opening);
+) -> [f64; 7] {
+    let mut j = hand_inputs(preshape, preshape.knuckle(), closures, opening);
     for (k, d) in offsets.iter().enumerate() {
-        j[2 + 2 * k].1 += d;
+        j[2 + 2 * k] += d;
     }
     j
+}
+
+/// [`hand_boxes`] at joints `q` ([`sdh::HAND_INPUTS`] order).
+fn hand_boxes_at(sdh: &Sdh, q: &[f64; 7]) -> Result<[Obb; 10], String> {
+    let mut out = [sdh.palm_box(); 10];
+    for (i, b) in out.iter_mut().skip(1).enumerate() {
+        *b = sdh.finger_link_box(i, q).map_err(|e| e.to_string())?;
+    }
+    Ok(out)
 }
 
 /// One finger closing at one wrist pose: what its links meet.
@@ -450,10 +459,14 @@ impl Finger<'_> {
         closures[k] = s;
         offsets[k] = delta;
         let joints = closing_joints(self.preshape, self.opening, closures, offsets);
-        let boxes = hand_boxes(self.sdh, &joints)?;
         let mut table = false;
-        for i in [3 * k + 2, 3 * k + 3] {
-            let b = boxes[i].transformed(self.wrist);
+        // Boxes 3k + 2 and 3k + 3 of `hand_boxes`: the finger's proximal and distal links.
+        for i in [3 * k + 1, 3 * k + 2] {
+            let b = self
+                .sdh
+                .finger_link_box(i, &joints)
+                .map_err(|e| e.to_string())?
+                .transformed(self.wrist);
             if self.obj.touches(&b, CONTACT_SAMPLES) {
                 return Ok(Some(Stall::Object));
             }
@@ -639,7 +652,7 @@ pub fn close_hand(
         core::array::from_fn(|k| fingers[k].closure),
         core::array::from_fn(|k| fingers[k].distal_offset),
     );
-    let mut boxes = hand_boxes(sdh, &joints)?;
+    let mut boxes = hand_boxes_at(sdh, &joints)?;
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
     }
@@ -743,7 +756,8 @@ mod tests {
             // On the closing line itself, at the same closure, the finger is in the table.
             let mut closures = [0.0; 3];
             closures[k] = f.closure;
-            let line = hand_boxes(&sdh, &closing_joints(pre, opening, closures, [0.0; 3])).unwrap();
+            let line =
+                hand_boxes_at(&sdh, &closing_joints(pre, opening, closures, [0.0; 3])).unwrap();
             assert!(
                 [3 * k + 2, 3 * k + 3]
                     .iter()
