@@ -36,7 +36,13 @@ fn centred(points: Vec<DVec3>) -> Vec<DVec3> {
         .collect()
 }
 
-pub fn run(quick: bool, demos: &Path, only: Option<&str>, scenes: &Path) -> Result<(), Error> {
+pub fn run(
+    quick: bool,
+    demos: &Path,
+    only: Option<&str>,
+    scenes: &Path,
+    trial: u64,
+) -> Result<(), Error> {
     match only {
         None => {
             learning(quick, demos)?;
@@ -44,7 +50,7 @@ pub fn run(quick: bool, demos: &Path, only: Option<&str>, scenes: &Path) -> Resu
         }
         Some("learn") => learning(quick, demos),
         Some("fit") => fitting(quick, demos),
-        Some("plan") => planning(quick, demos, scenes),
+        Some("plan") => planning(quick, demos, scenes, trial),
         Some(o) => Err(Error::param(format!(
             "--only must be learn, fit or plan, got {o:?}"
         ))),
@@ -377,7 +383,7 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
 /// the previous one ([`protograsp::plan::Search::THOROUGH`]) on the same scenes: seconds per
 /// plan and whether both come to the same verdict and expectation (the planner told the
 /// scene's target, as `evaluate` does).
-fn planning(quick: bool, demos: &Path, file: &Path) -> Result<(), Error> {
+fn planning(quick: bool, demos: &Path, file: &Path, trial: u64) -> Result<(), Error> {
     use protograsp::plan::{plan, PlanOptions, Robot, Search};
     let scenes = crate::evaluate::read_scenes(file)?;
     let base = file.parent().unwrap_or(Path::new("."));
@@ -399,14 +405,15 @@ fn planning(quick: bool, demos: &Path, file: &Path) -> Result<(), Error> {
         let Ok((mesh, others, _)) = crate::evaluate::scene_meshes(s, base)? else {
             continue;
         };
-        let scene =
-            crate::evaluate::render_scene(s, &mesh, &others, crate::evaluate::scene_seed(s, 0))?;
+        // Rendered and planned as `evaluate`'s run `trial` does (its options, its seed).
+        let seed = crate::evaluate::scene_seed(s, trial);
+        let scene = crate::evaluate::render_scene(s, &mesh, &others, seed)?;
         let target = crate::evaluate::scene_target(s, &mesh)?;
         let run = |search: Search| -> Result<(f64, String), Error> {
             let opts = PlanOptions {
                 search,
                 target: Some(target),
-                ..PlanOptions::default()
+                ..evaluate_options(seed)
             };
             let t0 = Instant::now();
             let c = plan(
@@ -431,7 +438,16 @@ fn planning(quick: bool, demos: &Path, file: &Path) -> Result<(), Error> {
         };
         let (a, va) = run(Search::DEFAULT)?;
         let (b, vb) = run(Search::THOROUGH)?;
-        let phases = plan_phases(&scene, &dict, &robot, &start, target)?;
+        let phases = plan_phases(
+            &scene,
+            &dict,
+            &robot,
+            &start,
+            &PlanOptions {
+                target: Some(target),
+                ..evaluate_options(seed)
+            },
+        )?;
         println!(
             "| {} | {a:.2} | {b:.2} | {:.2} | {va} | {vb} | {phases} |",
             s.name,
@@ -452,6 +468,19 @@ fn planning(quick: bool, demos: &Path, file: &Path) -> Result<(), Error> {
     Ok(())
 }
 
+/// The plan options `evaluate` plans a scene rendered with `seed` with (the default
+/// execution options; the caller sets the target and the search).
+fn evaluate_options(seed: u64) -> protograsp::plan::PlanOptions {
+    crate::robot_cmd::plan_options(
+        &crate::robot_cmd::ExecOptions {
+            seed,
+            ..Default::default()
+        },
+        seed,
+        protograsp::plan::Selection::Preview,
+    )
+}
+
 /// Where the default plan of `scene` spends its time, stage by stage (the same plan as
 /// [`protograsp::plan::plan`], driven through its steps): "standard 0.12 + 0.08, wide ...",
 /// each stage's fit seconds, then its preview seconds.
@@ -460,16 +489,14 @@ fn plan_phases(
     dict: &protograsp::dictionary::Dictionary,
     robot: &protograsp::plan::Robot,
     start: &[f64; protograsp::wire::DOF],
-    target: [f64; 3],
+    opts: &protograsp::plan::PlanOptions,
 ) -> Result<String, Error> {
-    use protograsp::plan::{candidate_params, fallback_plans, plan_start, PlanOptions, Step};
-    let opts = PlanOptions {
-        target: Some(target),
-        ..PlanOptions::default()
-    };
+    use protograsp::plan::{candidate_params, fallback_plans, plan_start, Step};
     let silent = &protograsp::progress::Silent;
     // The standard fit alone (plan_start repeats it, then previews).
-    let k = scene.object_nearest(DVec3::from_array(target));
+    let k = opts
+        .target
+        .and_then(|t| scene.object_nearest(DVec3::from_array(t)));
     let view = match k {
         Some(k) => protograsp::fit::SnapshotView::of_object(scene, k),
         None => protograsp::fit::SnapshotView::new(scene),
@@ -484,7 +511,7 @@ fn plan_phases(
     )?;
     let fit = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let mut step = plan_start(scene, dict, robot, start, &opts, silent)?;
+    let mut step = plan_start(scene, dict, robot, start, opts, silent)?;
     let mut out = format!(
         "standard {fit:.2} + {:.2}",
         t0.elapsed().as_secs_f64() - fit
@@ -492,10 +519,10 @@ fn plan_phases(
     while let Step::Needs(pending) = step {
         let kind = pending.needs();
         let t0 = Instant::now();
-        let plans = fallback_plans(scene, dict, robot, &opts, kind, silent)?;
+        let plans = fallback_plans(scene, dict, robot, opts, kind, silent)?;
         let fit = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        step = pending.resume(scene, robot, start, &opts, kind, plans)?;
+        step = pending.resume(scene, robot, start, opts, kind, plans)?;
         out.push_str(&format!(
             ", {} {fit:.2} + {:.2}",
             format!("{kind:?}").to_lowercase(),

@@ -328,6 +328,9 @@ enum Cmd {
         /// Scene file of the `plan` figures.
         #[arg(long, default_value = "data/scenes/generated/default/dev.json")]
         scenes: PathBuf,
+        /// Render and plan the `plan` scenes as `evaluate`'s run number TRIAL does (seed TRIAL).
+        #[arg(long, default_value_t = 0)]
+        trial: u64,
     },
 }
 
@@ -603,7 +606,8 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             demos,
             only,
             scenes,
-        } => bench::run(quick, &demos, only.as_deref(), &scenes),
+            trial,
+        } => bench::run(quick, &demos, only.as_deref(), &scenes, trial),
         Cmd::Fit {
             snapshot,
             dict,

@@ -559,6 +559,18 @@ impl SpatialGrid {
         n
     }
 
+    /// Whether at least `min` points lie inside `b` (stops at the `min`-th one).
+    pub fn at_least_in_obb(&self, b: &Obb, min: usize) -> bool {
+        if min == 0 {
+            return true;
+        }
+        let mut n = 0;
+        self.scan_obb(b, |_| {
+            n += 1;
+            n >= min
+        })
+    }
+
     /// Whether any point lies inside `b` (stops at the first one).
     pub fn any_in_obb(&self, b: &Obb) -> bool {
         self.scan_obb(b, |_| true)
@@ -623,6 +635,9 @@ mod tests {
                 let brute: Vec<usize> = (0..pts.len()).filter(|&i| b.contains(pts[i])).collect();
                 assert_eq!(g.in_obb(&b), brute);
                 assert_eq!(g.any_in_obb(&b), !brute.is_empty());
+                for min in [1, 3, brute.len(), brute.len() + 1] {
+                    assert_eq!(g.at_least_in_obb(&b, min), brute.len() >= min, "{min}");
+                }
             }
         }
     }

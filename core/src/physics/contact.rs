@@ -96,8 +96,10 @@ pub const PATCH_NORMAL_RADIUS: f64 = 0.008;
 pub const SPARSE_PATCH_NORMAL_RADIUS: f64 = 0.016;
 /// Fewest samples a patch-normal plane is fitted to.
 pub const PATCH_NORMAL_SAMPLES: usize = 8;
-/// Grid cell of the sample index, metres.
-const GRID_CELL: f64 = 0.005;
+/// Grid cell of the sample index, metres. Every query is exact whatever the cell; at 1 cm a
+/// finger link's box scans a few dozen rows of cells (at 5 mm, four times as many, which made
+/// the closing search a quarter of a plan's time).
+const GRID_CELL: f64 = 0.01;
 
 /// Names of the three fingers, in the SDH's order.
 pub const FINGER_NAMES: [&str; 3] = ["finger 1", "finger 2", "thumb"];
@@ -257,12 +259,7 @@ impl ObjectModel {
         if (b.pose.t - self.centre).length() > self.radius + b.half.length() {
             return false;
         }
-        if min <= 1 {
-            return self.grid.any_in_obb(b);
-        }
-        let mut n = 0;
-        self.grid.for_each_in_obb(b, |_| n += 1);
-        n >= min
+        self.grid.at_least_in_obb(b, min.max(1))
     }
 
     /// Indices of the samples inside `b`.

@@ -8,6 +8,7 @@ use super::preview::{Preview, Previewer, MAX_PREVIEWS, UNSEEN_STEP};
 use super::{FitKind, Robot};
 use crate::fit::GraspPlan;
 use crate::kinematics::Sdh;
+use crate::physics::contact::Closing;
 use crate::snapshot::Scene;
 use crate::wire::{GraspOutcome, DOF};
 use crate::{Error, ErrorKind};
@@ -192,21 +193,36 @@ impl Previewer<'_> {
         start: &[f64; DOF],
         exec: &MotionOptions,
     ) -> (Vec<Preview>, Option<usize>) {
+        let (out, _) = self.choose_keeping(plans, start, exec);
+        let pick = pick(&out);
+        (out, pick)
+    }
+
+    /// The previews of [`Previewer::choose`] and the closings each made
+    /// ([`Previewer::preview_keeping`]).
+    pub(crate) fn choose_keeping(
+        &self,
+        plans: &[GraspPlan],
+        start: &[f64; DOF],
+        exec: &MotionOptions,
+    ) -> (Vec<Preview>, Vec<Vec<Closing>>) {
         let plans = &plans[..plans.len().min(MAX_PREVIEWS)];
         // Candidates are independent: preview them in parallel with std, collected in order
         // (the same previews on any thread count and without std).
         #[cfg(feature = "std")]
-        let out: Vec<Preview> = {
+        let out: Vec<(Preview, Vec<Closing>)> = {
             use rayon::prelude::*;
             plans
                 .par_iter()
-                .map(|p| self.preview(p, start, exec))
+                .map(|p| self.preview_keeping(p, start, exec))
                 .collect()
         };
         #[cfg(not(feature = "std"))]
-        let out: Vec<Preview> = plans.iter().map(|p| self.preview(p, start, exec)).collect();
-        let pick = pick(&out);
-        (out, pick)
+        let out: Vec<(Preview, Vec<Closing>)> = plans
+            .iter()
+            .map(|p| self.preview_keeping(p, start, exec))
+            .collect();
+        out.into_iter().unzip()
     }
 }
 

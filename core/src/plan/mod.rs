@@ -303,6 +303,9 @@ pub struct Pending {
     /// How many of `previews` are the standard fit's and the wide fit's.
     standard: usize,
     wide: usize,
+    /// The closings each preview made, where this worker made it (empty otherwise): the
+    /// friction fallback starts from them instead of closing the hand again.
+    made: Vec<Vec<crate::physics::contact::Closing>>,
     check: SceneCheck,
     out: GraspChoice,
 }
@@ -326,14 +329,15 @@ impl Pending {
         plans: Vec<GraspPlan>,
     ) -> Result<Step> {
         self.check_kind(kind)?;
-        let previewed = Previewed::of(&self.check, scene, robot, start, opts, kind, &plans)?;
-        self.resume_previewed(scene, robot, opts, previewed)
+        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
+        let (previews, made) = pv.choose_keeping(&plans, start, &motion_options(opts));
+        self.resume_with(scene, robot, opts, kind, previews, made)
     }
 
     /// [`Pending::resume`] with the plans already previewed ([`preview_plans`], with the
     /// same arguments, on another worker).
     pub fn resume_previewed(
-        mut self,
+        self,
         scene: &Scene,
         robot: &Robot,
         opts: &PlanOptions,
@@ -341,8 +345,26 @@ impl Pending {
     ) -> Result<Step> {
         let kind = previewed.fit;
         self.check_kind(kind)?;
+        let previews = previewed.into_previews()?;
+        let made = alloc::vec![Vec::new(); previews.len()];
+        self.resume_with(scene, robot, opts, kind, previews, made)
+    }
+
+    /// Decide with the previews of fit `kind` added (and the closings each made), or ask for
+    /// the next fit.
+    fn resume_with(
+        mut self,
+        scene: &Scene,
+        robot: &Robot,
+        opts: &PlanOptions,
+        kind: FitKind,
+        previews: Vec<Preview>,
+        made: Vec<Vec<crate::physics::contact::Closing>>,
+    ) -> Result<Step> {
         let m = self.previews.len();
-        self.previews.extend(previewed.into_previews()?);
+        self.previews.extend(previews);
+        self.made.resize(m, Vec::new());
+        self.made.extend(made);
         if kind == FitKind::Wide {
             self.wide = self.previews.len() - m;
         }
@@ -358,7 +380,7 @@ impl Pending {
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
         // least friction of the surface, found now (it costs a statics run per friction step).
         let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
-        pv.fill_friction_needed(&mut self.previews, motion_options(opts).force);
+        pv.fill_friction_needed_with(&mut self.previews, &self.made, motion_options(opts).force);
         let pick = choose::pick(&self.previews);
         Ok(Step::Done(self.decide(robot, pick)?))
     }
@@ -659,7 +681,8 @@ pub fn plan_start(
         return Ok(Step::Done(out));
     }
     let pv = Previewer::new(robot, scene, &check, &opts.priors)?;
-    let (previews, pick) = pv.choose(&plans, start, &motion_opts);
+    let (previews, made) = pv.choose_keeping(&plans, start, &motion_opts);
+    let pick = choose::pick(&previews);
     let standard = previews.len();
     let pending = Pending {
         needs: FitKind::Wide,
@@ -667,6 +690,7 @@ pub fn plan_start(
         previews,
         standard,
         wide: 0,
+        made,
         check,
         out,
     };

@@ -55,7 +55,7 @@ use crate::geometry::Obb;
 use crate::geometry::{DQuat, DVec3, Pose};
 use crate::kinematics::arm_shapes::hand_capsule;
 use crate::kinematics::FLANGE_TO_PALM;
-use crate::physics::contact::{hand_boxes, hand_joints, open_hand_collision, ObjectModel};
+use crate::physics::contact::{hand_boxes, hand_joints, open_hand_collision, Closing, ObjectModel};
 use crate::physics::judge::{JudgeParams, StaticsJudge};
 use crate::snapshot::Scene;
 use crate::spatial::SpatialGrid;
@@ -329,20 +329,34 @@ impl<'a> Previewer<'a> {
     /// at every wider opening of [`OPENINGS`], and keep the best ([`Preview::rank`]; ties keep
     /// the narrower opening). The narrowest opening that previews firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
+        self.preview_keeping(plan, start, exec).0
+    }
+
+    /// [`Previewer::preview`] and the closings that preview made (at its opening, in
+    /// [`OFFSETS`] order as far as it went), which [`Previewer::fill_friction_needed_with`]
+    /// takes instead of closing the hand again.
+    pub(crate) fn preview_keeping(
+        &self,
+        plan: &GraspPlan,
+        start: &[f64; DOF],
+        exec: &MotionOptions,
+    ) -> (Preview, Vec<Closing>) {
         // Most of a motion's inverse kinematics is the same at every opening.
         let memo = IkMemo::default();
         let at = |opening: f64| {
-            self.preview_with(plan, start, &MotionOptions { opening, ..*exec }, &memo)
+            let mut made = Vec::new();
+            let o = MotionOptions { opening, ..*exec };
+            (self.preview_with(plan, start, &o, &memo, &mut made), made)
         };
         // Narrower than the demo's would put the fingers where the demo had none.
         let own = plan.opening;
         let mut best = at(own);
         for &opening in OPENINGS.iter().filter(|&&o| o > own + 1e-9) {
-            if best.outcome == GraspOutcome::Firm {
+            if best.0.outcome == GraspOutcome::Firm {
                 break;
             }
             let p = at(opening);
-            if p.rank() > best.rank() {
+            if p.0.rank() > best.0.rank() {
                 best = p;
             }
         }
@@ -356,16 +370,18 @@ impl<'a> Previewer<'a> {
         start: &[f64; DOF],
         exec: &MotionOptions,
     ) -> Preview {
-        self.preview_with(plan, start, exec, &IkMemo::default())
+        self.preview_with(plan, start, exec, &IkMemo::default(), &mut Vec::new())
     }
 
-    /// [`Previewer::preview_at`] with the motion's inverse kinematics answers kept in `memo`.
+    /// [`Previewer::preview_at`] with the motion's inverse kinematics answers kept in `memo`
+    /// and the closings it made left in `made`.
     fn preview_with(
         &self,
         plan: &GraspPlan,
         start: &[f64; DOF],
         exec: &MotionOptions,
         memo: &IkMemo,
+        made: &mut Vec<Closing>,
     ) -> Preview {
         let fail = |reason: String, motion: Option<MotionPlan>| Preview {
             plan: plan.clone(),
@@ -486,6 +502,7 @@ impl<'a> Previewer<'a> {
             .made
             .first()
             .is_some_and(|c| c.fingers_in_contact() >= 2);
+        *made = closings.made;
         Preview {
             plan: plan.clone(),
             outcome,
@@ -616,7 +633,19 @@ impl Previewer<'_> {
     /// their own opening): the fallback of the pick when no candidate holds at the prior
     /// friction. Parallel with std, the same result on any thread count.
     pub fn fill_friction_needed(&self, previews: &mut [Preview], force: f64) {
-        let need = |p: &Preview| -> Option<f64> {
+        self.fill_friction_needed_with(previews, &[], force);
+    }
+
+    /// [`Previewer::fill_friction_needed`], starting preview `i`'s closings from `made[i]`
+    /// (those its preview made, [`Previewer::preview_keeping`]; none when `made` is short):
+    /// the same closings, not made twice.
+    pub(crate) fn fill_friction_needed_with(
+        &self,
+        previews: &mut [Preview],
+        made: &[Vec<Closing>],
+        force: f64,
+    ) {
+        let need = |(i, p): (usize, &Preview)| -> Option<f64> {
             if p.outcome != GraspOutcome::Failure || p.friction_needed.is_some() || !p.closed {
                 return p.friction_needed;
             }
@@ -633,16 +662,17 @@ impl Previewer<'_> {
                     .ok()?
                     .mul_pose(&FLANGE_TO_PALM),
             );
-            Closings::new(judge, &wrist, p.plan.preshape, p.opening)
-                .friction_needed(force, judge.object().friction)
+            let mut closings = Closings::new(judge, &wrist, p.plan.preshape, p.opening);
+            closings.made = made.get(i).cloned().unwrap_or_default();
+            closings.friction_needed(force, judge.object().friction)
         };
         #[cfg(feature = "std")]
         let found: Vec<Option<f64>> = {
             use rayon::prelude::*;
-            previews.par_iter().map(need).collect()
+            previews.par_iter().enumerate().map(need).collect()
         };
         #[cfg(not(feature = "std"))]
-        let found: Vec<Option<f64>> = previews.iter().map(need).collect();
+        let found: Vec<Option<f64>> = previews.iter().enumerate().map(need).collect();
         for (p, f) in previews.iter_mut().zip(found) {
             p.friction_needed = f;
         }
