@@ -244,13 +244,7 @@ pub fn closing_flexion(preshape: Preshape, opening: f64, s: f64) -> (f64, f64) {
 /// search passes ([`Sdh::finger_link_pose`]): the knuckle, then the proximal and distal
 /// joints of finger 1, finger 2 and the thumb (`sdh_finger_21_joint` mimics the knuckle).
 pub const HAND_INPUTS: [&str; 7] = [
-    "sdh_knuckle_joint",
-    "sdh_finger_12_joint",
-    "sdh_finger_13_joint",
-    "sdh_finger_22_joint",
-    "sdh_finger_23_joint",
-    "sdh_thumb_2_joint",
-    "sdh_thumb_3_joint",
+    JOINTS[0], JOINTS[2], JOINTS[3], JOINTS[4], JOINTS[5], JOINTS[6], JOINTS[7],
 ];
 
 /// Where a joint on a finger link's chain takes its position from.
