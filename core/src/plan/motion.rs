@@ -147,7 +147,9 @@ pub const MAX_CLOSING_LIFT: f64 = 0.03;
 impl SceneCheck {
     /// From the snapshot's object points and table plane `n . x = d` (n up).
     pub fn new(points: &[DVec3], table: (DVec3, f64)) -> Result<SceneCheck, Error> {
-        let grid = crate::spatial::SpatialGrid::build(points, 0.01)?;
+        // 2 cm cells, as the fit's obstacles: the checks are exact whatever the cell, and a
+        // hand's or an arm link's box scans a quarter of the rows it scanned at 1 cm.
+        let grid = crate::spatial::SpatialGrid::build(points, 0.02)?;
         let top = points
             .iter()
             .map(|p| table.0.dot(*p) - table.1)
