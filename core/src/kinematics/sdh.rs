@@ -261,6 +261,15 @@ enum Source {
 /// One joint of a finger link's chain from the palm: type, origin, axis, position source.
 type ChainJoint = (JointType, Pose, DVec3, Source);
 
+/// The mesh box of finger link `i` ([`FINGER_LINKS`] order): knuckle, proximal, distal per finger.
+pub fn link_mesh_box(i: usize) -> Aabb {
+    match i % 3 {
+        0 => KNUCKLE_MESH_BOX,
+        1 => PROXIMAL_MESH_BOX,
+        _ => DISTAL_MESH_BOX,
+    }
+}
+
 /// The SDH hand model (from its URDF) with the boxes and regions of both preshapes cached.
 #[derive(Debug, Clone)]
 pub struct Sdh {
@@ -399,11 +408,7 @@ impl Sdh {
     /// The box of finger link `i` ([`FINGER_LINKS`] order) in the palm frame at joints `q`
     /// ([`HAND_INPUTS`] order): the box [`Sdh::boxes_at`] gives that link.
     pub fn finger_link_box(&self, i: usize, q: &[f64; 7]) -> Result<Obb> {
-        let mesh = match i % 3 {
-            0 => KNUCKLE_MESH_BOX,
-            1 => PROXIMAL_MESH_BOX,
-            _ => DISTAL_MESH_BOX,
-        };
+        let mesh = link_mesh_box(i);
         Ok(Obb::from_aabb(&mesh).transformed(&self.finger_link_pose(i, q)?))
     }
 
@@ -518,11 +523,7 @@ impl Sdh {
                 .find(|(n, _)| n == name)
                 .map(|(_, p)| *p)
                 .ok_or_else(|| Error::new(ErrorKind::Mismatch, format!("no SDH link '{name}'")))?;
-            let mesh = match i % 3 {
-                0 => KNUCKLE_MESH_BOX,
-                1 => PROXIMAL_MESH_BOX,
-                _ => DISTAL_MESH_BOX,
-            };
+            let mesh = link_mesh_box(i);
             out.push((*name, Obb::from_aabb(&mesh).transformed(&pose)));
         }
         Ok(out)

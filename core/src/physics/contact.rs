@@ -49,9 +49,7 @@
 
 use super::statics::Contact;
 use crate::geometry::{Obb, Pose};
-use crate::kinematics::sdh::{
-    self, Preshape, Sdh, DISTAL_MESH_BOX, FINGER_LINKS, KNUCKLE_MESH_BOX, PROXIMAL_MESH_BOX,
-};
+use crate::kinematics::sdh::{self, Preshape, Sdh, FINGER_LINKS};
 use crate::spatial::SpatialGrid;
 use crate::TriMesh;
 use alloc::format;
@@ -308,11 +306,7 @@ pub fn hand_boxes(sdh: &Sdh, joints: &[(&str, f64)]) -> Result<[Obb; 10], String
             .find(|(n, _)| n == name)
             .map(|(_, p)| *p)
             .ok_or_else(|| format!("SDH model has no link {name}"))?;
-        let mesh = match i % 3 {
-            0 => KNUCKLE_MESH_BOX,
-            1 => PROXIMAL_MESH_BOX,
-            _ => DISTAL_MESH_BOX,
-        };
+        let mesh = sdh::link_mesh_box(i);
         out[i + 1] = Obb::from_aabb(&mesh).transformed(&pose);
     }
     Ok(out)
