@@ -300,6 +300,11 @@ pub struct SceneResult {
     /// The rigid-body engine's grade of the executed grasp (protograsp-grade), reported
     /// beside the quasi-static judge's outcome.
     pub engine: Option<EngineReport>,
+    /// Other candidates executed and graded by the engine (`--grade-candidates`).
+    pub candidates: Vec<GradedCandidate>,
+    /// Every candidate's preview (with `--grade-candidates`): what the graded ones are
+    /// compared with.
+    pub previews: Vec<protograsp::plan::Candidate>,
     /// Mesh paths, scale, pose, mass, friction (for the physics dump).
     pub spec: SceneSpec,
     /// Resolved object and collision mesh paths.
@@ -311,6 +316,17 @@ pub struct SceneResult {
     /// The executed grasp's contact patches as the preview saw them (the hand closed on the
     /// perceived object) beside the true mesh's, at the planned wrist pose: diagnostics.
     pub perceived: Vec<PerceivedPatch>,
+}
+
+/// A candidate the planner did not choose, executed anyway and graded (`--grade-candidates`).
+#[derive(Debug, Clone)]
+pub struct GradedCandidate {
+    /// Its index in the plan's candidates.
+    pub index: usize,
+    /// Whether the execution went through (why not, when not).
+    pub executed: Result<(), String>,
+    /// The engine's grade.
+    pub engine: Option<EngineReport>,
 }
 
 /// One link's contact patch on the perceived object, and the true mesh's normal under the
@@ -521,6 +537,9 @@ pub struct EvalOptions {
     pub grading: EvalGrading,
     /// No progress bar.
     pub quiet: bool,
+    /// Also execute and grade up to this many of each scene's other candidates (diagnostics
+    /// of the preview; slow).
+    pub grade_candidates: usize,
 }
 
 /// Who grades the executed grasps. The default is the rigid-body engine
@@ -691,6 +710,88 @@ fn engine_object(
     ))
 }
 
+/// A client of a fresh simulated robot at the ready joints whose judge grades on the scene's
+/// true object (`grading` says who grades).
+fn sim_client(
+    mesh: &TriMesh,
+    pose: &Pose,
+    s: &SceneSpec,
+    object: &protograsp_grade::ObjectSpec,
+    grading: EvalGrading,
+) -> Result<Client<MemLink>, Error> {
+    let preview = PhysicsJudge::new(mesh, pose, s.mass, s.friction, JudgeParams::default())
+        .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
+    let judge = EngineJudge::new(
+        preview,
+        object.clone(),
+        protograsp_grade::GradeParams::default(),
+        match grading {
+            EvalGrading::Engine => Grading::Engine,
+            EvalGrading::QuasiStatic => Grading::QuasiStaticOnly,
+        },
+    )
+    .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
+    let ctl = Controller::new(
+        SimRobot::with_judge(ready_joints()?, Some(judge)),
+        Config::default(),
+    );
+    let link = MemLink::new(ctl, Duration::from_millis(5));
+    let mut client = Client::new(
+        link,
+        ClientConfig {
+            client_id: 1,
+            ..ClientConfig::default()
+        },
+    );
+    client
+        .hello()
+        .map_err(|e| crate::robot_cmd::client_error(e, "sim", "Hello"))?;
+    Ok(client)
+}
+
+/// The engine's grade of up to `most` candidates other than the executed one, each executed
+/// on a fresh simulated robot as if it had been chosen: what `--grade-candidates` reports, to
+/// study the preview against the engine on dev scenes.
+#[allow(clippy::too_many_arguments)]
+fn grade_candidates(
+    mesh: &TriMesh,
+    pose: &Pose,
+    s: &SceneSpec,
+    object: &protograsp_grade::ObjectSpec,
+    choice: &protograsp::plan::GraspChoice,
+    sdh: &protograsp::kinematics::Sdh,
+    exec: &ExecOptions,
+    most: usize,
+) -> Result<Vec<GradedCandidate>, Error> {
+    let previews: Vec<_> = choice
+        .candidates
+        .iter()
+        .map(|c| c.preview.clone())
+        .collect();
+    // The holding candidates first, then those whose motion plans, best score first within
+    // each: the ones a pick could choose.
+    let mut order: Vec<usize> = (0..previews.len())
+        .filter(|&i| Some(i) != choice.chosen && previews[i].motion.is_some())
+        .collect();
+    order.sort_by_key(|&i| previews[i].outcome == GraspOutcome::Failure);
+    let mut out = Vec::new();
+    for i in order.into_iter().take(most) {
+        let (plan, _) = protograsp::plan::executed_plan(sdh, &previews, Some(i), &[])?;
+        let Some(m) = previews[i].motion.as_ref() else {
+            continue;
+        };
+        let mut client = sim_client(mesh, pose, s, object, EvalGrading::Engine)?;
+        let ex = execute(&mut client, &format!("sim:{}", s.name), &plan, m, exec);
+        let judge = client.link_mut().controller().robot().judge();
+        out.push(GradedCandidate {
+            index: i,
+            executed: ex.map_err(|e| e.to_string()).map(|_| ()),
+            engine: judge.and_then(|j| j.last_engine()).cloned(),
+        });
+    }
+    Ok(out)
+}
+
 /// One scene: render, plan, execute on a fresh simulated robot.
 #[allow(clippy::too_many_arguments)]
 fn run_scene(
@@ -704,6 +805,7 @@ fn run_scene(
     exec: &ExecOptions,
     select: Selection,
     grading: EvalGrading,
+    grade_more: usize,
 ) -> Result<SceneResult, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let t0 = Instant::now();
@@ -748,6 +850,8 @@ fn run_scene(
         report,
         at_plan,
         engine: None,
+        candidates: Vec::new(),
+        previews: Vec::new(),
         spec: s.clone(),
         paths: paths.clone(),
         split: s.split.clone().unwrap_or_default(),
@@ -808,33 +912,7 @@ fn run_scene(
         .motion
         .as_ref()
         .map_or(protograsp::kinematics::sdh::DEFAULT_OPENING, |m| m.opening);
-    let preview = PhysicsJudge::new(mesh, &pose, s.mass, s.friction, JudgeParams::default())
-        .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
-    let judge = EngineJudge::new(
-        preview,
-        object.clone(),
-        protograsp_grade::GradeParams::default(),
-        match grading {
-            EvalGrading::Engine => Grading::Engine,
-            EvalGrading::QuasiStatic => Grading::QuasiStaticOnly,
-        },
-    )
-    .map_err(|e| Error::param(format!("scene {}: {e}", s.name)))?;
-    let ctl = Controller::new(
-        SimRobot::with_judge(ready_joints()?, Some(judge)),
-        Config::default(),
-    );
-    let link = MemLink::new(ctl, Duration::from_millis(5));
-    let mut client = Client::new(
-        link,
-        ClientConfig {
-            client_id: 1,
-            ..ClientConfig::default()
-        },
-    );
-    client
-        .hello()
-        .map_err(|e| crate::robot_cmd::client_error(e, "sim", "Hello"))?;
+    let mut client = sim_client(mesh, &pose, s, object, grading)?;
     let robot = format!("sim:{}", s.name);
     let result = match &choice.motion {
         Some(m) => execute(&mut client, &robot, &plan, m, &exec),
@@ -892,6 +970,19 @@ fn run_scene(
     };
     out.engine = engine;
     out.perceived = perceived;
+    if grade_more > 0 {
+        out.candidates = grade_candidates(
+            mesh,
+            &pose,
+            s,
+            object,
+            &choice,
+            &robot_model.hand,
+            &exec,
+            grade_more,
+        )?;
+        out.previews = choice.candidates.clone();
+    }
     Ok(out)
 }
 
@@ -975,6 +1066,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 &o.exec,
                 o.select,
                 o.grading,
+                o.grade_candidates,
             )
             .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
@@ -1138,7 +1230,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
             let st = r.report.as_ref().and_then(|x| x.statics);
             let closing = r.report.as_ref().and_then(|x| x.closing.as_ref());
             let collision = r.report.as_ref().and_then(|x| x.collision.as_ref());
-            serde_json::json!({
+            let mut v = serde_json::json!({
                 "name": r.name,
                 "trial": r.trial,
                 "outcome": outcome_name(r.outcome),
@@ -1180,7 +1272,12 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "object": r.object,
                 "others": r.spec.others.iter().map(|o| serde_json::json!({"object": o.object_name, "mass": o.mass})).collect::<Vec<_>>(),
                 "snapshot": r.spec.snapshot,
-            })
+            });
+            if !r.candidates.is_empty() {
+                v["previews"] = previews_json(&r.previews);
+                v["graded_candidates"] = graded_json(&r.candidates);
+            }
+            v
         })
         .collect();
     let ([ef, el, ex, en], esecs) = engine_counts(e);
@@ -1203,6 +1300,42 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
         "skipped": e.skipped.iter().map(|(n, w)| serde_json::json!({"name": n, "why": w})).collect::<Vec<_>>(),
         "learn_seconds": e.learn_seconds,
     })
+}
+
+/// Every candidate's preview for `--json` (with `--grade-candidates`).
+fn previews_json(previews: &[protograsp::plan::Candidate]) -> serde_json::Value {
+    previews
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "fit": c.fit,
+                "outcome": outcome_name(c.preview.outcome),
+                "reason": c.preview.reason,
+                "lambda": c.preview.lambda,
+                "unseen": c.preview.unseen,
+                "friction_needed": c.preview.friction_needed,
+                "opening": c.preview.opening,
+                "score": c.preview.plan.score,
+                "prototype": c.preview.plan.prototype,
+                "preshape": c.preview.plan.preshape.name(),
+                "motion": c.preview.motion.is_some(),
+            })
+        })
+        .collect()
+}
+
+/// The graded candidates for `--json` (`--grade-candidates`).
+fn graded_json(graded: &[GradedCandidate]) -> serde_json::Value {
+    graded
+        .iter()
+        .map(|g| {
+            serde_json::json!({
+                "index": g.index,
+                "executed": g.executed.as_ref().err(),
+                "engine": g.engine.as_ref().map(engine_json),
+            })
+        })
+        .collect()
 }
 
 /// [`normal_errors`] for `--json`: median and largest error in degrees, patches over 30
@@ -1920,6 +2053,7 @@ mod tests {
             select: Selection::Preview,
             grading: EvalGrading::default(),
             quiet: true,
+            grade_candidates: 0,
         };
         let e = run(&o, &Silent).unwrap();
         assert_eq!(e.results.len() + e.skipped.len(), 2);

@@ -295,6 +295,12 @@ enum Cmd {
         /// the plane checked against the space the camera saw through (for comparison).
         #[arg(long, value_enum, default_value = "prior")]
         back: evaluate::Back,
+        /// Diagnostics of the preview (dev scenes only: tuning on what it shows of test scenes
+        /// breaks the benchmark's rule): also execute up to N of each scene's other candidates
+        /// on a fresh simulated robot and grade them (`graded_candidates` and `previews` in
+        /// --json; about 1 s each).
+        #[arg(long, default_value_t = 0)]
+        grade_candidates: usize,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -746,6 +752,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             select,
             grading,
             back,
+            grade_candidates,
             json,
             quiet,
         } => {
@@ -767,6 +774,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 select,
                 grading,
                 quiet,
+                grade_candidates,
             };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())
         }

@@ -300,9 +300,8 @@ pub struct Pending {
     /// The standard fit's plans (the best bet without any pick).
     plans: Vec<GraspPlan>,
     previews: Vec<Preview>,
-    /// How many of `previews` are the standard fit's and the wide fit's.
-    standard: usize,
-    wide: usize,
+    /// The fit each of `previews` came from.
+    fits: Vec<FitKind>,
     /// The closings each preview made, where this worker made it (empty otherwise): the
     /// friction fallback starts from them instead of closing the hand again.
     made: Vec<Vec<crate::physics::contact::Closing>>,
@@ -365,12 +364,12 @@ impl Pending {
         self.previews.extend(previews);
         self.made.resize(m, Vec::new());
         self.made.extend(made);
-        if kind == FitKind::Wide {
-            self.wide = self.previews.len() - m;
-        }
-        let pick = choose::pick(&self.previews[m..]);
-        if choose::holds(&self.previews[m..], pick) {
-            let pick = pick.map(|i| m + i);
+        self.fits.resize(self.previews.len(), kind);
+        // The pick among every preview so far: after the wide fit the standard fit's held
+        // nothing, so this is the wide fit's pick; after the retry it is the best of the
+        // retry's and of a loose standard pick (the retry runs after one, see plan_start).
+        let pick = choose::pick(&self.previews);
+        if choose::holds(&self.previews, pick) {
             return Ok(Step::Done(self.decide(robot, pick)?));
         }
         if kind == FitKind::Wide {
@@ -403,8 +402,7 @@ impl Pending {
         let Pending {
             plans,
             previews,
-            standard,
-            wide,
+            fits,
             mut out,
             ..
         } = self;
@@ -437,17 +435,8 @@ impl Pending {
         }
         out.candidates = previews
             .into_iter()
-            .enumerate()
-            .map(|(i, preview)| Candidate {
-                fit: if i < standard {
-                    FitKind::Standard
-                } else if i < standard + wide {
-                    FitKind::Wide
-                } else {
-                    FitKind::Retry
-                },
-                preview,
-            })
+            .zip(fits)
+            .map(|(preview, fit)| Candidate { fit, preview })
             .collect();
         Ok(out)
     }
@@ -683,18 +672,21 @@ pub fn plan_start(
     let pv = Previewer::new(robot, scene, &check, &opts.priors)?;
     let (previews, made) = pv.choose_keeping(&plans, start, &motion_opts);
     let pick = choose::pick(&previews);
-    let standard = previews.len();
+    // A loose pick is only a fallback: the retry (the standard search with another seed)
+    // looks for a firm grasp first. Nothing holding: the wide fit, then the retry.
+    let firm = pick.is_some_and(|i| previews[i].outcome == GraspOutcome::Firm);
+    let held = choose::holds(&previews, pick);
+    let fits = alloc::vec![FitKind::Standard; previews.len()];
     let pending = Pending {
-        needs: FitKind::Wide,
+        needs: if held { FitKind::Retry } else { FitKind::Wide },
         plans,
         previews,
-        standard,
-        wide: 0,
+        fits,
         made,
         check,
         out,
     };
-    if choose::holds(&pending.previews, pick) {
+    if firm {
         return Ok(Step::Done(pending.decide(robot, pick)?));
     }
     Ok(Step::Needs(pending))
