@@ -96,7 +96,7 @@ pub const ROBUST_OFFSET: f64 = 0.005;
 /// How far behind the measured surface a point must be to count as unseen, metres.
 pub const UNSEEN_TOLERANCE: f64 = 0.01;
 /// Steps of [`Preview::unseen`] that rank candidates before their load factor.
-pub const UNSEEN_STEP: f64 = 0.05;
+pub const UNSEEN_STEP: f64 = 0.02;
 /// Normals of the perceived object's full-resolution pixels: 6 mm neighbourhoods (a few
 /// pixels at a metre).
 const PIXEL_NORMALS: crate::snapshot::normals::NormalParams =
