@@ -189,8 +189,9 @@ pub enum FitKind {
     Standard,
     /// The refit with the fingers at [`choose::WIDE_OPENING`].
     Wide,
-    /// The second search at the demonstrated opening when neither fit held: the same search
-    /// with another seed ([`choose::RETRY_SEED`]).
+    /// The second search at the demonstrated opening when neither fit held, or when the
+    /// standard fit's pick is only loose: the same search with another seed
+    /// ([`choose::RETRY_SEED`]).
     Retry,
 }
 
@@ -253,7 +254,8 @@ impl GraspChoice {
 /// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
 /// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
 /// preview the candidates and choose one, refitting wider, then once more with another seed,
-/// when none holds ([`choose::fallback_fit`]), and return it with its motion ([`plan_motion`];
+/// when none holds, and only with another seed when the pick is loose
+/// ([`choose::fallback_fit`]), and return it with its motion ([`plan_motion`];
 /// every command within `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring
 /// plan is executed without a preview.
 ///
@@ -597,9 +599,10 @@ pub fn fallback_plans(
     )
 }
 
-/// The first step of [`plan`]: the standard fit and its previews. Done when one of them
-/// holds (or nothing was planned, or with [`Selection::BestScore`]); else it needs the wide
-/// fit's plans ([`Pending::resume`]).
+/// The first step of [`plan`]: the standard fit and its previews. Done when the pick
+/// previews firm (or nothing was planned, or with [`Selection::BestScore`]); else it needs
+/// the retry's plans when the pick is loose, the wide fit's when nothing holds
+/// ([`Pending::resume`]).
 pub fn plan_start(
     scene: &Scene,
     dict: &Dictionary,
