@@ -1857,6 +1857,39 @@ mod tests {
         (s, mesh, scene, dict)
     }
 
+    /// A standard fit whose pick previews only loose asks for the retry, not the wide fit, and
+    /// the plan executes the best of both fits' candidates by the pick's own rule (default-pool
+    /// dev scene 10, a power drill: no standard candidate previews firm, some loose).
+    #[test]
+    fn a_loose_standard_pick_asks_for_the_retry_and_the_pick_is_the_best_of_both() {
+        use protograsp::plan::{choose, plan, plan_start, FitKind, PlanOptions, Robot, Step};
+        use protograsp::wire::GraspOutcome;
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = ready_joints().unwrap();
+        let opts = PlanOptions::default();
+        let (scene, dict) = default_dev_scene(10);
+        let Step::Needs(pending) =
+            plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap()
+        else {
+            panic!("scene 10's standard pick is firm now: pick another scene for this test");
+        };
+        assert_eq!(pending.needs(), FitKind::Retry);
+        let whole = plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        let standard: Vec<_> = whole
+            .candidates
+            .iter()
+            .filter(|c| c.fit == FitKind::Standard)
+            .map(|c| c.preview.outcome)
+            .collect();
+        assert!(!standard.contains(&GraspOutcome::Firm));
+        assert!(standard.contains(&GraspOutcome::Loose));
+        assert!(whole.candidates.iter().all(|c| c.fit != FitKind::Wide));
+        assert!(whole.candidates.iter().any(|c| c.fit == FitKind::Retry));
+        let previews: Vec<_> = whole.candidates.iter().map(|c| c.preview.clone()).collect();
+        assert_eq!(whole.chosen, choose::pick(&previews));
+        assert_eq!(whole.verdict, protograsp::plan::Verdict::Grasp);
+    }
+
     /// The plan in steps, its fallback fits computed beforehand (as the page's second worker
     /// does: the retry's plans previewed there too) and passed through postcard (the bytes
     /// between the workers), is the one-call plan, on a scene that needs all three fits (the
@@ -2036,6 +2069,69 @@ mod tests {
         assert_eq!(wilson(0, 0), (0.0, 1.0));
         let (lo, hi) = wilson(10, 10);
         assert!(hi > 0.9999 && lo > 0.69 && lo < 0.73, "{lo} {hi}");
+    }
+
+    /// `--grade-candidates`: other candidates than the executed one, each executed and graded
+    /// by the engine, holding previews first; `--json` lists them with every preview.
+    #[test]
+    fn other_candidates_are_executed_and_graded_beside_the_chosen_one() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let o = EvalOptions {
+            scenes: vec![root.join("data/scenes/novel.json")],
+            splits: Vec::new(),
+            demos: root.join("data/demos.json"),
+            dict: Some(root.join("www/assets/dictionary.json")),
+            limit: Some(1),
+            seed: 0,
+            trials: 1,
+            exec: ExecOptions::default(),
+            select: Selection::Preview,
+            grading: EvalGrading::default(),
+            quiet: true,
+            grade_candidates: 2,
+        };
+        let e = run(&o, &Silent).unwrap();
+        let r = &e.results[0];
+        let chosen = r
+            .log
+            .iter()
+            .find_map(|l| {
+                l.strip_prefix("preview ")?
+                    .split_once(" (chosen)")?
+                    .0
+                    .parse::<usize>()
+                    .ok()
+            })
+            .expect("the executed candidate is named in the log");
+        let with_motion = r
+            .previews
+            .iter()
+            .enumerate()
+            .filter(|(i, c)| *i != chosen && c.preview.motion.is_some())
+            .count();
+        assert_eq!(r.candidates.len(), with_motion.min(2));
+        assert!(
+            !r.candidates.is_empty(),
+            "the mug has more than one candidate"
+        );
+        for g in &r.candidates {
+            assert_ne!(g.index, chosen);
+            assert!(g.executed.is_ok(), "{:?}", g.executed);
+            assert!(g.engine.as_ref().is_some_and(|x| x.grade.is_ok()));
+        }
+        // Holding previews are graded before failing ones.
+        let holds: Vec<bool> = r
+            .candidates
+            .iter()
+            .map(|g| r.previews[g.index].preview.outcome != GraspOutcome::Failure)
+            .collect();
+        assert!(holds.windows(2).all(|w| w[0] >= w[1]), "{holds:?}");
+        let v = to_json(&e);
+        let j = &v["scenes"][0];
+        assert_eq!(j["previews"].as_array().unwrap().len(), r.previews.len());
+        let graded = j["graded_candidates"].as_array().unwrap();
+        assert_eq!(graded.len(), r.candidates.len());
+        assert!(graded.iter().all(|g| g["engine"]["outcome"].is_string()));
     }
 
     #[test]
