@@ -2071,24 +2071,34 @@ mod tests {
         assert!(hi > 0.9999 && lo > 0.69 && lo < 0.73, "{lo} {hi}");
     }
 
-    /// `--grade-candidates`: other candidates than the executed one, each executed and graded
-    /// by the engine, holding previews first; `--json` lists them with every preview.
-    #[test]
-    fn other_candidates_are_executed_and_graded_beside_the_chosen_one() {
+    /// Options of an evaluation of the first `limit` shipped scenes, learning the dictionary.
+    fn novel_options(limit: usize) -> EvalOptions {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let o = EvalOptions {
+        EvalOptions {
             scenes: vec![root.join("data/scenes/novel.json")],
             splits: Vec::new(),
             demos: root.join("data/demos.json"),
-            dict: Some(root.join("www/assets/dictionary.json")),
-            limit: Some(1),
+            dict: None,
+            limit: Some(limit),
             seed: 0,
             trials: 1,
             exec: ExecOptions::default(),
             select: Selection::Preview,
             grading: EvalGrading::default(),
             quiet: true,
+            grade_candidates: 0,
+        }
+    }
+
+    /// `--grade-candidates`: other candidates than the executed one, each executed and graded
+    /// by the engine, holding previews first; `--json` lists them with every preview.
+    #[test]
+    fn other_candidates_are_executed_and_graded_beside_the_chosen_one() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let o = EvalOptions {
+            dict: Some(root.join("www/assets/dictionary.json")),
             grade_candidates: 2,
+            ..novel_options(1)
         };
         let e = run(&o, &Silent).unwrap();
         let r = &e.results[0];
@@ -2136,21 +2146,7 @@ mod tests {
 
     #[test]
     fn small_evaluation_gives_a_well_formed_table() {
-        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-        let o = EvalOptions {
-            scenes: vec![root.join("data/scenes/novel.json")],
-            splits: Vec::new(),
-            demos: root.join("data/demos.json"),
-            dict: None,
-            limit: Some(2),
-            seed: 0,
-            trials: 1,
-            exec: ExecOptions::default(),
-            select: Selection::Preview,
-            grading: EvalGrading::default(),
-            quiet: true,
-            grade_candidates: 0,
-        };
+        let o = novel_options(2);
         let e = run(&o, &Silent).unwrap();
         assert_eq!(e.results.len() + e.skipped.len(), 2);
         assert_eq!(e.table.n(), e.results.len());
