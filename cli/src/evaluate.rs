@@ -770,16 +770,16 @@ fn grade_candidates(
         .collect();
     // The holding candidates first, then those whose motion plans, best score first within
     // each: the ones a pick could choose.
-    let mut order: Vec<usize> = (0..previews.len())
-        .filter(|&i| Some(i) != choice.chosen && previews[i].motion.is_some())
+    let mut order: Vec<(usize, &protograsp::plan::MotionPlan)> = previews
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| Some(i) != choice.chosen)
+        .filter_map(|(i, p)| Some((i, p.motion.as_ref()?)))
         .collect();
-    order.sort_by_key(|&i| previews[i].outcome == GraspOutcome::Failure);
+    order.sort_by_key(|&(i, _)| previews[i].outcome == GraspOutcome::Failure);
     let mut out = Vec::new();
-    for i in order.into_iter().take(most) {
+    for (i, m) in order.into_iter().take(most) {
         let (plan, _) = protograsp::plan::executed_plan(sdh, &previews, Some(i), &[])?;
-        let Some(m) = previews[i].motion.as_ref() else {
-            continue;
-        };
         let mut client = sim_client(mesh, pose, s, object, EvalGrading::Engine)?;
         let ex = execute(&mut client, &format!("sim:{}", s.name), &plan, m, exec);
         let judge = client.link_mut().controller().robot().judge();
@@ -1273,7 +1273,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
                 "others": r.spec.others.iter().map(|o| serde_json::json!({"object": o.object_name, "mass": o.mass})).collect::<Vec<_>>(),
                 "snapshot": r.spec.snapshot,
             });
-            if !r.candidates.is_empty() {
+            if !r.previews.is_empty() {
                 v["previews"] = previews_json(&r.previews);
                 v["graded_candidates"] = graded_json(&r.candidates);
             }
