@@ -1857,37 +1857,65 @@ mod tests {
         (s, mesh, scene, dict)
     }
 
-    /// A standard fit whose pick previews only loose asks for the retry, not the wide fit, and
-    /// the plan executes the best of both fits' candidates by the pick's own rule (default-pool
-    /// dev scene 10, a power drill: no standard candidate previews firm, some loose).
+    /// A loose pick is settled for only once every fit has been tried. Default-pool dev scene
+    /// 10 (a power drill): no standard candidate previews firm, some loose, so the plan asks
+    /// for the retry first (not the wide fit, as it would when nothing held); the retry's best
+    /// is still loose, so it then asks for the wide fit; each fit once. The plan executes the
+    /// best of all three fits' candidates by the pick's own rule.
     #[test]
-    fn a_loose_standard_pick_asks_for_the_retry_and_the_pick_is_the_best_of_both() {
-        use protograsp::plan::{choose, plan, plan_start, FitKind, PlanOptions, Robot, Step};
+    fn a_loose_pick_is_settled_for_only_after_every_fit() {
+        use protograsp::plan::{
+            choose, fallback_plans, plan, plan_start, FitKind, PlanOptions, Robot, Step,
+        };
         use protograsp::wire::GraspOutcome;
         let robot = Robot::iiwa7_sdh().unwrap();
         let start = ready_joints().unwrap();
         let opts = PlanOptions::default();
         let (scene, dict) = default_dev_scene(10);
-        let Step::Needs(pending) =
-            plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap()
-        else {
-            panic!("scene 10's standard pick is firm now: pick another scene for this test");
+        let mut step = plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        let mut asked = Vec::new();
+        let staged = loop {
+            match step {
+                Step::Done(c) => break c,
+                Step::Needs(p) => {
+                    let kind = p.needs();
+                    asked.push(kind);
+                    let plans = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent);
+                    step = p
+                        .resume(&scene, &robot, &start, &opts, kind, plans.unwrap())
+                        .unwrap();
+                }
+            }
         };
-        assert_eq!(pending.needs(), FitKind::Retry);
-        let whole = plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
-        let standard: Vec<_> = whole
+        assert_eq!(
+            asked,
+            [FitKind::Retry, FitKind::Wide],
+            "scene 10's picks changed: pick another scene for this test"
+        );
+        let outcomes = |fit| -> Vec<GraspOutcome> {
+            staged
+                .candidates
+                .iter()
+                .filter(|c| c.fit == fit)
+                .map(|c| c.preview.outcome)
+                .collect()
+        };
+        let (standard, retry) = (outcomes(FitKind::Standard), outcomes(FitKind::Retry));
+        assert!(!standard.contains(&GraspOutcome::Firm) && standard.contains(&GraspOutcome::Loose));
+        assert!(!retry.contains(&GraspOutcome::Firm) && !retry.is_empty());
+        assert!(!outcomes(FitKind::Wide).is_empty());
+        let previews: Vec<_> = staged
             .candidates
             .iter()
-            .filter(|c| c.fit == FitKind::Standard)
-            .map(|c| c.preview.outcome)
+            .map(|c| c.preview.clone())
             .collect();
-        assert!(!standard.contains(&GraspOutcome::Firm));
-        assert!(standard.contains(&GraspOutcome::Loose));
-        assert!(whole.candidates.iter().all(|c| c.fit != FitKind::Wide));
-        assert!(whole.candidates.iter().any(|c| c.fit == FitKind::Retry));
-        let previews: Vec<_> = whole.candidates.iter().map(|c| c.preview.clone()).collect();
-        assert_eq!(whole.chosen, choose::pick(&previews));
-        assert_eq!(whole.verdict, protograsp::plan::Verdict::Grasp);
+        assert_eq!(staged.chosen, choose::pick(&previews));
+        assert_eq!(staged.verdict, protograsp::plan::Verdict::Grasp);
+        let whole = plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
+        assert_eq!(
+            serde_json::to_string(&staged).unwrap(),
+            serde_json::to_string(&whole).unwrap()
+        );
     }
 
     /// The plan in steps, its fallback fits computed beforehand (as the page's second worker

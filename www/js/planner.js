@@ -4,7 +4,8 @@
 // the second starts the fallback fits at once (fallbackFit: wide, then retry; they need
 // neither the start joints nor the standard fit) and hands their plans over as bytes when the
 // first asks for them; the retry's plans are previewed half in each (previewShare). A loose
-// standard pick asks for the retry alone: it then waits for the wide fit to be made first.
+// standard pick asks for the retry first (it then waits for the wide fit to be made first),
+// and for the wide fit after it when the pick is still not firm.
 // The steps are plan's own (web/src/plan.rs), so the answer is `protograsp plan --json`'s.
 import { WasmWorker } from './client.js';
 

@@ -38,10 +38,15 @@
 //! The finger's contact patch on each of its two links is the set of samples
 //! within [`PAD_COMPLIANCE`] of the link box (the rubber pads give that much under the grip
 //! force), summarised by up to five points (centroid and the extremes along the patch's two
-//! principal tangent directions) sharing one normal, oriented toward the link: the mean of the
-//! samples' normals for a mesh; for a perceived object ([`ObjectModel::from_samples`]) the
-//! normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of the patch's
-//! centroid (within [`SPARSE_PATCH_NORMAL_RADIUS`] where the samples are sparse). Its normals
+//! principal tangent directions) sharing one normal: for a mesh, the mean of the samples'
+//! normals, each turned toward the link; for a perceived object ([`ObjectModel::from_samples`])
+//! the normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of the patch's
+//! centroid (within [`SPARSE_PATCH_NORMAL_RADIUS`] where the samples are sparse), on the side
+//! the samples' own normals face. Those are outward already (toward the camera, mirrored on
+//! the completed back), and a link that has closed a millimetre past a grazing surface has its
+//! centre behind it: turned toward the link, one executed patch normal in thirteen was more
+//! than 90 degrees off the true surface's on a dev draw, by the samples' normals one in thirty
+//! (BENCHMARKS.md, session 17). Its normals
 //! come from single depth pixels' 6 mm neighbourhoods, and near an edge or a mirrored back
 //! they scatter by tens of degrees, or are the estimator's fallback toward the camera where
 //! pixels lie far apart: on the dev scenes the preview then found "no opposing contacts" in
@@ -501,8 +506,13 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
     for &i in &idx {
         let p = obj.samples[i];
         let n = obj.normals.get(i).copied().unwrap_or(DVec3::ZERO);
-        // Outward toward the link.
-        nsum += if n.dot(c - p) >= 0.0 { n } else { -n };
+        // A perceived object's normals are outward already (toward the camera, mirrored on
+        // the completed back); a mesh's are turned outward toward the link.
+        nsum += if obj.fitted_patch_normals || n.dot(c - p) >= 0.0 {
+            n
+        } else {
+            -n
+        };
         centroid += p;
     }
     centroid /= idx.len() as f64;
@@ -790,6 +800,34 @@ mod tests {
         obj.fitted_patch_normals = false;
         let p = patch(&obj, &link, "test").unwrap();
         assert!((p.normal.dot(-lean) - 1.0).abs() < 1e-9, "{p:?}");
+    }
+
+    /// A link that has pressed past a perceived face (its centre 1 mm behind the plane, as a
+    /// fingertip closing at a grazing angle onto the completed back does): the patch normal is
+    /// the face's outward one, which the samples' normals give, not the direction to the
+    /// link's centre. A mesh-like model still turns its normals toward the link.
+    #[test]
+    fn a_perceived_patch_faces_out_of_the_object_whatever_side_the_link_is_on() {
+        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
+        for i in -20..=20 {
+            for j in -20..=20 {
+                pts.push(DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3));
+                // Outward: the object lies at +x.
+                nrm.push(-DVec3::X);
+            }
+        }
+        // Centre at x = +1 mm: inside the object, the box still reaching the face.
+        let link = Obb::new(
+            Pose::new(DQuat::IDENTITY, DVec3::new(0.001, 0.0, 0.0)),
+            DVec3::new(0.01, 0.01, 0.01),
+        );
+        let mut obj = ObjectModel::from_samples(pts, nrm, DVec3::X * 0.02, 0.1, 0.5).unwrap();
+        let p = patch(&obj, &link, "test").unwrap();
+        // The contact normal points into the object: +x.
+        assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
+        obj.fitted_patch_normals = false;
+        let p = patch(&obj, &link, "test").unwrap();
+        assert!(p.normal.dot(DVec3::X) < -0.9999, "{p:?}");
     }
 
     #[test]

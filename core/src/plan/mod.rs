@@ -189,9 +189,8 @@ pub enum FitKind {
     Standard,
     /// The refit with the fingers at [`choose::WIDE_OPENING`].
     Wide,
-    /// The second search at the demonstrated opening when neither fit held, or when the
-    /// standard fit's pick is only loose: the same search with another seed
-    /// ([`choose::RETRY_SEED`]).
+    /// The second search at the demonstrated opening, when no pick so far is firm: the same
+    /// search with another seed ([`choose::RETRY_SEED`]).
     Retry,
 }
 
@@ -253,9 +252,10 @@ impl GraspChoice {
 
 /// Plan a grasp on the prepared snapshot `scene` with dictionary `dict` for `robot`, whose
 /// joints are now `start` ([module docs](self)): fit the dictionary ([`candidate_params`]),
-/// preview the candidates and choose one, refitting wider, then once more with another seed,
-/// when none holds, and only with another seed when the pick is loose
-/// ([`choose::fallback_fit`]), and return it with its motion ([`plan_motion`];
+/// preview the candidates and choose one; while the pick is not firm, refit with the other
+/// fits ([`choose::fallback_fit`]: wider, then once more with another seed, when none holds;
+/// the other seed first when the pick is loose), and pick among every fit's candidates; return
+/// it with its motion ([`plan_motion`];
 /// every command within `robot.limits`). With [`Selection::BestScore`] the fit's best-scoring
 /// plan is executed without a preview.
 ///
@@ -304,6 +304,8 @@ pub struct Pending {
     previews: Vec<Preview>,
     /// The fit each of `previews` came from.
     fits: Vec<FitKind>,
+    /// The fits previewed so far, in order (a fit may have planned nothing).
+    tried: Vec<FitKind>,
     /// The closings each preview made, where this worker made it (empty otherwise): the
     /// friction fallback starts from them instead of closing the hand again.
     made: Vec<Vec<crate::physics::contact::Closing>>,
@@ -367,16 +369,20 @@ impl Pending {
         self.made.resize(m, Vec::new());
         self.made.extend(made);
         self.fits.resize(self.previews.len(), kind);
-        // The pick among every preview so far: after the wide fit the standard fit's held
-        // nothing, so this is the wide fit's pick; after the retry it is the best of the
-        // retry's and of a loose standard pick (the retry runs after one, see plan_start).
+        self.tried.push(kind);
+        // The pick among every preview so far, from every fit tried.
         let pick = choose::pick(&self.previews);
+        let firm = pick.is_some_and(|i| self.previews[i].outcome == GraspOutcome::Firm);
+        // A pick short of firm is settled for only once every fit has been tried.
+        let next = [FitKind::Wide, FitKind::Retry]
+            .into_iter()
+            .find(|k| !self.tried.contains(k));
+        if let (false, Some(next)) = (firm, next) {
+            self.needs = next;
+            return Ok(Step::Needs(self));
+        }
         if choose::holds(&self.previews, pick) {
             return Ok(Step::Done(self.decide(robot, pick)?));
-        }
-        if kind == FitKind::Wide {
-            self.needs = FitKind::Retry;
-            return Ok(Step::Needs(self));
         }
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
         // least friction of the surface, found now (it costs a statics run per friction step).
@@ -602,7 +608,7 @@ pub fn fallback_plans(
 /// The first step of [`plan`]: the standard fit and its previews. Done when the pick
 /// previews firm (or nothing was planned, or with [`Selection::BestScore`]); else it needs
 /// the retry's plans when the pick is loose, the wide fit's when nothing holds
-/// ([`Pending::resume`]).
+/// ([`Pending::resume`]); a pick still short of firm then asks for the other fit.
 pub fn plan_start(
     scene: &Scene,
     dict: &Dictionary,
@@ -676,7 +682,8 @@ pub fn plan_start(
     let (previews, made) = pv.choose_keeping(&plans, start, &motion_opts);
     let pick = choose::pick(&previews);
     // A loose pick is only a fallback: the retry (the standard search with another seed)
-    // looks for a firm grasp first. Nothing holding: the wide fit, then the retry.
+    // looks for a firm grasp first, then the wide fit. Nothing holding: the wide fit, then
+    // the retry.
     let firm = pick.is_some_and(|i| previews[i].outcome == GraspOutcome::Firm);
     let held = choose::holds(&previews, pick);
     let fits = alloc::vec![FitKind::Standard; previews.len()];
@@ -685,6 +692,7 @@ pub fn plan_start(
         plans,
         previews,
         fits,
+        tried: alloc::vec![FitKind::Standard],
         made,
         check,
         out,

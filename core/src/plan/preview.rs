@@ -47,9 +47,9 @@
 //! snapshot, which finds poses around a large object that the standard fingers would go
 //! through) and chooses among those candidates the same way; when those fail too, it searches
 //! once more at the demonstrated opening with another seed. When the standard fit's pick is
-//! only loose, it runs that second search alone and picks among both fits' candidates: on a
-//! fresh dev draw, a grasp previewed firm held 98 % of the time in the engine, a loose one 80 %
-//! (BENCHMARKS.md, session 16).
+//! only loose, it runs that second search first, then the wide fit if the pick is still not
+//! firm, and picks among every fit's candidates: on a fresh dev draw, a grasp previewed firm
+//! held 98 % of the time in the engine, a loose one 80 % (BENCHMARKS.md, session 16).
 
 use super::motion::{plan_motion_with, IkMemo, MotionOptions, MotionPlan, SceneCheck};
 use super::Robot;
