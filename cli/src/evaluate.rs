@@ -1857,6 +1857,37 @@ mod tests {
         (s, mesh, scene, dict)
     }
 
+    /// The plan in steps from `plan_start`: each fit the plan asks for is handed to `resume`
+    /// with its kind. Returns the choice and the fits asked for, in order.
+    fn stepped(
+        scene: &protograsp::snapshot::Scene,
+        dict: &Dictionary,
+        opts: &protograsp::plan::PlanOptions,
+        mut resume: impl FnMut(
+            protograsp::plan::Pending,
+            protograsp::plan::FitKind,
+        ) -> protograsp::plan::Step,
+    ) -> (
+        protograsp::plan::GraspChoice,
+        Vec<protograsp::plan::FitKind>,
+    ) {
+        use protograsp::plan::{plan_start, Robot, Step};
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let start = ready_joints().unwrap();
+        let mut step = plan_start(scene, dict, &robot, &start, opts, &Silent).unwrap();
+        let mut asked = Vec::new();
+        loop {
+            match step {
+                Step::Done(c) => return (c, asked),
+                Step::Needs(p) => {
+                    let kind = p.needs();
+                    asked.push(kind);
+                    step = resume(p, kind);
+                }
+            }
+        }
+    }
+
     /// A loose pick is settled for only once every fit has been tried. Default-pool dev scene
     /// 10 (a power drill): no standard candidate previews firm, some loose, so the plan asks
     /// for the retry first (not the wide fit, as it would when nothing held); the retry's best
@@ -1864,29 +1895,17 @@ mod tests {
     /// best of all three fits' candidates by the pick's own rule.
     #[test]
     fn a_loose_pick_is_settled_for_only_after_every_fit() {
-        use protograsp::plan::{
-            choose, fallback_plans, plan, plan_start, FitKind, PlanOptions, Robot, Step,
-        };
+        use protograsp::plan::{choose, fallback_plans, plan, FitKind, PlanOptions, Robot};
         use protograsp::wire::GraspOutcome;
         let robot = Robot::iiwa7_sdh().unwrap();
         let start = ready_joints().unwrap();
         let opts = PlanOptions::default();
         let (scene, dict) = default_dev_scene(10);
-        let mut step = plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
-        let mut asked = Vec::new();
-        let staged = loop {
-            match step {
-                Step::Done(c) => break c,
-                Step::Needs(p) => {
-                    let kind = p.needs();
-                    asked.push(kind);
-                    let plans = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent);
-                    step = p
-                        .resume(&scene, &robot, &start, &opts, kind, plans.unwrap())
-                        .unwrap();
-                }
-            }
-        };
+        let (staged, asked) = stepped(&scene, &dict, &opts, |p, kind| {
+            let plans = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent);
+            p.resume(&scene, &robot, &start, &opts, kind, plans.unwrap())
+                .unwrap()
+        });
         assert_eq!(
             asked,
             [FitKind::Retry, FitKind::Wide],
@@ -1927,8 +1946,8 @@ mod tests {
     #[test]
     fn the_plan_in_steps_with_fits_made_elsewhere_is_the_plan() {
         use protograsp::plan::{
-            fallback_plans, plan, plan_start, preview_plans, preview_share, FitKind, PlanOptions,
-            Previewed, Robot, Step,
+            fallback_plans, plan, preview_plans, preview_share, FitKind, PlanOptions, Previewed,
+            Robot,
         };
         let (scene, dict) = default_dev_scene(2);
         let robot = Robot::iiwa7_sdh().unwrap();
@@ -1947,45 +1966,35 @@ mod tests {
         };
         let (wide, retry) = (elsewhere(FitKind::Wide), elsewhere(FitKind::Retry));
         assert!(!wide.is_empty() && !retry.is_empty());
-        let mut step = plan_start(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
-        let mut asked = Vec::new();
-        let staged = loop {
-            match step {
-                Step::Done(c) => break c,
-                Step::Needs(p) => {
-                    let kind = p.needs();
-                    asked.push(kind);
-                    let wrong = if kind == FitKind::Wide { &retry } else { &wide };
-                    let other = if kind == FitKind::Wide {
-                        FitKind::Retry
-                    } else {
-                        FitKind::Wide
-                    };
-                    let e = p
-                        .clone()
-                        .resume(&scene, &robot, &start, &opts, other, wrong.clone())
-                        .unwrap_err();
-                    assert_eq!(e.kind(), protograsp::ErrorKind::Mismatch, "{e}");
-                    step = if kind == FitKind::Wide {
-                        p.resume(&scene, &robot, &start, &opts, kind, wide.clone())
-                            .unwrap()
-                    } else {
-                        // Previewed in two shares (the page's two workers), carried, joined.
-                        let share = |i| {
-                            let r = preview_share(retry.len(), i, 2).unwrap();
-                            let part =
-                                preview_plans(&scene, &robot, &start, &opts, kind, &retry[r]);
-                            let bytes = postcard::to_allocvec(&part.unwrap()).unwrap();
-                            postcard::from_bytes::<Previewed>(&bytes).unwrap()
-                        };
-                        let joined = Previewed::join(vec![share(0), share(1)]).unwrap();
-                        let whole = preview_plans(&scene, &robot, &start, &opts, kind, &retry);
-                        assert_eq!(joined, whole.unwrap());
-                        p.resume_previewed(&scene, &robot, &opts, joined).unwrap()
-                    };
-                }
+        let (staged, asked) = stepped(&scene, &dict, &opts, |p, kind| {
+            let wrong = if kind == FitKind::Wide { &retry } else { &wide };
+            let other = if kind == FitKind::Wide {
+                FitKind::Retry
+            } else {
+                FitKind::Wide
+            };
+            let e = p
+                .clone()
+                .resume(&scene, &robot, &start, &opts, other, wrong.clone())
+                .unwrap_err();
+            assert_eq!(e.kind(), protograsp::ErrorKind::Mismatch, "{e}");
+            if kind == FitKind::Wide {
+                p.resume(&scene, &robot, &start, &opts, kind, wide.clone())
+                    .unwrap()
+            } else {
+                // Previewed in two shares (the page's two workers), carried, joined.
+                let share = |i| {
+                    let r = preview_share(retry.len(), i, 2).unwrap();
+                    let part = preview_plans(&scene, &robot, &start, &opts, kind, &retry[r]);
+                    let bytes = postcard::to_allocvec(&part.unwrap()).unwrap();
+                    postcard::from_bytes::<Previewed>(&bytes).unwrap()
+                };
+                let joined = Previewed::join(vec![share(0), share(1)]).unwrap();
+                let whole = preview_plans(&scene, &robot, &start, &opts, kind, &retry);
+                assert_eq!(joined, whole.unwrap());
+                p.resume_previewed(&scene, &robot, &opts, joined).unwrap()
             }
-        };
+        });
         assert_eq!(asked, [FitKind::Wide, FitKind::Retry]);
         assert_eq!(
             serde_json::to_string(&staged).unwrap(),
