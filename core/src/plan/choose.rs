@@ -100,7 +100,8 @@ pub fn opened_dictionary(
 /// ([`WIDE_OPENING`], [`opened_dictionary`]: it finds poses around objects larger than the
 /// training objects, where the standard fingers would go through the visible surface; the
 /// fallback, not the rule, because the demonstrations were made at the standard opening),
-/// then the retry: the same search with another seed ([`RETRY_SEED`]).
+/// then the retry: the same search with another seed ([`RETRY_SEED`]). After a loose standard
+/// pick, the retry comes first and the wide fit only when the pick is still not firm.
 #[allow(clippy::too_many_arguments)]
 pub fn fallback_fit(
     robot: &Robot,

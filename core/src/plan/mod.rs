@@ -290,7 +290,8 @@ pub fn plan(
 pub enum Step {
     /// The plan is decided.
     Done(GraspChoice),
-    /// No candidate so far previews as holding: the plan needs the fit [`Pending::needs`].
+    /// No candidate so far previews firm, and a fit is left to try: the plan needs the fit
+    /// [`Pending::needs`].
     Needs(Pending),
 }
 
