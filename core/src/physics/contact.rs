@@ -42,11 +42,15 @@
 //! normals, each turned toward the link; for a perceived object ([`ObjectModel::from_samples`])
 //! the normal of the plane fitted to the samples within [`PATCH_NORMAL_RADIUS`] of the patch's
 //! centroid (within [`SPARSE_PATCH_NORMAL_RADIUS`] where the samples are sparse), on the side
-//! the samples' own normals face. Those are outward already (toward the camera, mirrored on
-//! the completed back), and a link that has closed a millimetre past a grazing surface has its
-//! centre behind it: turned toward the link, one executed patch normal in thirteen was more
-//! than 90 degrees off the true surface's on a dev draw, by the samples' normals one in thirty
-//! (BENCHMARKS.md, session 17). Its normals
+//! against the link's motion as it closed onto it (the link presses into the surface from
+//! outside; the finger's box a little earlier in the closing, [`MOTION_STEP`]), or where that
+//! motion runs along the surface, the side the samples' own normals face (outward: toward the
+//! camera, mirrored on the completed back). Turned toward the link's centre, as a mesh's are,
+//! a link that has closed a millimetre past a grazing surface faced into the object; by the
+//! samples' normals alone, the far wall of an open cup, seen from inside, faced the finger
+//! outside it the wrong way. On a dev draw, executed patch normals more than 90 degrees off
+//! the true surface's went from 55 of 713 to 23 of 690, then 11 of 680 (BENCHMARKS.md,
+//! session 17). The perceived object's normals
 //! come from single depth pixels' 6 mm neighbourhoods, and near an edge or a mirrored back
 //! they scatter by tens of degrees, or are the estimator's fallback toward the camera where
 //! pixels lie far apart: on the dev scenes the preview then found "no opposing contacts" in
@@ -97,6 +101,12 @@ pub const PATCH_NORMAL_RADIUS: f64 = 0.008;
 /// two sides of a box into surfaces facing the same way (dev, session 13: "no opposing
 /// contacts" on grasps the engine held firm).
 pub const SPARSE_PATCH_NORMAL_RADIUS: f64 = 0.016;
+/// Closure by which a link is stepped back to see which way it moved into the surface
+/// (2 % of the closing motion, about 2 degrees of the proximal joint).
+pub const MOTION_STEP: f64 = 0.02;
+/// Smallest cosine between that motion and a perceived patch's plane normal for the motion
+/// to set the patch's side (the motion is then at least 6 degrees off the plane).
+pub const MOTION_SIDE: f64 = 0.1;
 /// Fewest samples a patch-normal plane is fitted to.
 pub const PATCH_NORMAL_SAMPLES: usize = 8;
 /// Grid cell of the sample index, metres. Every query is exact whatever the cell; at 1 cm a
@@ -493,7 +503,11 @@ impl Finger<'_> {
     }
 }
 
-fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
+/// The contact patch of link box `b` on `obj` (module docs). `from` is the same link a little
+/// earlier in its closing: a perceived object's patch then faces against the link's motion
+/// (the link pressed into the surface from outside), where that motion is clear of the
+/// surface's plane; else the side of the samples' own normals.
+fn patch(obj: &ObjectModel, b: &Obb, from: Option<&Obb>, link: &'static str) -> Option<Patch> {
     let mut grown = *b;
     grown.half += DVec3::splat(PAD_COMPLIANCE);
     let idx = obj.inside(&grown);
@@ -525,7 +539,26 @@ fn patch(obj: &ObjectModel, b: &Obb, link: &'static str) -> Option<Patch> {
         return None;
     }
     let outward = if obj.fitted_patch_normals {
-        fitted_normal(obj, centroid).map_or(outward, |n| if n.dot(outward) >= 0.0 { n } else { -n })
+        let side = from
+            .map(|f| {
+                centroid
+                    - f.pose
+                        .transform_point(b.pose.inverse().transform_point(centroid))
+            })
+            .and_then(|m| m.try_normalize());
+        fitted_normal(obj, centroid).map_or(outward, |n| {
+            // The link moved into the surface: the outward normal faces against that motion.
+            // Else (a motion along the surface) the samples' own side.
+            let toward = match side {
+                Some(m) if n.dot(m).abs() > MOTION_SIDE => -m,
+                _ => outward,
+            };
+            if n.dot(toward) >= 0.0 {
+                n
+            } else {
+                -n
+            }
+        })
     } else {
         outward
     };
@@ -657,12 +690,23 @@ pub fn close_hand(
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
     }
+    // Each link a little earlier in its closing: which way it moved into the surface.
+    let before = closing_joints(
+        preshape,
+        opening,
+        core::array::from_fn(|k| (fingers[k].closure - MOTION_STEP).max(0.0)),
+        core::array::from_fn(|k| fingers[k].distal_offset),
+    );
+    let mut earlier = hand_boxes_at(sdh, &before)?;
+    for b in earlier.iter_mut() {
+        *b = b.transformed(wrist);
+    }
     for (k, f) in fingers.iter_mut().enumerate() {
         if f.stall != Stall::Object {
             continue;
         }
         for i in [3 * k + 2, 3 * k + 3] {
-            if let Some(p) = patch(obj, &boxes[i], box_name(i)) {
+            if let Some(p) = patch(obj, &boxes[i], Some(&earlier[i]), box_name(i)) {
                 f.patches.push(p);
             }
         }
@@ -794,11 +838,11 @@ mod tests {
         );
         let mut obj = ObjectModel::from_samples(pts, nrm, DVec3::X * 0.02, 0.1, 0.5).unwrap();
         assert!(obj.fitted_patch_normals);
-        let p = patch(&obj, &link, "test").unwrap();
+        let p = patch(&obj, &link, None, "test").unwrap();
         // Into the object: +x.
         assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
         obj.fitted_patch_normals = false;
-        let p = patch(&obj, &link, "test").unwrap();
+        let p = patch(&obj, &link, None, "test").unwrap();
         assert!((p.normal.dot(-lean) - 1.0).abs() < 1e-9, "{p:?}");
     }
 
@@ -822,12 +866,49 @@ mod tests {
             DVec3::new(0.01, 0.01, 0.01),
         );
         let mut obj = ObjectModel::from_samples(pts, nrm, DVec3::X * 0.02, 0.1, 0.5).unwrap();
-        let p = patch(&obj, &link, "test").unwrap();
+        let p = patch(&obj, &link, None, "test").unwrap();
         // The contact normal points into the object: +x.
         assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
         obj.fitted_patch_normals = false;
-        let p = patch(&obj, &link, "test").unwrap();
+        let p = patch(&obj, &link, None, "test").unwrap();
         assert!(p.normal.dot(DVec3::X) < -0.9999, "{p:?}");
+    }
+
+    /// The far wall of an open cup, seen from inside: its pixels' normals face the camera,
+    /// into the cup. A finger closing on the wall from outside presses against that side's
+    /// normal: the patch faces against the link's motion, so the contact pushes the wall
+    /// inward (-x here) as it does on the true cup, not outward.
+    #[test]
+    fn a_thin_wall_seen_from_the_other_side_faces_the_finger_that_presses_on_it() {
+        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
+        for i in -20..=20 {
+            for j in -20..=20 {
+                pts.push(DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3));
+                // Toward the camera, which looks from -x into the cup.
+                nrm.push(-DVec3::X);
+            }
+        }
+        let at = |x: f64| {
+            Obb::new(
+                Pose::new(DQuat::IDENTITY, DVec3::new(x, 0.0, 0.0)),
+                DVec3::new(0.01, 0.01, 0.01),
+            )
+        };
+        // Outside the wall (+x), having moved 2 mm toward it.
+        let (link, earlier) = (at(0.0095), at(0.0115));
+        let obj = ObjectModel::from_samples(pts, nrm, -DVec3::X * 0.04, 0.1, 0.5).unwrap();
+        let p = patch(&obj, &link, Some(&earlier), "test").unwrap();
+        assert!(p.normal.dot(-DVec3::X) > 0.9999, "{p:?}");
+        // Without the motion, the samples' side: the wall pushed the wrong way.
+        let p = patch(&obj, &link, None, "test").unwrap();
+        assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
+        // A motion along the wall says nothing: the samples' side again.
+        let sideways = Obb::new(
+            Pose::new(DQuat::IDENTITY, DVec3::new(0.0095, 0.002, 0.0)),
+            DVec3::new(0.01, 0.01, 0.01),
+        );
+        let p = patch(&obj, &link, Some(&sideways), "test").unwrap();
+        assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
     }
 
     #[test]
@@ -855,7 +936,7 @@ mod tests {
             Pose::new(DQuat::IDENTITY, DVec3::new(-0.0095, 0.0, 0.0)),
             DVec3::new(0.01, 0.01, 0.01),
         );
-        let p = patch(&obj, &link, "test").unwrap();
+        let p = patch(&obj, &link, None, "test").unwrap();
         // Into the object (+x), not against the camera ray (42 degrees off).
         assert!(p.normal.dot(DVec3::X) > 0.9999, "{p:?}");
     }
