@@ -846,20 +846,25 @@ mod tests {
         assert!((p.normal.dot(-lean) - 1.0).abs() < 1e-9, "{p:?}");
     }
 
+    /// Samples 1 mm apart on the 4 x 4 cm face x = 0, every one with normal `n`.
+    fn face_x0(n: DVec3) -> (Vec<DVec3>, Vec<DVec3>) {
+        let pts: Vec<DVec3> = (-20..=20)
+            .flat_map(|i| {
+                (-20..=20).map(move |j| DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3))
+            })
+            .collect();
+        let nrm = vec![n; pts.len()];
+        (pts, nrm)
+    }
+
     /// A link that has pressed past a perceived face (its centre 1 mm behind the plane, as a
     /// fingertip closing at a grazing angle onto the completed back does): the patch normal is
     /// the face's outward one, which the samples' normals give, not the direction to the
     /// link's centre. A mesh-like model still turns its normals toward the link.
     #[test]
     fn a_perceived_patch_faces_out_of_the_object_whatever_side_the_link_is_on() {
-        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
-        for i in -20..=20 {
-            for j in -20..=20 {
-                pts.push(DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3));
-                // Outward: the object lies at +x.
-                nrm.push(-DVec3::X);
-            }
-        }
+        // Outward: the object lies at +x.
+        let (pts, nrm) = face_x0(-DVec3::X);
         // Centre at x = +1 mm: inside the object, the box still reaching the face.
         let link = Obb::new(
             Pose::new(DQuat::IDENTITY, DVec3::new(0.001, 0.0, 0.0)),
@@ -880,14 +885,8 @@ mod tests {
     /// inward (-x here) as it does on the true cup, not outward.
     #[test]
     fn a_thin_wall_seen_from_the_other_side_faces_the_finger_that_presses_on_it() {
-        let (mut pts, mut nrm) = (Vec::new(), Vec::new());
-        for i in -20..=20 {
-            for j in -20..=20 {
-                pts.push(DVec3::new(0.0, f64::from(i) * 1e-3, f64::from(j) * 1e-3));
-                // Toward the camera, which looks from -x into the cup.
-                nrm.push(-DVec3::X);
-            }
-        }
+        // Toward the camera, which looks from -x into the cup.
+        let (pts, nrm) = face_x0(-DVec3::X);
         let at = |x: f64| {
             Obb::new(
                 Pose::new(DQuat::IDENTITY, DVec3::new(x, 0.0, 0.0)),
