@@ -1857,11 +1857,13 @@ mod tests {
         (s, mesh, scene, dict)
     }
 
-    /// The plan in steps from `plan_start`: each fit the plan asks for is handed to `resume`
-    /// with its kind. Returns the choice and the fits asked for, in order.
+    /// The plan in steps from `plan_start` (the iiwa and SDH at the ready joints): each fit
+    /// the plan asks for is handed to `resume` with its kind. Returns the choice and the fits
+    /// asked for, in order.
     fn stepped(
         scene: &protograsp::snapshot::Scene,
         dict: &Dictionary,
+        robot: &protograsp::plan::Robot,
         opts: &protograsp::plan::PlanOptions,
         mut resume: impl FnMut(
             protograsp::plan::Pending,
@@ -1871,10 +1873,9 @@ mod tests {
         protograsp::plan::GraspChoice,
         Vec<protograsp::plan::FitKind>,
     ) {
-        use protograsp::plan::{plan_start, Robot, Step};
-        let robot = Robot::iiwa7_sdh().unwrap();
+        use protograsp::plan::{plan_start, Step};
         let start = ready_joints().unwrap();
-        let mut step = plan_start(scene, dict, &robot, &start, opts, &Silent).unwrap();
+        let mut step = plan_start(scene, dict, robot, &start, opts, &Silent).unwrap();
         let mut asked = Vec::new();
         loop {
             match step {
@@ -1901,7 +1902,7 @@ mod tests {
         let start = ready_joints().unwrap();
         let opts = PlanOptions::default();
         let (scene, dict) = default_dev_scene(10);
-        let (staged, asked) = stepped(&scene, &dict, &opts, |p, kind| {
+        let (staged, asked) = stepped(&scene, &dict, &robot, &opts, |p, kind| {
             let plans = fallback_plans(&scene, &dict, &robot, &opts, kind, &Silent);
             p.resume(&scene, &robot, &start, &opts, kind, plans.unwrap())
                 .unwrap()
@@ -1966,7 +1967,7 @@ mod tests {
         };
         let (wide, retry) = (elsewhere(FitKind::Wide), elsewhere(FitKind::Retry));
         assert!(!wide.is_empty() && !retry.is_empty());
-        let (staged, asked) = stepped(&scene, &dict, &opts, |p, kind| {
+        let (staged, asked) = stepped(&scene, &dict, &robot, &opts, |p, kind| {
             let wrong = if kind == FitKind::Wide { &retry } else { &wide };
             let other = if kind == FitKind::Wide {
                 FitKind::Retry

@@ -690,23 +690,29 @@ pub fn close_hand(
     for b in boxes.iter_mut() {
         *b = b.transformed(wrist);
     }
-    // Each link a little earlier in its closing: which way it moved into the surface.
-    let before = closing_joints(
-        preshape,
-        opening,
-        core::array::from_fn(|k| (fingers[k].closure - MOTION_STEP).max(0.0)),
-        core::array::from_fn(|k| fingers[k].distal_offset),
-    );
-    let mut earlier = hand_boxes_at(sdh, &before)?;
-    for b in earlier.iter_mut() {
-        *b = b.transformed(wrist);
-    }
+    // Each link a little earlier in its closing: which way it moved into the surface (only a
+    // perceived object's patches use it).
+    let earlier = if obj.fitted_patch_normals && fingers.iter().any(|f| f.stall == Stall::Object) {
+        let before = closing_joints(
+            preshape,
+            opening,
+            core::array::from_fn(|k| (fingers[k].closure - MOTION_STEP).max(0.0)),
+            core::array::from_fn(|k| fingers[k].distal_offset),
+        );
+        let mut e = hand_boxes_at(sdh, &before)?;
+        for b in e.iter_mut() {
+            *b = b.transformed(wrist);
+        }
+        Some(e)
+    } else {
+        None
+    };
     for (k, f) in fingers.iter_mut().enumerate() {
         if f.stall != Stall::Object {
             continue;
         }
         for i in [3 * k + 2, 3 * k + 3] {
-            if let Some(p) = patch(obj, &boxes[i], Some(&earlier[i]), box_name(i)) {
+            if let Some(p) = patch(obj, &boxes[i], earlier.as_ref().map(|e| &e[i]), box_name(i)) {
                 f.patches.push(p);
             }
         }

@@ -149,6 +149,12 @@ pub fn holds(previews: &[Preview], pick: Option<usize>) -> bool {
     pick.is_some_and(|i| previews[i].outcome != GraspOutcome::Failure)
 }
 
+/// Whether the pick among `previews` previews firm: the plan settles for nothing less while a
+/// fit is left to try.
+pub fn firm(previews: &[Preview], pick: Option<usize>) -> bool {
+    pick.is_some_and(|i| previews[i].outcome == GraspOutcome::Firm)
+}
+
 /// Mixed into the seed of the retry fit ([`FitKind::Retry`]; any constant: it only has to
 /// differ from the first fit's).
 pub const RETRY_SEED: u64 = 0x9e37_79b9_7f4a_7c15;

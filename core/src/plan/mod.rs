@@ -373,7 +373,7 @@ impl Pending {
         self.tried.push(kind);
         // The pick among every preview so far, from every fit tried.
         let pick = choose::pick(&self.previews);
-        let firm = pick.is_some_and(|i| self.previews[i].outcome == GraspOutcome::Firm);
+        let firm = choose::firm(&self.previews, pick);
         // A pick short of firm is settled for only once every fit has been tried.
         let next = [FitKind::Wide, FitKind::Retry]
             .into_iter()
@@ -685,7 +685,7 @@ pub fn plan_start(
     // A loose pick is only a fallback: the retry (the standard search with another seed)
     // looks for a firm grasp first, then the wide fit. Nothing holding: the wide fit, then
     // the retry.
-    let firm = pick.is_some_and(|i| previews[i].outcome == GraspOutcome::Firm);
+    let firm = choose::firm(&previews, pick);
     let held = choose::holds(&previews, pick);
     let fits = alloc::vec![FitKind::Standard; previews.len()];
     let pending = Pending {
