@@ -305,6 +305,8 @@ pub struct SceneResult {
     /// Every candidate's preview (with `--grade-candidates`): what the graded ones are
     /// compared with.
     pub previews: Vec<protograsp::plan::Candidate>,
+    /// [`closing_features`] of each of `previews` (with `--grade-candidates`).
+    pub features: Vec<serde_json::Value>,
     /// Mesh paths, scale, pose, mass, friction (for the physics dump).
     pub spec: SceneSpec,
     /// Resolved object and collision mesh paths.
@@ -408,6 +410,83 @@ fn perceived_patches(
         }
     }
     out
+}
+
+/// Diagnostics of each closed candidate's closing at its planned pose: on the perceived
+/// object (fingers touching, thumb touching, the largest angle between the thumb's and a
+/// finger's patch normals, the statics' squeeze and load factor at friction 1) and on the
+/// true mesh (the quasi-static outcome). Dev-scene study of the attempt's pick.
+fn closing_features(
+    scene: &protograsp::snapshot::Scene,
+    truth: &protograsp::physics::contact::ObjectModel,
+    choice: &protograsp::plan::GraspChoice,
+    robot: &protograsp::plan::Robot,
+) -> Vec<serde_json::Value> {
+    use protograsp::physics::judge::{JudgeParams as StaticsParams, StaticsJudge};
+    use protograsp::plan::preview::{Perceived, Priors};
+    let true_judge = StaticsJudge::new(truth.clone(), StaticsParams::default()).ok();
+    let mut per_obj: Vec<Option<(protograsp::geometry::Pose, StaticsJudge)>> = Vec::new();
+    for k in 0..scene.objects.len() {
+        per_obj.push(
+            Perceived::from_scene(scene, k, &Priors::default())
+                .ok()
+                .and_then(|per| {
+                    StaticsJudge::new(per.model, StaticsParams::default())
+                        .ok()
+                        .map(|j| (per.to_table, j))
+                }),
+        );
+    }
+    choice
+        .candidates
+        .iter()
+        .map(|c| {
+            let p = &c.preview;
+            let (Some(m), true) = (&p.motion, p.closed()) else {
+                return serde_json::Value::Null;
+            };
+            let Some(Some((to_table, judge))) = scene
+                .object_nearest(p.plan.part_pose.t)
+                .map(|k| per_obj[k].as_ref())
+            else {
+                return serde_json::Value::Null;
+            };
+            let Ok(flange) = robot.arm.forward(&m.grasp) else {
+                return serde_json::Value::Null;
+            };
+            let wrist = flange.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
+            let Ok(seen) = judge.close_at_opening(&to_table.mul_pose(&wrist), p.plan.preshape, p.opening) else {
+                return serde_json::Value::Null;
+            };
+            let thumb: Vec<_> = seen.fingers[2].patches.iter().map(|q| q.normal).collect();
+            let mut opp: f64 = 0.0;
+            for f in 0..2 {
+                for q in &seen.fingers[f].patches {
+                    for t in &thumb {
+                        opp = opp.max(q.normal.angle_between(*t).to_degrees());
+                    }
+                }
+            }
+            let (o1, _, l1) = judge.assess_outcome(&seen, 20.0, 1.0);
+            let (_, _, st) = judge.assess(&seen, 20.0);
+            let tq = true_judge.as_ref().and_then(|tj| {
+                let tc = tj.close_at_opening(&wrist, p.plan.preshape, p.opening).ok()?;
+                let (o, _, l) = tj.assess_outcome(&tc, 20.0, tj.object().friction);
+                Some((outcome_name(o), l))
+            });
+            serde_json::json!({
+                "fingers": seen.fingers_in_contact(),
+                "thumb": !thumb.is_empty(),
+                "opposition_deg": opp,
+                "squeeze": st.map(|s| s.squeeze),
+                "lambda": st.map(|s| s.lambda_full),
+                "at_mu1": outcome_name(o1),
+                "lambda_mu1": l1,
+                "truth": tq.map(|t| t.0),
+                "truth_lambda": tq.and_then(|t| t.1),
+            })
+        })
+        .collect()
 }
 
 /// The median, the largest and the count over 30 degrees of the perceived normals' errors
@@ -540,6 +619,8 @@ pub struct EvalOptions {
     /// Also execute and grade up to this many of each scene's other candidates (diagnostics
     /// of the preview; slow).
     pub grade_candidates: usize,
+    /// Grade the other candidates only where the executed one did not preview as holding.
+    pub grade_unheld_only: bool,
 }
 
 /// Who grades the executed grasps. The default is the rigid-body engine
@@ -776,7 +857,13 @@ fn grade_candidates(
         .filter(|&(i, _)| Some(i) != choice.chosen)
         .filter_map(|(i, p)| Some((i, p.motion.as_ref()?)))
         .collect();
-    order.sort_by_key(|&(i, _)| previews[i].outcome == GraspOutcome::Failure);
+    // Among the failures, those that closed on the object first: an attempt picks among them.
+    order.sort_by_key(|&(i, _)| {
+        (
+            previews[i].outcome == GraspOutcome::Failure,
+            !previews[i].closed(),
+        )
+    });
     let mut out = Vec::new();
     for (i, m) in order.into_iter().take(most) {
         let (plan, _) = protograsp::plan::executed_plan(sdh, &previews, Some(i), &[])?;
@@ -806,6 +893,7 @@ fn run_scene(
     select: Selection,
     grading: EvalGrading,
     grade_more: usize,
+    grade_unheld_only: bool,
 ) -> Result<SceneResult, Error> {
     let pose = pose7(&s.pose, "pose")?;
     let t0 = Instant::now();
@@ -852,6 +940,7 @@ fn run_scene(
         engine: None,
         candidates: Vec::new(),
         previews: Vec::new(),
+        features: Vec::new(),
         spec: s.clone(),
         paths: paths.clone(),
         split: s.split.clone().unwrap_or_default(),
@@ -935,6 +1024,15 @@ fn run_scene(
     let perceived = judge.map_or_else(Vec::new, |j| {
         perceived_patches(&scene, j.object(), &choice, &robot_model)
     });
+    let held = choice
+        .expected
+        .is_some_and(|o| o != GraspOutcome::Failure);
+    let features = match judge {
+        Some(j) if grade_more > 0 && !(grade_unheld_only && held) => {
+            closing_features(&scene, j.object(), &choice, &robot_model)
+        }
+        _ => Vec::new(),
+    };
     let mut out = match result {
         Ok(ex) => {
             let outcome = ex.outcome.unwrap_or(GraspOutcome::Failure);
@@ -970,7 +1068,10 @@ fn run_scene(
     };
     out.engine = engine;
     out.perceived = perceived;
-    if grade_more > 0 {
+    let held = choice
+        .expected
+        .is_some_and(|o| o != GraspOutcome::Failure);
+    if grade_more > 0 && !(grade_unheld_only && held) {
         out.candidates = grade_candidates(
             mesh,
             &pose,
@@ -982,6 +1083,7 @@ fn run_scene(
             grade_more,
         )?;
         out.previews = choice.candidates.clone();
+        out.features = features;
     }
     Ok(out)
 }
@@ -1067,6 +1169,7 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
                 o.select,
                 o.grading,
                 o.grade_candidates,
+                o.grade_unheld_only,
             )
             .map_err(|e| e.context(format!("scene {}", s.name)))?;
             r.trial = trial;
@@ -1276,6 +1379,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
             if !r.previews.is_empty() {
                 v["previews"] = previews_json(&r.previews);
                 v["graded_candidates"] = graded_json(&r.candidates);
+                v["features"] = serde_json::Value::Array(r.features.clone());
             }
             v
         })
@@ -1319,6 +1423,7 @@ fn previews_json(previews: &[protograsp::plan::Candidate]) -> serde_json::Value 
                 "prototype": c.preview.plan.prototype,
                 "preshape": c.preview.plan.preshape.name(),
                 "motion": c.preview.motion.is_some(),
+                "closed": c.preview.closed(),
             })
         })
         .collect()
@@ -2125,6 +2230,7 @@ mod tests {
             grading: EvalGrading::default(),
             quiet: true,
             grade_candidates: 0,
+            grade_unheld_only: false,
         }
     }
 
@@ -2136,6 +2242,7 @@ mod tests {
         let o = EvalOptions {
             dict: Some(root.join("www/assets/dictionary.json")),
             grade_candidates: 2,
+            grade_unheld_only: false,
             ..novel_options(1)
         };
         let e = run(&o, &Silent).unwrap();

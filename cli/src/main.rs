@@ -301,6 +301,10 @@ enum Cmd {
         /// --json; about 1 s each).
         #[arg(long, default_value_t = 0)]
         grade_candidates: usize,
+        /// With --grade-candidates: only on scenes whose executed grasp did not preview as
+        /// holding (the attempts and the declined).
+        #[arg(long)]
+        grade_unheld_only: bool,
         #[arg(long)]
         json: bool,
         #[arg(long, short)]
@@ -753,6 +757,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
             grading,
             back,
             grade_candidates,
+            grade_unheld_only,
             json,
             quiet,
         } => {
@@ -775,6 +780,7 @@ fn run(cmd: Cmd) -> Result<(), Error> {
                 grading,
                 quiet,
                 grade_candidates,
+                grade_unheld_only,
             };
             evaluate::command(&o, json, dump_physics.as_deref(), &mut std::io::stdout())
         }

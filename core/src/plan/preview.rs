@@ -238,6 +238,12 @@ pub struct Preview {
 }
 
 impl Preview {
+    /// Whether the preview got as far as closing the fingers with at least two of them on the
+    /// perceived object (see the field `closed`): a failure that could be an attempt.
+    pub fn closed(&self) -> bool {
+        self.closed
+    }
+
     /// Order of previews of one candidate at different openings: holding before not, firm
     /// before loose, then less hand in unseen space (in [`UNSEEN_STEP`]s), then the larger load
     /// factor, then the lower friction needed.
@@ -614,20 +620,41 @@ impl<'j> Closings<'j> {
 
     /// The least friction of [`FRICTION_STEPS`] above `prior` at which the worst closing
     /// holds, when every closing has two fingers on the object.
+    ///
+    /// Holding is monotone in the friction (a wider cone only adds wrenches the contacts can
+    /// apply), so the largest step decides whether any does, and the least is found by
+    /// bisection: most failures here are "no opposing contacts" that no step mends, and they
+    /// are settled on the planned pose's closing alone, without closing at the offsets.
     fn friction_needed(&mut self, force: f64, prior: f64) -> Option<f64> {
+        let steps: Vec<f64> = FRICTION_STEPS.iter().copied().filter(|&mu| mu > prior).collect();
+        let top = *steps.last()?;
+        let judge = self.judge;
+        if judge.assess_outcome(self.get(0).ok()?, force, top).0 == GraspOutcome::Failure {
+            return None;
+        }
         for k in 0..OFFSETS.len() {
             if self.get(k).ok()?.fingers_in_contact() < 2 {
                 return None;
             }
         }
-        FRICTION_STEPS
-            .iter()
-            .copied()
-            .filter(|&mu| mu > prior)
-            .find(|&mu| {
-                self.worst(force, mu)
-                    .is_ok_and(|w| w.0 != GraspOutcome::Failure)
-            })
+        let mut holds = |mu: f64| {
+            self.worst(force, mu)
+                .is_ok_and(|w| w.0 != GraspOutcome::Failure)
+        };
+        if !holds(top) {
+            return None;
+        }
+        // The least step that holds: steps[hi] holds, every step below lo fails.
+        let (mut lo, mut hi) = (0, steps.len() - 1);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if holds(steps[mid]) {
+                hi = mid;
+            } else {
+                lo = mid + 1;
+            }
+        }
+        Some(steps[hi])
     }
 }
 
@@ -840,8 +867,9 @@ pub(super) mod tests {
     /// A tomato soup can (a training object) standing on the table: the shipped dictionary
     /// fitted to its rendered snapshot gives candidates; the one `choose` picks previews firm,
     /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
-    #[test]
-    fn the_chosen_grasp_holds_on_the_true_object() {
+    /// The shipped tomato can standing on the table, its snapshot, and the shipped
+    /// dictionary's plans on it (a short fit).
+    fn can_plans() -> (TriMesh, Pose, Scene, Vec<GraspPlan>, Chain) {
         use crate::fit::{fit, FitParams, SnapshotView};
         use crate::progress::Silent;
         let root = repo_root();
@@ -863,6 +891,51 @@ pub(super) mod tests {
         assert!(!plans.is_empty());
         assert_eq!(Some(&plans[0]), report.best.as_ref());
         assert!(plans.windows(2).all(|w| w[0].score >= w[1].score));
+        (m, truth, scene, plans, arm)
+    }
+
+    /// The friction a grasp needs, found by bisection after the planned pose's closing at
+    /// the largest step, is the definition's: None when a closing has fewer than two fingers
+    /// on the object or the worst closing fails at every step, else the least step at which
+    /// it holds (checked step by step). Over the can's plans at weak grips both answers occur.
+    #[test]
+    fn the_friction_needed_is_the_least_step_at_which_the_worst_closing_holds() {
+        let (_, _, scene, plans, _) = can_plans();
+        let robot = Robot::iiwa7_sdh().unwrap();
+        let check = super::super::path_check(&scene).unwrap();
+        let pv = Previewer::new(&robot, &scene, &check, &Priors::default()).unwrap();
+        let Ok((to_table, judge)) = &pv.objects[0] else {
+            panic!("no perceived can")
+        };
+        let (mut some, mut none) = (0, 0);
+        for plan in plans.iter().take(12) {
+            let wrist = to_table.mul_pose(&plan.wrist_pose);
+            for force in [1.0, 3.0, 20.0] {
+                let mut c = Closings::new(judge, &wrist, plan.preshape, plan.opening);
+                let found = c.friction_needed(force, 0.0);
+                let mut r = Closings::new(judge, &wrist, plan.preshape, plan.opening);
+                let two = (0..OFFSETS.len()).all(|k| r.get(k).unwrap().fingers_in_contact() >= 2);
+                let expected = two
+                    .then(|| {
+                        FRICTION_STEPS
+                            .into_iter()
+                            .find(|&mu| r.worst(force, mu).unwrap().0 != GraspOutcome::Failure)
+                    })
+                    .flatten();
+                assert_eq!(found, expected, "force {force}, plan {:?}", plan.prototype);
+                if found.is_some() {
+                    some += 1;
+                } else {
+                    none += 1;
+                }
+            }
+        }
+        assert!(some > 0 && none > 0, "{some} found, {none} none");
+    }
+
+    #[test]
+    fn the_chosen_grasp_holds_on_the_true_object() {
+        let (m, truth, scene, plans, arm) = can_plans();
         let robot = Robot::iiwa7_sdh().unwrap();
         let start = super::super::ready_joints(&robot.arm).unwrap();
         let exec = MotionOptions::default();
