@@ -266,8 +266,11 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
             _ => Some((i, mu)),
         })
         .map(|(i, _)| i);
+    // Else the best-scoring grasp that closed with two fingers on the object (an attempt),
+    // before one that fails short of closing (which is declined).
     holding
         .or(least_friction)
+        .or_else(|| out.iter().position(|p| p.closed && p.motion.is_some()))
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
         .or(if out.is_empty() { None } else { Some(0) })
 }
@@ -275,6 +278,96 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Pose;
+    use crate::kinematics::Preshape;
+    use crate::plan::MotionPlan;
+
+    /// A preview of a plan of score `score` with `outcome`, a planned motion when `motion`,
+    /// closed on the object when `closed`, needing `friction` when given.
+    fn preview(
+        score: f64,
+        outcome: GraspOutcome,
+        motion: bool,
+        closed: bool,
+        friction: Option<f64>,
+    ) -> Preview {
+        let plan = GraspPlan {
+            prototype: 0,
+            preshape: Preshape::Parallel,
+            score,
+            wrist_pose: Pose::IDENTITY,
+            joints: alloc::vec![0.0; DOF],
+            flange_to_palm: Pose::IDENTITY,
+            hand_joints: Default::default(),
+            opening: 0.5,
+            part_pose: Pose::IDENTITY,
+        };
+        let motion = motion.then(|| MotionPlan {
+            grasp: [0.0; DOF],
+            pregrasp: [0.0; DOF],
+            pregrasp_distance: 0.1,
+            pregrasp_direction: "above".into(),
+            closing_lift: 0.0,
+            moves: Vec::new(),
+            force: 20.0,
+            opening: 0.5,
+            lift: 0.1,
+            lift_path: Vec::new(),
+            notes: Vec::new(),
+        });
+        Preview {
+            plan,
+            outcome,
+            reason: "test".into(),
+            motion,
+            lambda: (outcome != GraspOutcome::Failure).then_some(1.2),
+            unseen: 0.0,
+            friction_needed: friction,
+            opening: 0.5,
+            closed,
+        }
+    }
+
+    /// The pick's order when nothing else decides: a holding grasp, else the least friction
+    /// needed, else the best-scoring grasp that closed on the object (an attempt) before a
+    /// better-scoring one whose approach already failed, else any with a motion.
+    #[test]
+    fn the_pick_prefers_holding_then_friction_then_a_closed_grasp_then_any_motion() {
+        use GraspOutcome::{Failure, Loose};
+        // Scores descend as a fit's plans do.
+        let approach_fails = preview(0.9, Failure, true, false, None);
+        let closed_a = preview(0.8, Failure, true, true, None);
+        let closed_b = preview(0.7, Failure, true, true, None);
+        let no_motion = preview(0.95, Failure, false, false, None);
+        assert_eq!(pick(&[]), None);
+        assert_eq!(pick(&[no_motion.clone()]), Some(0));
+        assert_eq!(
+            pick(&[no_motion.clone(), approach_fails.clone()]),
+            Some(1)
+        );
+        assert_eq!(
+            pick(&[
+                no_motion.clone(),
+                approach_fails.clone(),
+                closed_a.clone(),
+                closed_b.clone()
+            ]),
+            Some(2)
+        );
+        let needs = preview(0.6, Failure, true, true, Some(0.8));
+        let needs_less = preview(0.5, Failure, true, true, Some(0.6));
+        let all = [
+            approach_fails.clone(),
+            closed_a.clone(),
+            needs,
+            needs_less,
+        ];
+        assert_eq!(pick(&all), Some(3));
+        let mut with_hold = all.to_vec();
+        with_hold.push(preview(0.1, Loose, true, true, Some(0.5)));
+        assert_eq!(pick(&with_hold), Some(4));
+        assert!(holds(&with_hold, Some(4)) && !firm(&with_hold, Some(4)));
+    }
 
     #[test]
     fn the_wide_dictionary_opens_every_narrower_prototype_palm_included_and_leaves_out_the_rest() {

@@ -37,7 +37,9 @@
 //! back is a guess), then the largest load factor (the priors are guesses too, so the most
 //! margin is the best bet), is executed; else the one that would hold at the least friction of
 //! [`FRICTION_STEPS`] ([`Preview::friction_needed`]: the prior friction is a guess as well);
-//! else the best-scoring one whose motion plans; else the best-scoring one. The preview sees
+//! else the best-scoring one that closed with two fingers on the perceived object (executed as
+//! an attempt, [`super::Verdict::Attempt`]); else the best-scoring one whose motion plans (not
+//! executed: [`super::Verdict::NoGrasp`]); else the best-scoring one. The preview sees
 //! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
 //! `grasp` and `evaluate` anneal [`super::choose::Search::chains`] chains per prototype ([`super::choose::candidate_params`])
@@ -619,36 +621,29 @@ impl<'j> Closings<'j> {
     }
 
     /// The least friction of [`FRICTION_STEPS`] above `prior` at which the worst closing
-    /// holds, when every closing has two fingers on the object.
+    /// holds (never, when a closing has fewer than two fingers on the object).
     ///
     /// Holding is monotone in the friction (a wider cone only adds wrenches the contacts can
     /// apply), so the largest step decides whether any does, and the least is found by
-    /// bisection: most failures here are "no opposing contacts" that no step mends, and they
-    /// are settled on the planned pose's closing alone, without closing at the offsets.
+    /// bisection. The largest step is tried first, closing at the offsets only as far as they
+    /// hold: most failures here are "no opposing contacts" that no step mends, settled on the
+    /// planned pose's closing alone.
     fn friction_needed(&mut self, force: f64, prior: f64) -> Option<f64> {
         let steps: Vec<f64> = FRICTION_STEPS.iter().copied().filter(|&mu| mu > prior).collect();
         let top = *steps.last()?;
-        let judge = self.judge;
-        if judge.assess_outcome(self.get(0).ok()?, force, top).0 == GraspOutcome::Failure {
-            return None;
-        }
-        for k in 0..OFFSETS.len() {
-            if self.get(k).ok()?.fingers_in_contact() < 2 {
-                return None;
-            }
-        }
-        let mut holds = |mu: f64| {
-            self.worst(force, mu)
+        let holds = |c: &mut Self, mu: f64| {
+            c.worst(force, mu)
                 .is_ok_and(|w| w.0 != GraspOutcome::Failure)
         };
-        if !holds(top) {
+        // A closing with fewer than two fingers on the object fails at any friction.
+        if !holds(self, top) {
             return None;
         }
         // The least step that holds: steps[hi] holds, every step below lo fails.
         let (mut lo, mut hi) = (0, steps.len() - 1);
         while lo < hi {
             let mid = (lo + hi) / 2;
-            if holds(steps[mid]) {
+            if holds(self, steps[mid]) {
                 hi = mid;
             } else {
                 lo = mid + 1;
