@@ -340,7 +340,7 @@ mod tests {
         let closed_b = preview(0.7, Failure, true, true, None);
         let no_motion = preview(0.95, Failure, false, false, None);
         assert_eq!(pick(&[]), None);
-        assert_eq!(pick(&[no_motion.clone()]), Some(0));
+        assert_eq!(pick(core::slice::from_ref(&no_motion)), Some(0));
         assert_eq!(
             pick(&[no_motion.clone(), approach_fails.clone()]),
             Some(1)
