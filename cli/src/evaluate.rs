@@ -2287,6 +2287,23 @@ mod tests {
         let graded = j["graded_candidates"].as_array().unwrap();
         assert_eq!(graded.len(), r.candidates.len());
         assert!(graded.iter().all(|g| g["engine"]["outcome"].is_string()));
+        // The closing features exist exactly for the candidates that closed on the object,
+        // and they close it again as the preview did: two fingers or more.
+        let features = j["features"].as_array().unwrap();
+        assert_eq!(features.len(), r.previews.len());
+        for (c, f) in r.previews.iter().zip(features) {
+            let closed = c.preview.closed() && c.preview.motion.is_some();
+            assert_eq!(!f.is_null(), closed, "{f}");
+            if closed {
+                assert!(f["fingers"].as_u64().unwrap() >= 2, "{f}");
+                let opp = f["opposition_deg"].as_f64().unwrap();
+                assert!((0.0..=180.0).contains(&opp), "{f}");
+                // Without the thumb on the object no thumb-finger pair is measured.
+                if !f["thumb"].as_bool().unwrap() {
+                    assert_eq!(opp, 0.0, "{f}");
+                }
+            }
+        }
     }
 
     #[test]
