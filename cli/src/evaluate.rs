@@ -414,13 +414,15 @@ fn perceived_patches(
 
 /// Diagnostics of each closed candidate's closing at its planned pose: on the perceived
 /// object (fingers touching, thumb touching, the largest angle between the thumb's and a
-/// finger's patch normals, the statics' squeeze and load factor at friction 1) and on the
-/// true mesh (the quasi-static outcome). Dev-scene study of the attempt's pick.
+/// finger's patch normals, the statics' squeeze and load factor, the outcome at friction 1) and
+/// on the true mesh (the quasi-static outcome), at grip `force`. Dev-scene study of the
+/// attempt's pick (BENCHMARKS.md, session 18).
 fn closing_features(
     scene: &protograsp::snapshot::Scene,
     truth: &protograsp::physics::contact::ObjectModel,
     choice: &protograsp::plan::GraspChoice,
     robot: &protograsp::plan::Robot,
+    force: f64,
 ) -> Vec<serde_json::Value> {
     use protograsp::physics::judge::{JudgeParams as StaticsParams, StaticsJudge};
     use protograsp::plan::preview::{Perceived, Priors};
@@ -467,11 +469,11 @@ fn closing_features(
                     }
                 }
             }
-            let (o1, _, l1) = judge.assess_outcome(&seen, 20.0, 1.0);
-            let (_, _, st) = judge.assess(&seen, 20.0);
+            let (o1, _, l1) = judge.assess_outcome(&seen, force, 1.0);
+            let (_, _, st) = judge.assess(&seen, force);
             let tq = true_judge.as_ref().and_then(|tj| {
                 let tc = tj.close_at_opening(&wrist, p.plan.preshape, p.opening).ok()?;
-                let (o, _, l) = tj.assess_outcome(&tc, 20.0, tj.object().friction);
+                let (o, _, l) = tj.assess_outcome(&tc, force, tj.object().friction);
                 Some((outcome_name(o), l))
             });
             serde_json::json!({
@@ -1024,12 +1026,15 @@ fn run_scene(
     let perceived = judge.map_or_else(Vec::new, |j| {
         perceived_patches(&scene, j.object(), &choice, &robot_model)
     });
+    // The other candidates are graded everywhere, or only where the pick did not preview as
+    // holding.
     let held = choice
         .expected
         .is_some_and(|o| o != GraspOutcome::Failure);
+    let grade_others = grade_more > 0 && !(grade_unheld_only && held);
     let features = match judge {
-        Some(j) if grade_more > 0 && !(grade_unheld_only && held) => {
-            closing_features(&scene, j.object(), &choice, &robot_model)
+        Some(j) if grade_others => {
+            closing_features(&scene, j.object(), &choice, &robot_model, exec.force)
         }
         _ => Vec::new(),
     };
@@ -1068,10 +1073,7 @@ fn run_scene(
     };
     out.engine = engine;
     out.perceived = perceived;
-    let held = choice
-        .expected
-        .is_some_and(|o| o != GraspOutcome::Failure);
-    if grade_more > 0 && !(grade_unheld_only && held) {
+    if grade_others {
         out.candidates = grade_candidates(
             mesh,
             &pose,
