@@ -457,7 +457,9 @@ fn closing_features(
                 return serde_json::Value::Null;
             };
             let wrist = flange.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
-            let Ok(seen) = judge.close_at_opening(&to_table.mul_pose(&wrist), p.plan.preshape, p.opening) else {
+            let Ok(seen) =
+                judge.close_at_opening(&to_table.mul_pose(&wrist), p.plan.preshape, p.opening)
+            else {
                 return serde_json::Value::Null;
             };
             let thumb: Vec<_> = seen.fingers[2].patches.iter().map(|q| q.normal).collect();
@@ -472,7 +474,9 @@ fn closing_features(
             let (o1, _, l1) = judge.assess_outcome(&seen, force, 1.0);
             let (_, _, st) = judge.assess(&seen, force);
             let tq = true_judge.as_ref().and_then(|tj| {
-                let tc = tj.close_at_opening(&wrist, p.plan.preshape, p.opening).ok()?;
+                let tc = tj
+                    .close_at_opening(&wrist, p.plan.preshape, p.opening)
+                    .ok()?;
                 let (o, _, l) = tj.assess_outcome(&tc, force, tj.object().friction);
                 Some((outcome_name(o), l))
             });
@@ -1028,9 +1032,7 @@ fn run_scene(
     });
     // The other candidates are graded everywhere, or only where the pick did not preview as
     // holding.
-    let held = choice
-        .expected
-        .is_some_and(|o| o != GraspOutcome::Failure);
+    let held = choice.expected.is_some_and(|o| o != GraspOutcome::Failure);
     let grade_others = grade_more > 0 && !(grade_unheld_only && held);
     let features = match judge {
         Some(j) if grade_others => {

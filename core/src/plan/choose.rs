@@ -341,10 +341,7 @@ mod tests {
         let no_motion = preview(0.95, Failure, false, false, None);
         assert_eq!(pick(&[]), None);
         assert_eq!(pick(core::slice::from_ref(&no_motion)), Some(0));
-        assert_eq!(
-            pick(&[no_motion.clone(), approach_fails.clone()]),
-            Some(1)
-        );
+        assert_eq!(pick(&[no_motion.clone(), approach_fails.clone()]), Some(1));
         assert_eq!(
             pick(&[
                 no_motion.clone(),
@@ -356,12 +353,7 @@ mod tests {
         );
         let needs = preview(0.6, Failure, true, true, Some(0.8));
         let needs_less = preview(0.5, Failure, true, true, Some(0.6));
-        let all = [
-            approach_fails.clone(),
-            closed_a.clone(),
-            needs,
-            needs_less,
-        ];
+        let all = [approach_fails.clone(), closed_a.clone(), needs, needs_less];
         assert_eq!(pick(&all), Some(3));
         let mut with_hold = all.to_vec();
         with_hold.push(preview(0.1, Loose, true, true, Some(0.5)));

@@ -629,7 +629,11 @@ impl<'j> Closings<'j> {
     /// hold: most failures here are "no opposing contacts" that no step mends, settled on the
     /// planned pose's closing alone.
     fn friction_needed(&mut self, force: f64, prior: f64) -> Option<f64> {
-        let steps: Vec<f64> = FRICTION_STEPS.iter().copied().filter(|&mu| mu > prior).collect();
+        let steps: Vec<f64> = FRICTION_STEPS
+            .iter()
+            .copied()
+            .filter(|&mu| mu > prior)
+            .collect();
         let top = *steps.last()?;
         let holds = |c: &mut Self, mu: f64| {
             c.worst(force, mu)
