@@ -355,6 +355,49 @@ impl PerceivedPatch {
     }
 }
 
+/// The perceived object `k` of `scene` as the preview models it (default priors): its table
+/// frame and its quasi-static judge.
+fn perceived_judge(
+    scene: &protograsp::snapshot::Scene,
+    k: usize,
+) -> Option<(
+    protograsp::geometry::Pose,
+    protograsp::physics::judge::StaticsJudge,
+)> {
+    use protograsp::physics::judge::{JudgeParams, StaticsJudge};
+    use protograsp::plan::preview::{Perceived, Priors};
+    let per = Perceived::from_scene(scene, k, &Priors::default()).ok()?;
+    let judge = StaticsJudge::new(per.model, JudgeParams::default()).ok()?;
+    Some((per.to_table, judge))
+}
+
+/// The hand of `preshape`, opened `opening`, closed on `perceived` ([`perceived_judge`]) with
+/// the arm at `grasp`: the base-frame wrist pose and the closing.
+fn closed_on_perceived(
+    perceived: &(
+        protograsp::geometry::Pose,
+        protograsp::physics::judge::StaticsJudge,
+    ),
+    robot: &protograsp::plan::Robot,
+    grasp: &[f64; 7],
+    preshape: protograsp::kinematics::Preshape,
+    opening: f64,
+) -> Option<(
+    protograsp::geometry::Pose,
+    protograsp::physics::contact::Closing,
+)> {
+    let (to_table, judge) = perceived;
+    let wrist = robot
+        .arm
+        .forward(grasp)
+        .ok()?
+        .mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
+    let seen = judge
+        .close_at_opening(&to_table.mul_pose(&wrist), preshape, opening)
+        .ok()?;
+    Some((wrist, seen))
+}
+
 /// The patches of the hand closed at `choice`'s executed grasp on the perceived object
 /// (what the preview judged), each beside the true mesh's normal under the same link
 /// ([`PerceivedPatch`]); empty without an executed motion or a perceived object.
@@ -364,32 +407,23 @@ fn perceived_patches(
     choice: &protograsp::plan::GraspChoice,
     robot: &protograsp::plan::Robot,
 ) -> Vec<PerceivedPatch> {
-    use protograsp::physics::judge::{JudgeParams as StaticsParams, StaticsJudge};
-    use protograsp::plan::preview::{Perceived, Priors};
     let (Some(m), Some(g)) = (&choice.motion, &choice.grasp) else {
         return Vec::new();
     };
-    let Some(k) = scene.object_nearest(g.part_pose.t) else {
+    let Some(per) = scene
+        .object_nearest(g.part_pose.t)
+        .and_then(|k| perceived_judge(scene, k))
+    else {
         return Vec::new();
     };
-    let Ok(per) = Perceived::from_scene(scene, k, &Priors::default()) else {
-        return Vec::new();
-    };
-    let Ok(flange) = robot.arm.forward(&m.grasp) else {
-        return Vec::new();
-    };
-    let wrist = flange.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
-    let Ok(judge) = StaticsJudge::new(per.model, StaticsParams::default()) else {
-        return Vec::new();
-    };
-    let Ok(seen) = judge.close_at_opening(&per.to_table.mul_pose(&wrist), g.preshape, m.opening)
+    let Some((wrist, seen)) = closed_on_perceived(&per, robot, &m.grasp, g.preshape, m.opening)
     else {
         return Vec::new();
     };
     let truth =
         protograsp::physics::contact::close_hand(truth, &robot.hand, &wrist, g.preshape, m.opening)
             .ok();
-    let back = per.to_table.inverse();
+    let back = per.0.inverse();
     let mut out = Vec::new();
     for (f, fc) in seen.fingers.iter().enumerate() {
         for p in &fc.patches {
@@ -424,21 +458,11 @@ fn closing_features(
     robot: &protograsp::plan::Robot,
     force: f64,
 ) -> Vec<serde_json::Value> {
-    use protograsp::physics::judge::{JudgeParams as StaticsParams, StaticsJudge};
-    use protograsp::plan::preview::{Perceived, Priors};
-    let true_judge = StaticsJudge::new(truth.clone(), StaticsParams::default()).ok();
-    let mut per_obj: Vec<Option<(protograsp::geometry::Pose, StaticsJudge)>> = Vec::new();
-    for k in 0..scene.objects.len() {
-        per_obj.push(
-            Perceived::from_scene(scene, k, &Priors::default())
-                .ok()
-                .and_then(|per| {
-                    StaticsJudge::new(per.model, StaticsParams::default())
-                        .ok()
-                        .map(|j| (per.to_table, j))
-                }),
-        );
-    }
+    use protograsp::physics::judge::{JudgeParams, StaticsJudge};
+    let true_judge = StaticsJudge::new(truth.clone(), JudgeParams::default()).ok();
+    let per_obj: Vec<_> = (0..scene.objects.len())
+        .map(|k| perceived_judge(scene, k))
+        .collect();
     choice
         .candidates
         .iter()
@@ -447,21 +471,18 @@ fn closing_features(
             let (Some(m), true) = (&p.motion, p.closed()) else {
                 return serde_json::Value::Null;
             };
-            let Some(Some((to_table, judge))) = scene
+            let Some(per) = scene
                 .object_nearest(p.plan.part_pose.t)
-                .map(|k| per_obj[k].as_ref())
+                .and_then(|k| per_obj[k].as_ref())
             else {
                 return serde_json::Value::Null;
             };
-            let Ok(flange) = robot.arm.forward(&m.grasp) else {
-                return serde_json::Value::Null;
-            };
-            let wrist = flange.mul_pose(&protograsp::kinematics::FLANGE_TO_PALM);
-            let Ok(seen) =
-                judge.close_at_opening(&to_table.mul_pose(&wrist), p.plan.preshape, p.opening)
+            let Some((wrist, seen)) =
+                closed_on_perceived(per, robot, &m.grasp, p.plan.preshape, p.opening)
             else {
                 return serde_json::Value::Null;
             };
+            let judge = &per.1;
             let thumb: Vec<_> = seen.fingers[2].patches.iter().map(|q| q.normal).collect();
             let mut opp: f64 = 0.0;
             for f in 0..2 {

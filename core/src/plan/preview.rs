@@ -109,8 +109,8 @@ const PIXEL_NORMALS: crate::snapshot::normals::NormalParams =
         radius: 0.006,
         max_neighbours: 24,
     };
-/// Friction coefficients tried when a grasp does not hold at the prior's (rubber pads on
-/// plastic, wood or rubber reach about 1).
+/// Friction coefficients tried when a grasp does not hold at the prior's, ascending (rubber
+/// pads on plastic, wood or rubber reach about 1).
 pub const FRICTION_STEPS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 1.0];
 /// Candidates previewed at most.
 pub const MAX_PREVIEWS: usize = 48;
@@ -629,11 +629,9 @@ impl<'j> Closings<'j> {
     /// hold: most failures here are "no opposing contacts" that no step mends, settled on the
     /// planned pose's closing alone.
     fn friction_needed(&mut self, force: f64, prior: f64) -> Option<f64> {
-        let steps: Vec<f64> = FRICTION_STEPS
-            .iter()
-            .copied()
-            .filter(|&mu| mu > prior)
-            .collect();
+        // The steps above the prior (FRICTION_STEPS ascends).
+        let first = FRICTION_STEPS.iter().position(|&mu| mu > prior)?;
+        let steps = &FRICTION_STEPS[first..];
         let top = *steps.last()?;
         let holds = |c: &mut Self, mu: f64| {
             c.worst(force, mu)
@@ -863,9 +861,6 @@ pub(super) mod tests {
         assert!(Perceived::from_scene(&scene, 5, &Priors::default()).is_err());
     }
 
-    /// A tomato soup can (a training object) standing on the table: the shipped dictionary
-    /// fitted to its rendered snapshot gives candidates; the one `choose` picks previews firm,
-    /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
     /// The shipped tomato can standing on the table, its snapshot, and the shipped
     /// dictionary's plans on it (a short fit).
     fn can_plans() -> (TriMesh, Pose, Scene, Vec<GraspPlan>, Chain) {
@@ -899,6 +894,7 @@ pub(super) mod tests {
     /// it holds (checked step by step). Over the can's plans at weak grips both answers occur.
     #[test]
     fn the_friction_needed_is_the_least_step_at_which_the_worst_closing_holds() {
+        assert!(FRICTION_STEPS.windows(2).all(|w| w[0] < w[1]));
         let (_, _, scene, plans, _) = can_plans();
         let robot = Robot::iiwa7_sdh().unwrap();
         let check = super::super::path_check(&scene).unwrap();
@@ -932,6 +928,9 @@ pub(super) mod tests {
         assert!(some > 0 && none > 0, "{some} found, {none} none");
     }
 
+    /// A tomato soup can (a training object) standing on the table: the shipped dictionary
+    /// fitted to its rendered snapshot gives candidates; the one `choose` picks previews firm,
+    /// and the judge on the *true* mesh (mass and friction of the can) agrees it holds.
     #[test]
     fn the_chosen_grasp_holds_on_the_true_object() {
         let (m, truth, scene, plans, arm) = can_plans();
