@@ -233,6 +233,35 @@ impl Previewer<'_> {
     }
 }
 
+/// The preview to execute once every fit has been tried and the [`pick`] among `out` holds
+/// only loosely: among the grasps that preview as holding, the least hand volume in unseen
+/// space (in steps of [`UNSEEN_STEP`], as the pick), then the best fit score. None when
+/// nothing holds.
+///
+/// The pick's second key, the load factor, is the margin of the perceived object's statics;
+/// a loose preview already says they fail at some pose, and there the margin is no guide.
+/// On the seed-7 dev draw (BENCHMARKS.md, session 19) the 46 loose picks held 37 times in the
+/// engine. The holding candidates of those plans, executed one by one, held 88 %.
+/// The largest load factor among them would have held 35 times, the best score 40.
+///
+/// ```
+/// use protograsp::plan::choose::settle_loose;
+/// assert_eq!(settle_loose(&[]), None);
+/// ```
+pub fn settle_loose(out: &[Preview]) -> Option<usize> {
+    out.iter()
+        .enumerate()
+        .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
+        .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
+            let k = (-libm::floor(p.unseen / UNSEEN_STEP), p.plan.score);
+            match b {
+                Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
+                _ => Some((i, k)),
+            }
+        })
+        .map(|(i, _)| i)
+}
+
 /// The preview to execute among `out` (module docs).
 pub fn pick(out: &[Preview]) -> Option<usize> {
     // Among the grasps that preview as holding: the least hand volume in unseen space (in
@@ -359,6 +388,35 @@ mod tests {
         with_hold.push(preview(0.1, Loose, true, true, Some(0.5)));
         assert_eq!(pick(&with_hold), Some(4));
         assert!(holds(&with_hold, Some(4)) && !firm(&with_hold, Some(4)));
+    }
+
+    /// A loose pick, once settled for, gives way to the best-scoring holding grasp of the
+    /// least unseen volume, whatever its load factor; a worse unseen step still loses.
+    #[test]
+    fn a_settled_loose_pick_goes_to_the_best_score_at_the_least_unseen_volume() {
+        use GraspOutcome::{Failure, Firm, Loose};
+        let with = |score: f64, outcome, lambda: f64, unseen: f64| Preview {
+            lambda: Some(lambda),
+            unseen,
+            ..preview(score, outcome, true, true, Some(0.5))
+        };
+        let out = [
+            with(0.9, Failure, 0.0, 0.0),
+            with(0.2, Loose, 3.0, 0.0),
+            with(0.6, Loose, 0.7, 0.01),
+            with(0.8, Firm, 1.5, UNSEEN_STEP * 1.5),
+            with(0.5, Loose, 0.9, 0.0),
+        ];
+        // The pick: the largest load factor at the least unseen step.
+        assert_eq!(pick(&out), Some(1));
+        assert!(holds(&out, Some(1)) && !firm(&out, Some(1)));
+        // Settled: the best score in that step (0.6, unseen 0.01, is in step 0 too).
+        assert_eq!(settle_loose(&out), Some(2));
+        // Equal scores keep the earlier candidate, as the pick does.
+        let tie = [with(0.4, Loose, 1.0, 0.0), with(0.4, Loose, 2.0, 0.0)];
+        assert_eq!(settle_loose(&tie), Some(0));
+        assert_eq!(settle_loose(&out[..1]), None);
+        assert_eq!(settle_loose(&[]), None);
     }
 
     #[test]

@@ -35,7 +35,9 @@
 //! Of the candidates previewed firm or loose, the one with the least open-hand volume in space
 //! the camera could not see ([`Preview::unseen`], in steps of [`UNSEEN_STEP`]: the perceived
 //! back is a guess), then the largest load factor (the priors are guesses too, so the most
-//! margin is the best bet), is executed; else the one that would hold at the least friction of
+//! margin is the best bet), is executed; when that is only loose once every fit has been
+//! tried, the best-scoring one of the same unseen step is ([`super::choose::settle_loose`]: a
+//! loose preview's margin is no guide); else the one that would hold at the least friction of
 //! [`FRICTION_STEPS`] ([`Preview::friction_needed`]: the prior friction is a guess as well);
 //! else the best-scoring one that closed with two fingers on the perceived object (executed as
 //! an attempt, [`super::Verdict::Attempt`]); else the best-scoring one whose motion plans (not
