@@ -2023,7 +2023,8 @@ mod tests {
     /// 10 (a power drill): no standard candidate previews firm, some loose, so the plan asks
     /// for the retry first (not the wide fit, as it would when nothing held); the retry's best
     /// is still loose, so it then asks for the wide fit; each fit once. The plan executes the
-    /// best of all three fits' candidates by the pick's own rule.
+    /// best of all three fits' candidates by the pick's own rule, or, when that is only loose,
+    /// by [`protograsp::plan::choose::settle_loose`]'s.
     #[test]
     fn a_loose_pick_is_settled_for_only_after_every_fit() {
         use protograsp::plan::{choose, fallback_plans, plan, FitKind, PlanOptions, Robot};
@@ -2059,7 +2060,16 @@ mod tests {
             .iter()
             .map(|c| c.preview.clone())
             .collect();
-        assert_eq!(staged.chosen, choose::pick(&previews));
+        // The pick among all three fits' candidates; when that is only loose, settled for by
+        // the best score at its unseen step.
+        let pick = choose::pick(&previews);
+        let settled = if choose::firm(&previews, pick) {
+            pick
+        } else {
+            choose::settle_loose(&previews)
+        };
+        assert!(choose::holds(&previews, settled));
+        assert_eq!(staged.chosen, settled);
         assert_eq!(staged.verdict, protograsp::plan::Verdict::Grasp);
         let whole = plan(&scene, &dict, &robot, &start, &opts, &Silent).unwrap();
         assert_eq!(
