@@ -241,7 +241,7 @@ impl Previewer<'_> {
 /// The pick's second key, the load factor, is the margin of the perceived object's statics;
 /// a loose preview already says they fail at some pose, and there the margin is no guide.
 /// On the seed-7 dev draw (BENCHMARKS.md, session 19) the 46 loose picks held 37 times in the
-/// engine. The holding candidates of those plans, executed one by one, held 88 %.
+/// engine. The other holding candidates of those plans, executed one by one, held 90 %.
 /// The largest load factor among them would have held 35 times, the best score 40.
 ///
 /// ```
