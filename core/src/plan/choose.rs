@@ -242,18 +242,24 @@ impl Previewer<'_> {
 /// a loose preview already says they fail at some pose, and there the margin is no guide.
 /// On the seed-7 dev draw (BENCHMARKS.md, session 19) the 46 loose picks held 37 times in the
 /// engine. The other holding candidates of those plans, executed one by one, held 90 %.
-/// The largest load factor among them would have held 35 times, the best score 40.
+/// The largest load factor among them would have held 35 times, this rule 40.
 ///
 /// ```
 /// use protograsp::plan::choose::settle_loose;
 /// assert_eq!(settle_loose(&[]), None);
 /// ```
 pub fn settle_loose(out: &[Preview]) -> Option<usize> {
+    best_holding(out, |p| p.plan.score)
+}
+
+/// The holding preview (firm or loose) of the least unseen step ([`UNSEEN_STEP`]), then the
+/// largest `second`; ties keep the earlier (the better fit score within a fit).
+fn best_holding(out: &[Preview], second: impl Fn(&Preview) -> f64) -> Option<usize> {
     out.iter()
         .enumerate()
         .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
         .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
-            let k = (-libm::floor(p.unseen / UNSEEN_STEP), p.plan.score);
+            let k = (-libm::floor(p.unseen / UNSEEN_STEP), second(p));
             match b {
                 Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
                 _ => Some((i, k)),
@@ -267,24 +273,7 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
     // Among the grasps that preview as holding: the least hand volume in unseen space (in
     // steps of UNSEEN_STEP: the perceived back is a guess), then the largest load factor (the
     // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
-    let key = |p: &Preview| {
-        (
-            -libm::floor(p.unseen / UNSEEN_STEP),
-            p.lambda.unwrap_or(0.0),
-        )
-    };
-    let holding = out
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| p.outcome != GraspOutcome::Failure)
-        .fold(None::<(usize, (f64, f64))>, |b, (i, p)| {
-            let k = key(p);
-            match b {
-                Some((_, bk)) if bk.0 > k.0 || (bk.0 == k.0 && bk.1 >= k.1) => b,
-                _ => Some((i, k)),
-            }
-        })
-        .map(|(i, _)| i);
+    let holding = best_holding(out, |p| p.lambda.unwrap_or(0.0));
     // Else the grasp that needs the least friction of the surface (then the best score).
     let least_friction = out
         .iter()
