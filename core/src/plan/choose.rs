@@ -1,5 +1,6 @@
 //! Which candidate to execute: every candidate previewed ([`Previewer::choose`]), the pick
-//! among them ([`pick`]), the fallback fits when none holds ([`fallback_fit`]), and the plan
+//! among them ([`pick`]; [`settle_loose`] once a loose one is settled for), the fallback fits
+//! when none holds ([`fallback_fit`]), and the plan
 //! the robot is told ([`executed_plan`]). See [`super::preview`] for what a preview checks and
 //! the rule of the pick.
 
