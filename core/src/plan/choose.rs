@@ -1,8 +1,7 @@
 //! Which candidate to execute: every candidate previewed ([`Previewer::choose`]), the pick
 //! among them ([`pick`]; [`settle_loose`] once a loose one is settled for), the fallback fits
-//! when none holds ([`fallback_fit`]), and the plan
-//! the robot is told ([`executed_plan`]). See [`super::preview`] for what a preview checks and
-//! the rule of the pick.
+//! when none holds ([`fallback_fit`]), and the plan the robot is told ([`executed_plan`]). See
+//! [`super::preview`] for what a preview checks and the rule of the pick.
 
 use super::motion::{MotionOptions, SceneCheck};
 use super::preview::{Preview, Previewer, MAX_PREVIEWS, UNSEEN_STEP};
