@@ -2062,12 +2062,7 @@ mod tests {
             .collect();
         // The pick among all three fits' candidates; when that is only loose, settled for by
         // the best score at its unseen step.
-        let pick = choose::pick(&previews);
-        let settled = if choose::firm(&previews, pick) {
-            pick
-        } else {
-            choose::settle_loose(&previews)
-        };
+        let settled = choose::settle(&previews, choose::pick(&previews));
         assert!(choose::holds(&previews, settled));
         assert_eq!(staged.chosen, settled);
         assert_eq!(staged.verdict, protograsp::plan::Verdict::Grasp);

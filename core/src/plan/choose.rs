@@ -233,6 +233,16 @@ impl Previewer<'_> {
     }
 }
 
+/// The preview to execute once no fit is left to try, given the [`pick`] among `previews`:
+/// [`settle_loose`]'s when the pick holds only loosely, else the pick itself.
+pub fn settle(previews: &[Preview], pick: Option<usize>) -> Option<usize> {
+    if holds(previews, pick) && !firm(previews, pick) {
+        settle_loose(previews)
+    } else {
+        pick
+    }
+}
+
 /// The preview to execute once every fit has been tried and the [`pick`] among `out` holds
 /// only loosely: among the grasps that preview as holding, the least hand volume in unseen
 /// space (in steps of [`UNSEEN_STEP`], as the pick), then the best fit score. None when
@@ -242,7 +252,8 @@ impl Previewer<'_> {
 /// a loose preview already says they fail at some pose, and there the margin is no guide.
 /// On the seed-7 dev draw (BENCHMARKS.md, session 19) the 46 loose picks held 37 times in the
 /// engine. The other holding candidates of those plans, executed one by one, held 90 %.
-/// The largest load factor among them would have held 35 times, this rule 40.
+/// The largest load factor among them would have held 35 times, this rule 40. On the test
+/// split, run once, it gave 161 of 180 (unchanged) and 143 firm (one more).
 ///
 /// ```
 /// use protograsp::plan::choose::settle_loose;
@@ -401,6 +412,10 @@ mod tests {
         assert!(holds(&out, Some(1)) && !firm(&out, Some(1)));
         // Settled: the best score in that step (0.6, unseen 0.01, is in step 0 too).
         assert_eq!(settle_loose(&out), Some(2));
+        assert_eq!(settle(&out, pick(&out)), Some(2));
+        // A firm pick stays (and so does a pick that does not hold).
+        assert_eq!(settle(&out, Some(3)), Some(3));
+        assert_eq!(settle(&out, Some(0)), Some(0));
         // Equal scores keep the earlier candidate, as the pick does.
         let tie = [with(0.4, Loose, 1.0, 0.0), with(0.4, Loose, 2.0, 0.0)];
         assert_eq!(settle_loose(&tie), Some(0));

@@ -383,12 +383,8 @@ impl Pending {
             return Ok(Step::Needs(self));
         }
         if choose::holds(&self.previews, pick) {
-            // Every fit tried and the pick only loose: the best score, not the load factor.
-            let pick = if firm {
-                pick
-            } else {
-                choose::settle_loose(&self.previews)
-            };
+            // No fit left: a loose pick goes by the best score, not the load factor.
+            let pick = choose::settle(&self.previews, pick);
             return Ok(Step::Done(self.decide(robot, pick)?));
         }
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
