@@ -405,6 +405,52 @@ impl Sdh {
         Ok(pose)
     }
 
+    /// A point on the axis of the joint that hand input `input` ([`HAND_INPUTS`] order)
+    /// drives on the way to finger link `i` ([`FINGER_LINKS`] order), palm frame, with the
+    /// hand joints at `q`: None when no joint on that way moves with the input. The closing
+    /// search bounds how far a link can move with it (a point at distance `r` from the axis
+    /// moves at most `r` times the angle). An error when the input drives that way through a
+    /// mimic or a prismatic joint, where no such bound holds.
+    pub fn input_axis_point(&self, i: usize, input: usize, q: &[f64; 7]) -> Result<Option<DVec3>> {
+        let chain = self.chains.get(i).ok_or_else(|| {
+            Error::param(format!(
+                "finger link {i}: the SDH has {}",
+                FINGER_LINKS.len()
+            ))
+        })?;
+        let mut pose = Pose::IDENTITY;
+        let mut found = None;
+        for &(ty, origin, axis, source) in chain {
+            let v = match source {
+                Source::Fixed => 0.0,
+                Source::Input(k) => q[k],
+                Source::Mimic(k, multiplier, offset) => {
+                    if k == input {
+                        return Err(Error::new(
+                            ErrorKind::Mismatch,
+                            format!("hand input {input} drives link {i} through a mimic joint"),
+                        ));
+                    }
+                    multiplier * q[k] + offset
+                }
+            };
+            pose = pose.mul_pose(&crate::kinematics::urdf::motion(ty, origin, axis, v));
+            if matches!(source, Source::Input(k) if k == input) {
+                if !matches!(ty, JointType::Revolute | JointType::Continuous) || found.is_some() {
+                    return Err(Error::new(
+                        ErrorKind::Mismatch,
+                        format!(
+                            "hand input {input} drives link {i} other than by one revolute joint"
+                        ),
+                    ));
+                }
+                // A revolute joint turns its frame about an axis through the frame's origin.
+                found = Some(pose.t);
+            }
+        }
+        Ok(found)
+    }
+
     /// The box of finger link `i` ([`FINGER_LINKS`] order) in the palm frame at joints `q`
     /// ([`HAND_INPUTS`] order): the box [`Sdh::boxes_at`] gives that link.
     pub fn finger_link_box(&self, i: usize, q: &[f64; 7]) -> Result<Obb> {
@@ -630,6 +676,43 @@ fn region(p: Preshape, boxes: &[Obb]) -> Aabb {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The point `input_axis_point` gives is on the joint's axis: turning that input alone
+    /// moves every corner of the link's box around it at a fixed distance; an input that does
+    /// not move the link has no axis point on its way.
+    #[test]
+    fn an_input_axis_point_stays_at_a_fixed_distance_from_the_turning_link() {
+        let sdh = Sdh::new().unwrap();
+        let mut rng = crate::rng::Rng::new(3);
+        for _ in 0..20 {
+            let q: [f64; 7] = core::array::from_fn(|_| (rng.uniform() - 0.5) * 2.0);
+            for k in 0..3 {
+                let (prox, dist) = (1 + 2 * k, 2 + 2 * k);
+                for (i, inputs) in [(3 * k + 1, vec![prox]), (3 * k + 2, vec![prox, dist])] {
+                    for input in inputs {
+                        let p = sdh.input_axis_point(i, input, &q).unwrap().unwrap();
+                        let mut turned = q;
+                        turned[input] += 0.7;
+                        let a = sdh.finger_link_box(i, &q).unwrap().corners();
+                        let b = sdh.finger_link_box(i, &turned).unwrap().corners();
+                        let moved = a.iter().zip(&b).any(|(x, y)| (*x - *y).length() > 1e-3);
+                        assert!(moved, "link {i} did not move with input {input}");
+                        for (x, y) in a.iter().zip(&b) {
+                            let (dx, dy) = ((*x - p).length(), (*y - p).length());
+                            assert!(
+                                (dx - dy).abs() < 1e-12,
+                                "link {i}, input {input}: {dx} vs {dy}"
+                            );
+                        }
+                    }
+                }
+                // The distal joint does not move the proximal link; the knuckle's mimic
+                // partner is no input of the closing.
+                assert_eq!(sdh.input_axis_point(3 * k + 1, dist, &q).unwrap(), None);
+            }
+        }
+        assert!(sdh.input_axis_point(9, 1, &[0.0; 7]).is_err());
+    }
 
     #[test]
     fn a_finger_link_posed_alone_is_where_the_whole_hand_puts_it_bit_for_bit() {

@@ -26,7 +26,13 @@
 //! quasi-static, the object does not move until every finger has stalled. The closure `s`
 //! steps by 1 / [`CLOSING_STEPS`] until the finger's proximal or distal box touches the object
 //! or enters the table, then the first touching closure is refined by [`BISECTIONS`]
-//! bisections.
+//! bisections. Runs of up to `MAX_FREE_RUN` steps are passed over with one query when
+//! the finger provably sweeps them in free space: each link's box at the run's middle closure,
+//! grown by the farthest any of its points can turn over the run (its distance from the
+//! joint's axis times the joint's turn), holds fewer than [`CONTACT_SAMPLES`] samples and
+//! stays out of the table. The steps that are tested, and so every closing, are those of
+//! stepping one by one (on the slow dev scenes of BENCHMARKS.md, session 20, the sample
+//! grid's box queries took about a third less time).
 //!
 //! A fingertip that meets the table does not stop there: the table backdrives the distal joint
 //! while the proximal closes on, so the tip slides along the table top (what the rigid-body
@@ -83,6 +89,10 @@ pub const TABLE_TOLERANCE: f64 = 0.002;
 pub const PAD_COMPLIANCE: f64 = 0.0015;
 /// Coarse closing steps over the whole closing motion.
 pub const CLOSING_STEPS: usize = 100;
+/// Most closing steps [`close_hand`] passes over at once when the finger's sweep over them is
+/// clear (a pass is one query of a grown box; 16 steps turn the proximal joint at most 16
+/// degrees, where the grown box is still a few centimetres).
+const MAX_FREE_RUN: usize = 16;
 /// Bisections refining the first touching closure (1e-2 / 2^10 = 1e-5 of the motion).
 pub const BISECTIONS: usize = 10;
 /// Seed of the surface sampling.
@@ -481,6 +491,148 @@ impl Finger<'_> {
         Ok(if table { Some(Stall::Table) } else { None })
     }
 
+    /// Close the finger from the open preshape: its closure where it stalls, what stalled it
+    /// and the distal offset the table turned it by (module docs). With `pass_free`, runs of
+    /// steps the finger provably sweeps through free space ([`Finger::clear_between`]) are
+    /// passed over; the steps it does test, and so the result, are those of stepping one by
+    /// one (`pass_free` false).
+    fn close(&self, pass_free: bool) -> Result<(f64, Stall, f64), String> {
+        let finger = self;
+        let mut found = None;
+        let mut prev = 0.0;
+        let mut delta = 0.0;
+        // Runs of steps the finger provably sweeps through free space are passed over
+        // ([`Finger::clear_between`]): the steps it does test, and so the closing, are the
+        // ones stepping one by one tests. The run doubles while clear and halves when not.
+        let mut run = 1;
+        let mut step = 0;
+        while step <= CLOSING_STEPS {
+            let last = (step + run - 1).min(CLOSING_STEPS);
+            if pass_free && last > step {
+                let at = |j: usize| j as f64 / CLOSING_STEPS as f64;
+                if finger.clear_between(at(step), at(last), delta)? {
+                    prev = at(last);
+                    step = last + 1;
+                    run = (2 * run).min(MAX_FREE_RUN);
+                } else {
+                    run /= 2;
+                }
+                continue;
+            }
+            run = 2;
+            let s = step as f64 / CLOSING_STEPS as f64;
+            let mut st = finger.blocked(s, delta)?;
+            if st == Some(Stall::Table) {
+                // The fingertip slides along the table: the table turns the distal joint off
+                // the closing line while the proximal closes on (module docs).
+                if let Some((d, what)) = finger.slide(s, delta)? {
+                    delta = d;
+                    st = what;
+                }
+            }
+            if let Some(st) = st {
+                let (mut lo, mut hi) = (prev, s);
+                let mut what = st;
+                if step > 0 {
+                    for _ in 0..BISECTIONS {
+                        let mid = 0.5 * (lo + hi);
+                        match finger.blocked(mid, delta)? {
+                            Some(w) => {
+                                hi = mid;
+                                what = w;
+                            }
+                            None => lo = mid,
+                        }
+                    }
+                }
+                found = Some((hi, what));
+                break;
+            }
+            prev = s;
+            step += 1;
+        }
+        let (s, stall) = found.unwrap_or((1.0, Stall::Nothing));
+        Ok((s, stall, delta))
+    }
+
+    /// Whether neither of the finger's links can touch the object or enter the table at any
+    /// closure in `[a, b]` with the distal joint `delta` off the closing line: the boxes of
+    /// [`Finger::swept`] hold fewer than [`CONTACT_SAMPLES`] samples each and stay out of the
+    /// table, so no step in the interval is blocked.
+    fn clear_between(&self, a: f64, b: f64, delta: f64) -> Result<bool, String> {
+        let Some(boxes) = self.swept(a, b, delta)? else {
+            return Ok(false);
+        };
+        for b in &boxes {
+            let b = b.transformed(self.wrist);
+            if self.obj.touches(&b, CONTACT_SAMPLES) || in_table(&b) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Boxes (palm frame) holding the finger's proximal and distal links at every closure in
+    /// `[a, b]` with the distal joint `delta` off the closing line; None when no such bound
+    /// is known (a hand whose finger joints are not the SDH's revolute pair).
+    ///
+    /// A point at distance `r` from a joint's axis moves at most `r` times the joint's turn.
+    /// Over the interval the proximal joint turns at most `tp` and the distal `td` either
+    /// side of the middle closure, so each link's box there, grown by `rp * tp` (proximal: `rp`
+    /// its farthest corner from the proximal axis point `P`) or `(|D - P| + rd) * tp + rd * td`
+    /// (distal: `rd` its farthest corner from the distal axis point `D`), holds the link's box
+    /// at every closure of the interval.
+    fn swept(&self, a: f64, b: f64, delta: f64) -> Result<Option<[Obb; 2]>, String> {
+        let k = self.k;
+        let (mut closures, mut offsets) = ([0.0; 3], [0.0; 3]);
+        closures[k] = 0.5 * (a + b);
+        offsets[k] = delta;
+        let joints = closing_joints(self.preshape, self.opening, closures, offsets);
+        let (pa, da) = sdh::closing_flexion(self.preshape, self.opening, a);
+        let (pb, db) = sdh::closing_flexion(self.preshape, self.opening, b);
+        let (tp, td) = (0.5 * (pb - pa).abs(), 0.5 * (db - da).abs());
+        let axis = |i: usize, input: usize| -> Result<Option<DVec3>, String> {
+            self.sdh
+                .input_axis_point(i, input, &joints)
+                .map_err(|e| e.to_string())
+        };
+        let (pi, di) = (3 * k + 1, 3 * k + 2);
+        // The proximal and distal joints' inputs ([`sdh::HAND_INPUTS`]).
+        let (prox, dist) = (1 + 2 * k, 2 + 2 * k);
+        let (Some(p), None, Some(p2), Some(d)) = (
+            axis(pi, prox)?,
+            axis(pi, dist)?,
+            axis(di, prox)?,
+            axis(di, dist)?,
+        ) else {
+            return Ok(None);
+        };
+        let far = |b: &Obb, x: DVec3| {
+            b.corners()
+                .iter()
+                .map(|c| (*c - x).length())
+                .fold(0.0, f64::max)
+        };
+        let link = |i: usize| -> Result<Obb, String> {
+            self.sdh
+                .finger_link_box(i, &joints)
+                .map_err(|e| e.to_string())
+        };
+        let (bp, bd) = (link(pi)?, link(di)?);
+        let rp = far(&bp, p);
+        let rd = far(&bd, d);
+        let grow = [rp * tp, ((d - p2).length() + rd) * tp + rd * td];
+        // A micrometre more than the bound: the boxes are made with rounding.
+        let out = [bp, bd];
+        let grown: [Obb; 2] = core::array::from_fn(|i| {
+            Obb::new(out[i].pose, out[i].half + DVec3::splat(grow[i] + 1e-6))
+        });
+        Ok(grown
+            .iter()
+            .all(|b| b.half.is_finite() && b.pose.is_finite())
+            .then_some(grown))
+    }
+
     /// The distal offset nearest `delta` (in [`SLIDE_STEP`]s, at most [`MAX_SLIDE`] from the
     /// closing line) at which the finger at closure `s` is out of the table, with what it then
     /// touches (`None`: nothing), or None when no offset frees it: the proximal link itself is
@@ -638,41 +790,7 @@ pub fn close_hand(
             opening,
             k,
         };
-        let mut found = None;
-        let mut prev = 0.0;
-        let mut delta = 0.0;
-        for step in 0..=CLOSING_STEPS {
-            let s = step as f64 / CLOSING_STEPS as f64;
-            let mut st = finger.blocked(s, delta)?;
-            if st == Some(Stall::Table) {
-                // The fingertip slides along the table: the table turns the distal joint off
-                // the closing line while the proximal closes on (module docs).
-                if let Some((d, what)) = finger.slide(s, delta)? {
-                    delta = d;
-                    st = what;
-                }
-            }
-            if let Some(st) = st {
-                let (mut lo, mut hi) = (prev, s);
-                let mut what = st;
-                if step > 0 {
-                    for _ in 0..BISECTIONS {
-                        let mid = 0.5 * (lo + hi);
-                        match finger.blocked(mid, delta)? {
-                            Some(w) => {
-                                hi = mid;
-                                what = w;
-                            }
-                            None => lo = mid,
-                        }
-                    }
-                }
-                found = Some((hi, what));
-                break;
-            }
-            prev = s;
-        }
-        let (s, stall) = found.unwrap_or((1.0, Stall::Nothing));
+        let (s, stall, delta) = finger.close(true)?;
         fingers.push(FingerClosing {
             closure: s,
             stall,
@@ -823,6 +941,120 @@ mod tests {
         let obj = ObjectModel::new(&cube, &lifted, 0.1, 0.6).unwrap();
         let c = close_hand(&obj, &sdh, &high, pre, opening).unwrap();
         assert!(c.fingers.iter().all(|f| f.distal_offset == 0.0), "{c:?}");
+    }
+
+    /// The bound the closing search passes free steps by: each link's box at any closure of
+    /// an interval lies in the box [`Finger::swept`] gives the interval, for both preshapes,
+    /// several openings and distal offsets; over one step it is grown by a few millimetres.
+    #[test]
+    fn a_swept_box_holds_the_link_at_every_closure_of_its_interval() {
+        let sdh = Sdh::new().unwrap();
+        let cube = TriMesh::cuboid(DVec3::splat(0.02));
+        let obj = ObjectModel::new(&cube, &Pose::IDENTITY, 0.1, 0.6).unwrap();
+        let wrist = Pose::IDENTITY;
+        for preshape in Preshape::ALL {
+            for opening in [0.3, sdh::DEFAULT_OPENING, 1.0, sdh::MAX_OPENING] {
+                for k in 0..3 {
+                    let finger = Finger {
+                        obj: &obj,
+                        sdh: &sdh,
+                        wrist: &wrist,
+                        preshape,
+                        opening,
+                        k,
+                    };
+                    for (a, b) in [(0.0, 0.16), (0.3, 0.34), (0.84, 1.0), (0.5, 0.51)] {
+                        for delta in [0.0, 0.2, -MAX_SLIDE] {
+                            let grown = finger.swept(a, b, delta).unwrap().unwrap();
+                            for j in 0..=40 {
+                                let s = a + (b - a) * f64::from(j) / 40.0;
+                                let (mut c, mut o) = ([0.0; 3], [0.0; 3]);
+                                c[k] = s;
+                                o[k] = delta;
+                                let q = closing_joints(preshape, opening, c, o);
+                                for (g, i) in grown.iter().zip([3 * k + 1, 3 * k + 2]) {
+                                    let link = sdh.finger_link_box(i, &q).unwrap();
+                                    for x in link.corners() {
+                                        assert!(
+                                            g.contains(x),
+                                            "{preshape:?} {opening} finger {k} link {i} at {s} \
+                                             (interval {a}..{b}, offset {delta}) leaves its box"
+                                        );
+                                    }
+                                    if b - a <= 0.011 {
+                                        let grow = (g.half - link.half).max_element();
+                                        assert!(grow < 0.004, "{grow} m over one step");
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Passing over the steps a finger provably sweeps through free space closes every finger
+    /// exactly as stepping one by one does (closure, stall, distal offset, bit for bit): boxes
+    /// and a thin plate around and under the hand, near and on the table.
+    #[test]
+    fn passing_free_steps_closes_as_stepping_one_by_one() {
+        let sdh = Sdh::new().unwrap();
+        let mut rng = crate::rng::Rng::new(7);
+        let mut stalls = [0usize; 3];
+        for trial in 0..24 {
+            let half = if trial % 3 == 0 {
+                // A thin plate: the coarse steps alone could pass through it.
+                DVec3::new(0.002, 0.04, 0.04)
+            } else {
+                DVec3::new(
+                    0.01 + 0.04 * rng.uniform(),
+                    0.01 + 0.04 * rng.uniform(),
+                    0.01 + 0.04 * rng.uniform(),
+                )
+            };
+            let mesh = TriMesh::cuboid(half);
+            let at = DVec3::new(
+                0.6 + 0.06 * (rng.uniform() - 0.5),
+                0.06 * (rng.uniform() - 0.5),
+                half.z,
+            );
+            let yaw = DQuat::from_rotation_z(3.0 * rng.uniform());
+            let obj = ObjectModel::new(&mesh, &Pose::new(yaw, at), 0.1, 0.6).unwrap();
+            // The hand pointing down, its palm 5 to 25 cm above the table.
+            let wrist = Pose::new(
+                DQuat::from_rotation_z(3.0 * rng.uniform()) * down(),
+                DVec3::new(0.6, 0.0, 0.05 + 0.2 * rng.uniform()),
+            );
+            for preshape in Preshape::ALL {
+                for opening in [sdh::DEFAULT_OPENING, 75f64.to_radians()] {
+                    for k in 0..3 {
+                        let finger = Finger {
+                            obj: &obj,
+                            sdh: &sdh,
+                            wrist: &wrist,
+                            preshape,
+                            opening,
+                            k,
+                        };
+                        let (fast, slow) =
+                            (finger.close(true).unwrap(), finger.close(false).unwrap());
+                        assert_eq!(
+                            (fast.0.to_bits(), fast.1, fast.2.to_bits()),
+                            (slow.0.to_bits(), slow.1, slow.2.to_bits()),
+                            "trial {trial}, {preshape:?} opened {opening}, finger {k}"
+                        );
+                        stalls[match slow.1 {
+                            Stall::Object => 0,
+                            Stall::Table => 1,
+                            Stall::Nothing => 2,
+                        }] += 1;
+                    }
+                }
+            }
+        }
+        // The cases cover every way a finger ends.
+        assert!(stalls.iter().all(|&n| n > 0), "{stalls:?}");
     }
 
     /// A perceived face whose sample normals all lean 30 degrees off (as pixel normals near an
