@@ -466,6 +466,17 @@ struct Finger<'a> {
     k: usize,
 }
 
+/// How far a finger's links reach from its joints' axes, metres: what bounds their sweep
+/// over a run of closing steps ([`Finger::swept`]).
+struct Reach {
+    /// The proximal link's farthest corner from the proximal axis point `P`.
+    proximal: f64,
+    /// The distal link's farthest corner from the distal axis point `D`.
+    distal: f64,
+    /// `|D - P|`.
+    between: f64,
+}
+
 impl Finger<'_> {
     /// What the finger's proximal or distal link meets at closure `s` with its distal joint
     /// `delta` off the closing line: the object first, else the table, else nothing.
@@ -497,20 +508,19 @@ impl Finger<'_> {
     /// passed over; the steps it does test, and so the result, are those of stepping one by
     /// one (`pass_free` false).
     fn close(&self, pass_free: bool) -> Result<(f64, Stall, f64), String> {
-        let finger = self;
+        // No bound known (not the SDH's finger joints): every step is tested.
+        let reach = if pass_free { self.reach()? } else { None };
         let mut found = None;
         let mut prev = 0.0;
         let mut delta = 0.0;
-        // Runs of steps the finger provably sweeps through free space are passed over
-        // ([`Finger::clear_between`]): the steps it does test, and so the closing, are the
-        // ones stepping one by one tests. The run doubles while clear and halves when not.
+        // The run doubles while clear and halves when not.
         let mut run = 1;
         let mut step = 0;
         while step <= CLOSING_STEPS {
             let last = (step + run - 1).min(CLOSING_STEPS);
-            if pass_free && last > step {
+            if let (Some(reach), true) = (&reach, last > step) {
                 let at = |j: usize| j as f64 / CLOSING_STEPS as f64;
-                if finger.clear_between(at(step), at(last), delta)? {
+                if self.clear_between(reach, at(step), at(last), delta)? {
                     prev = at(last);
                     step = last + 1;
                     run = (2 * run).min(MAX_FREE_RUN);
@@ -521,11 +531,11 @@ impl Finger<'_> {
             }
             run = 2;
             let s = step as f64 / CLOSING_STEPS as f64;
-            let mut st = finger.blocked(s, delta)?;
+            let mut st = self.blocked(s, delta)?;
             if st == Some(Stall::Table) {
                 // The fingertip slides along the table: the table turns the distal joint off
                 // the closing line while the proximal closes on (module docs).
-                if let Some((d, what)) = finger.slide(s, delta)? {
+                if let Some((d, what)) = self.slide(s, delta)? {
                     delta = d;
                     st = what;
                 }
@@ -536,7 +546,7 @@ impl Finger<'_> {
                 if step > 0 {
                     for _ in 0..BISECTIONS {
                         let mid = 0.5 * (lo + hi);
-                        match finger.blocked(mid, delta)? {
+                        match self.blocked(mid, delta)? {
                             Some(w) => {
                                 hi = mid;
                                 what = w;
@@ -559,30 +569,61 @@ impl Finger<'_> {
     /// closure in `[a, b]` with the distal joint `delta` off the closing line: the boxes of
     /// [`Finger::swept`] hold fewer than [`CONTACT_SAMPLES`] samples each and stay out of the
     /// table, so no step in the interval is blocked.
-    fn clear_between(&self, a: f64, b: f64, delta: f64) -> Result<bool, String> {
-        let Some(boxes) = self.swept(a, b, delta)? else {
-            return Ok(false);
-        };
-        for b in &boxes {
+    fn clear_between(&self, reach: &Reach, a: f64, b: f64, delta: f64) -> Result<bool, String> {
+        for b in &self.swept(reach, a, b, delta)? {
             let b = b.transformed(self.wrist);
-            if self.obj.touches(&b, CONTACT_SAMPLES) || in_table(&b) {
+            if !(b.half.is_finite() && b.pose.is_finite())
+                || self.obj.touches(&b, CONTACT_SAMPLES)
+                || in_table(&b)
+            {
                 return Ok(false);
             }
         }
         Ok(true)
     }
 
+    /// How far the finger's links reach from its joints' axes ([`Reach`]), the same at every
+    /// closure and distal offset (each a distance within one rigid link, or between two points
+    /// on the proximal link); None when the hand's finger joints are not the SDH's revolute
+    /// pair, where no such bound holds.
+    fn reach(&self) -> Result<Option<Reach>, String> {
+        let k = self.k;
+        let q = closing_joints(self.preshape, self.opening, [0.0; 3], [0.0; 3]);
+        let axis = |i: usize, input: usize| self.sdh.input_axis_point(i, input, &q).ok();
+        let (pi, di) = (3 * k + 1, 3 * k + 2);
+        // The proximal and distal joints' inputs ([`sdh::HAND_INPUTS`]).
+        let (prox, dist) = (1 + 2 * k, 2 + 2 * k);
+        let (Some(Some(p)), Some(None), Some(Some(p2)), Some(Some(d))) = (
+            axis(pi, prox),
+            axis(pi, dist),
+            axis(di, prox),
+            axis(di, dist),
+        ) else {
+            return Ok(None);
+        };
+        let far = |i: usize, x: DVec3| -> Result<f64, String> {
+            let b = self.sdh.finger_link_box(i, &q).map_err(|e| e.to_string())?;
+            Ok(b.corners()
+                .iter()
+                .map(|c| (*c - x).length())
+                .fold(0.0, f64::max))
+        };
+        Ok(Some(Reach {
+            proximal: far(pi, p)?,
+            distal: far(di, d)?,
+            between: (d - p2).length(),
+        }))
+    }
+
     /// Boxes (palm frame) holding the finger's proximal and distal links at every closure in
-    /// `[a, b]` with the distal joint `delta` off the closing line; None when no such bound
-    /// is known (a hand whose finger joints are not the SDH's revolute pair).
+    /// `[a, b]` with the distal joint `delta` off the closing line.
     ///
     /// A point at distance `r` from a joint's axis moves at most `r` times the joint's turn.
     /// Over the interval the proximal joint turns at most `tp` and the distal `td` either
-    /// side of the middle closure, so each link's box there, grown by `rp * tp` (proximal: `rp`
-    /// its farthest corner from the proximal axis point `P`) or `(|D - P| + rd) * tp + rd * td`
-    /// (distal: `rd` its farthest corner from the distal axis point `D`), holds the link's box
-    /// at every closure of the interval.
-    fn swept(&self, a: f64, b: f64, delta: f64) -> Result<Option<[Obb; 2]>, String> {
+    /// side of the middle closure, so each link's box there, grown by `rp * tp` (proximal) or
+    /// `(|D - P| + rd) * tp + rd * td` (distal; [`Reach`]), holds the link's box at every
+    /// closure of the interval.
+    fn swept(&self, reach: &Reach, a: f64, b: f64, delta: f64) -> Result<[Obb; 2], String> {
         let k = self.k;
         let (mut closures, mut offsets) = ([0.0; 3], [0.0; 3]);
         closures[k] = 0.5 * (a + b);
@@ -591,46 +632,20 @@ impl Finger<'_> {
         let (pa, da) = sdh::closing_flexion(self.preshape, self.opening, a);
         let (pb, db) = sdh::closing_flexion(self.preshape, self.opening, b);
         let (tp, td) = (0.5 * (pb - pa).abs(), 0.5 * (db - da).abs());
-        let axis = |i: usize, input: usize| -> Result<Option<DVec3>, String> {
-            self.sdh
-                .input_axis_point(i, input, &joints)
-                .map_err(|e| e.to_string())
-        };
-        let (pi, di) = (3 * k + 1, 3 * k + 2);
-        // The proximal and distal joints' inputs ([`sdh::HAND_INPUTS`]).
-        let (prox, dist) = (1 + 2 * k, 2 + 2 * k);
-        let (Some(p), None, Some(p2), Some(d)) = (
-            axis(pi, prox)?,
-            axis(pi, dist)?,
-            axis(di, prox)?,
-            axis(di, dist)?,
-        ) else {
-            return Ok(None);
-        };
-        let far = |b: &Obb, x: DVec3| {
-            b.corners()
-                .iter()
-                .map(|c| (*c - x).length())
-                .fold(0.0, f64::max)
-        };
-        let link = |i: usize| -> Result<Obb, String> {
-            self.sdh
+        let grow = [
+            reach.proximal * tp,
+            (reach.between + reach.distal) * tp + reach.distal * td,
+        ];
+        let mut out = [Obb::new(Pose::IDENTITY, DVec3::ZERO); 2];
+        for ((o, i), g) in out.iter_mut().zip([3 * k + 1, 3 * k + 2]).zip(grow) {
+            let b = self
+                .sdh
                 .finger_link_box(i, &joints)
-                .map_err(|e| e.to_string())
-        };
-        let (bp, bd) = (link(pi)?, link(di)?);
-        let rp = far(&bp, p);
-        let rd = far(&bd, d);
-        let grow = [rp * tp, ((d - p2).length() + rd) * tp + rd * td];
-        // A micrometre more than the bound: the boxes are made with rounding.
-        let out = [bp, bd];
-        let grown: [Obb; 2] = core::array::from_fn(|i| {
-            Obb::new(out[i].pose, out[i].half + DVec3::splat(grow[i] + 1e-6))
-        });
-        Ok(grown
-            .iter()
-            .all(|b| b.half.is_finite() && b.pose.is_finite())
-            .then_some(grown))
+                .map_err(|e| e.to_string())?;
+            // A micrometre more than the bound: the boxes are made with rounding.
+            *o = Obb::new(b.pose, b.half + DVec3::splat(g + 1e-6));
+        }
+        Ok(out)
     }
 
     /// The distal offset nearest `delta` (in [`SLIDE_STEP`]s, at most [`MAX_SLIDE`] from the
@@ -963,9 +978,10 @@ mod tests {
                         opening,
                         k,
                     };
+                    let reach = finger.reach().unwrap().unwrap();
                     for (a, b) in [(0.0, 0.16), (0.3, 0.34), (0.84, 1.0), (0.5, 0.51)] {
                         for delta in [0.0, 0.2, -MAX_SLIDE] {
-                            let grown = finger.swept(a, b, delta).unwrap().unwrap();
+                            let grown = finger.swept(&reach, a, b, delta).unwrap();
                             for j in 0..=40 {
                                 let s = a + (b - a) * f64::from(j) / 40.0;
                                 let (mut c, mut o) = ([0.0; 3], [0.0; 3]);
