@@ -2103,6 +2103,12 @@ mod tests {
         let (wide, retry) = (elsewhere(FitKind::Wide), elsewhere(FitKind::Retry));
         assert!(!wide.is_empty() && !retry.is_empty());
         let (staged, asked) = stepped(&scene, &dict, &robot, &opts, |p, kind| {
+            // The pending plan's own fallback fit (on the standard fit's scene fields, as
+            // `plan` computes it) is the one computed from scratch elsewhere.
+            let own = p
+                .fallback_plans(&scene, &dict, &robot, &opts, &Silent)
+                .unwrap();
+            assert_eq!(&own, if kind == FitKind::Wide { &wide } else { &retry });
             let wrong = if kind == FitKind::Wide { &retry } else { &wide };
             let other = if kind == FitKind::Wide {
                 FitKind::Retry

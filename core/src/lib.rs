@@ -38,3 +38,15 @@ pub mod scene;
 pub mod snapshot;
 pub mod spatial;
 pub mod wire;
+
+/// `a()` and `b()`: side by side on the thread pool with std, one after the other without
+/// (the same results either way: each closure owns its work).
+pub(crate) fn join<A: Send, B: Send>(
+    a: impl FnOnce() -> A + Send,
+    b: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    #[cfg(feature = "std")]
+    return rayon::join(a, b);
+    #[cfg(not(feature = "std"))]
+    (a(), b())
+}

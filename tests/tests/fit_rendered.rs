@@ -3,7 +3,9 @@
 
 use protograsp::dictionary::Dictionary;
 use protograsp::fit::feasibility::{feasible, Refusal, World};
-use protograsp::fit::{add_s, align, fit, fit_snapshot, FitParams, SnapshotView};
+use protograsp::fit::{
+    add_s, align, fit, fit_snapshot, fit_with, FitParams, SceneFields, SnapshotView,
+};
 use protograsp::geometry::{DQuat, DVec3, Pose};
 use protograsp::io::read_mesh_file;
 use protograsp::kinematics::{Chain, IkOptions};
@@ -153,6 +155,27 @@ fn fit_is_feasible_deterministic_across_threads_and_checks_its_input() {
         "can centre in hand frame {centre}"
     );
     assert!(!scene.objects.is_empty());
+
+    // The scene's fields, built once, serve any number of fits: each is the fit that builds
+    // its own (here the same fit, and one of another seed and search).
+    let view = SnapshotView::new(&scene);
+    let fields = SceneFields::new(&view, params.sigma).unwrap();
+    assert!(fit_with(&dict, &view, &fields, &arm, &params, &Silent).unwrap() == a);
+    let mut quick = params;
+    quick.seed = 6;
+    quick.anneal.steps = 200;
+    assert!(
+        fit_with(&dict, &view, &fields, &arm, &quick, &Silent).unwrap()
+            == fit(&dict, &view, &arm, &quick, &Silent).unwrap()
+    );
+    // Fields of another bandwidth are refused, not used.
+    let other = SceneFields::new(&view, params.sigma * 2.0).unwrap();
+    assert_eq!(
+        fit_with(&dict, &view, &other, &arm, &params, &Silent)
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Mismatch
+    );
 
     // Bad input: empty and all-NaN clouds, a non-rotation camera pose, another dictionary version.
     let empty = PointCloud::default();

@@ -246,7 +246,106 @@ pub fn hand_joints(sdh: &Sdh, p: Preshape, opening: f64) -> BTreeMap<String, f64
         .collect()
 }
 
-/// Fit every prototype of `dict` to `scene` with the arm `arm`.
+/// What a fit evaluates of one view of a snapshot, whatever the dictionary and seed: the
+/// object points in the arm's reach with their normals (the global proposals), the surface
+/// field `psi` at `sigma` (the polish) and at twice `sigma` (the chains), and the grid of
+/// `R`'s obstacle points. Built once ([`SceneFields::new`]), it serves every fit of that view
+/// at that `sigma` ([`fit_with`]): the planner's fallback fits reuse the standard fit's, which
+/// on a real Kinect cloud saves most of a fit's set-up (BENCHMARKS.md, session 21).
+///
+/// ```no_run
+/// use protograsp::fit::{fit, fit_with, FitParams, SceneFields, SnapshotView};
+/// use protograsp::progress::Silent;
+/// # fn main() -> protograsp::Result<()> {
+/// # let (scene, dict, wide, arm): (protograsp::snapshot::Scene, protograsp::dictionary::Dictionary, protograsp::dictionary::Dictionary, protograsp::kinematics::Chain) = todo!();
+/// let view = SnapshotView::new(&scene);
+/// let params = FitParams::default();
+/// let fields = SceneFields::new(&view, params.sigma)?;
+/// // Two dictionaries fitted to one snapshot: the fields are built once.
+/// let a = fit_with(&dict, &view, &fields, &arm, &params, &Silent)?;
+/// let b = fit_with(&wide, &view, &fields, &arm, &params, &Silent)?;
+/// assert_eq!(a, fit(&dict, &view, &arm, &params, &Silent)?);
+/// # Ok(()) }
+/// ```
+#[derive(Debug, Clone)]
+pub struct SceneFields {
+    sigma: f64,
+    /// Why the fit finds nothing, when no object point is in reach.
+    reach: core::result::Result<Reach, String>,
+}
+
+/// The parts of [`SceneFields`] that exist when an object point is in reach.
+#[derive(Debug, Clone)]
+struct Reach {
+    points: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    surface: SurfaceField,
+    broad: SurfaceField,
+    obstacles: SpatialGrid,
+}
+
+impl SceneFields {
+    /// The fields of `scene` at bandwidth `sigma` (metres).
+    pub fn new(scene: &dyn SceneView, sigma: f64) -> Result<SceneFields> {
+        crate::error::positive("sigma", sigma)?;
+        if scene.object_points().is_empty() {
+            return Ok(SceneFields {
+                sigma,
+                reach: Err(String::from("no object above the table in the snapshot")),
+            });
+        }
+        // Only what the hand can reach matters: object points within WORKSPACE_RADIUS of the base.
+        let reachable: Vec<usize> = (0..scene.object_points().len())
+            .filter(|&i| scene.object_points()[i].length() <= WORKSPACE_RADIUS)
+            .collect();
+        if reachable.is_empty() {
+            return Ok(SceneFields {
+                sigma,
+                reach: Err(alloc::format!(
+                    "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
+                )),
+            });
+        }
+        let points: Vec<DVec3> = reachable
+            .iter()
+            .map(|&i| scene.object_points()[i])
+            .collect();
+        let normals: Vec<DVec3> = reachable
+            .iter()
+            .map(|&i| scene.object_normals()[i])
+            .collect();
+        // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
+        // Each field is built on one thread: the two side by side.
+        let (surface, (broad, obstacles)) = crate::join(
+            || SurfaceField::build(&points, sigma),
+            || {
+                (
+                    SurfaceField::build(&points, sigma * 2.0),
+                    SpatialGrid::build(scene.obstacle_points(), 0.02),
+                )
+            },
+        );
+        let (surface, broad, obstacles) = (surface?, broad?, obstacles?);
+        Ok(SceneFields {
+            sigma,
+            reach: Ok(Reach {
+                points,
+                normals,
+                surface,
+                broad,
+                obstacles,
+            }),
+        })
+    }
+
+    /// The bandwidth the fields were built at.
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+}
+
+/// Fit every prototype of `dict` to `scene` with the arm `arm`: [`fit_with`] on the
+/// [`SceneFields`] of `scene` at `params.sigma`.
 pub fn fit(
     dict: &Dictionary,
     scene: &dyn SceneView,
@@ -254,13 +353,44 @@ pub fn fit(
     params: &FitParams,
     progress: &dyn Progress,
 ) -> Result<FitReport> {
+    check_params(dict, params)?;
+    let fields = SceneFields::new(scene, params.sigma)?;
+    fit_with(dict, scene, &fields, arm, params, progress)
+}
+
+/// The checks of a fit's inputs.
+pub(crate) fn check_params(dict: &Dictionary, params: &FitParams) -> Result<()> {
     dict.validate()?;
     crate::error::positive("sigma", params.sigma)?;
-    let ap = params.anneal;
-    ap.validate()?;
+    params.anneal.validate()?;
     if params.chain_points == 0 || params.polish_points == 0 {
         return Err(Error::param("chain_points and polish_points must be > 0"));
     }
+    Ok(())
+}
+
+/// [`fit`] with the fields of `scene` already built ([`SceneFields::new`] of the same `scene`
+/// at `params.sigma`; another bandwidth is refused): the same report.
+pub fn fit_with(
+    dict: &Dictionary,
+    scene: &dyn SceneView,
+    fields: &SceneFields,
+    arm: &Chain,
+    params: &FitParams,
+    progress: &dyn Progress,
+) -> Result<FitReport> {
+    check_params(dict, params)?;
+    if fields.sigma.to_bits() != params.sigma.to_bits() {
+        return Err(Error::new(
+            ErrorKind::Mismatch,
+            alloc::format!(
+                "the scene's fields were built at sigma {} m, the fit asks for {} m",
+                fields.sigma,
+                params.sigma
+            ),
+        ));
+    }
+    let ap = params.anneal;
     let (tn, td) = scene.table();
     let summary = SceneSummary {
         object_points: scene.object_points().len(),
@@ -269,46 +399,21 @@ pub fn fit(
         table_offset: td,
         camera: scene.camera_position().map(|c| c.to_array()),
     };
-    if scene.object_points().is_empty() {
-        return Ok(FitReport {
-            best: None,
-            reason: Some(String::from("no object above the table in the snapshot")),
-            prototypes: Vec::new(),
-            scene: summary,
-        });
-    }
-    // Only what the hand can reach matters: object points within WORKSPACE_RADIUS of the base.
-    if scene
-        .object_points()
-        .iter()
-        .all(|p| p.length() > WORKSPACE_RADIUS)
-    {
-        return Ok(FitReport {
-            best: None,
-            reason: Some(alloc::format!(
-                "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
-            )),
-            prototypes: Vec::new(),
-            scene: summary,
-        });
-    }
-    let reachable: Vec<usize> = (0..scene.object_points().len())
-        .filter(|&i| scene.object_points()[i].length() <= WORKSPACE_RADIUS)
-        .collect();
-    let obj: Vec<DVec3> = reachable
-        .iter()
-        .map(|&i| scene.object_points()[i])
-        .collect();
-    let obj_n: Vec<DVec3> = reachable
-        .iter()
-        .map(|&i| scene.object_normals()[i])
-        .collect();
-    let surface = SurfaceField::build(&obj, params.sigma)?;
-    // The chains search a smoother landscape (twice the bandwidth); the polish uses sigma.
-    let broad = SurfaceField::build(&obj, params.sigma * 2.0)?;
-    let obstacles = SpatialGrid::build(scene.obstacle_points(), 0.02)?;
+    let reach = match &fields.reach {
+        Ok(r) => r,
+        Err(why) => {
+            return Ok(FitReport {
+                best: None,
+                reason: Some(why.clone()),
+                prototypes: Vec::new(),
+                scene: summary,
+            })
+        }
+    };
+    let (obj, obj_n) = (&reach.points, &reach.normals);
+    let (surface, broad, obstacles) = (&reach.surface, &reach.broad, &reach.obstacles);
     let world = World {
-        obstacles: &obstacles,
+        obstacles,
         table: scene.table(),
         arm,
         ik: IkOptions {
@@ -345,13 +450,13 @@ pub fn fit(
         };
         let f_coarse = |t: &Pose| {
             evals.fetch_add(1, Ordering::Relaxed);
-            score(&coarse, t, &broad, scene, &params.score)
+            score(&coarse, t, broad, scene, &params.score)
         };
         let f_fine = |t: &Pose| {
             evals.fetch_add(1, Ordering::Relaxed);
-            score(&fine, t, &surface, scene, &params.score)
+            score(&fine, t, surface, scene, &params.score)
         };
-        let g = |r: &mut Rng| global_proposal(&coarse, &obj, &obj_n, r);
+        let g = |r: &mut Rng| global_proposal(&coarse, obj, obj_n, r);
         let mut p = ap;
         // Keyed by the prototype's id, so fitting any subset (one Web Worker per few prototypes)
         // reproduces the whole-dictionary result for those prototypes.
@@ -416,7 +521,7 @@ pub fn fit(
             out.terms = Some(score::score_terms(
                 &fine,
                 &c.part,
-                &surface,
+                surface,
                 scene,
                 &params.score,
             ));

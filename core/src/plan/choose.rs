@@ -113,6 +113,34 @@ pub fn fallback_fit(
     kind: FitKind,
     progress: &dyn crate::progress::Progress,
 ) -> Result<Vec<GraspPlan>, Error> {
+    fallback_fit_with(
+        robot, dict, scene, None, seed, search, target, kind, progress,
+    )
+}
+
+/// The view of `scene` a plan's fits search: object `target` when given, else every object.
+pub(crate) fn fit_view(scene: &Scene, target: Option<usize>) -> crate::fit::SnapshotView<'_> {
+    match target {
+        Some(k) => crate::fit::SnapshotView::of_object(scene, k),
+        None => crate::fit::SnapshotView::new(scene),
+    }
+}
+
+/// [`fallback_fit`], on `fields` when given (the [`crate::fit::SceneFields`] of
+/// [`fit_view`] of the same `scene` and `target` at the planner's bandwidth, as
+/// [`super::plan_start`] built them): the same plans.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fallback_fit_with(
+    robot: &Robot,
+    dict: &crate::dictionary::Dictionary,
+    scene: &Scene,
+    fields: Option<&crate::fit::SceneFields>,
+    seed: u64,
+    search: &Search,
+    target: Option<usize>,
+    kind: FitKind,
+    progress: &dyn crate::progress::Progress,
+) -> Result<Vec<GraspPlan>, Error> {
     let (dict, params) = match kind {
         FitKind::Standard => {
             return Err(Error::param(
@@ -131,17 +159,16 @@ pub fn fallback_fit(
     if dict.prototypes.is_empty() {
         return Ok(Vec::new());
     }
-    let view = match target {
-        Some(k) => crate::fit::SnapshotView::of_object(scene, k),
-        None => crate::fit::SnapshotView::new(scene),
+    let view = fit_view(scene, target);
+    let report = match fields {
+        Some(f) => crate::fit::fit_with(&dict, &view, f, &robot.arm, &params, progress)?,
+        None => crate::fit::fit(&dict, &view, &robot.arm, &params, progress)?,
     };
-    Ok(
-        crate::fit::fit(&dict, &view, &robot.arm, &params, progress)?
-            .plans()?
-            .into_iter()
-            .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
-            .collect(),
-    )
+    Ok(report
+        .plans()?
+        .into_iter()
+        .filter(|p| target.is_none() || scene.object_nearest(p.part_pose.t) == target)
+        .collect())
 }
 
 /// Whether the pick among `previews` previews as holding.

@@ -276,7 +276,7 @@ pub fn plan(
             Step::Done(choice) => return Ok(choice),
             Step::Needs(pending) => {
                 let kind = pending.needs();
-                let plans = fallback_plans(scene, dict, robot, opts, kind, progress)?;
+                let plans = pending.fallback_plans(scene, dict, robot, opts, progress)?;
                 step = pending.resume(scene, robot, start, opts, kind, plans)?;
             }
         }
@@ -312,12 +312,56 @@ pub struct Pending {
     made: Vec<Vec<crate::physics::contact::Closing>>,
     check: SceneCheck,
     out: GraspChoice,
+    /// What every fit and preview of this plan shares, built once by [`plan_start`].
+    shared: Shared,
+}
+
+/// What [`plan_start`] builds of the snapshot for the standard fit and its previews, and the
+/// rest of the plan reuses (the same results, without building them again): the fit's scene
+/// fields ([`crate::fit::SceneFields`]) of the plan's view and target, and the perceived
+/// objects of the preview ([`Previewer::perceived`]). On a real Kinect cloud with three
+/// objects they were about a sixth of a three-fit plan's time (BENCHMARKS.md, session 21).
+#[derive(Debug, Clone)]
+struct Shared {
+    /// The target object of the fits (None: every object).
+    target: Option<usize>,
+    fields: alloc::sync::Arc<crate::fit::SceneFields>,
+    perceived: preview::PerceivedObjects,
 }
 
 impl Pending {
     /// The fit whose plans [`Pending::resume`] needs.
     pub fn needs(&self) -> FitKind {
         self.needs
+    }
+
+    /// The plans of the fit this plan needs ([`Pending::needs`]): [`fallback_plans`] with the
+    /// same `scene`, `dict`, `robot` and `opts` as [`plan_start`], on the scene fields the
+    /// standard fit built (the same plans, without building them again).
+    pub fn fallback_plans(
+        &self,
+        scene: &Scene,
+        dict: &Dictionary,
+        robot: &Robot,
+        opts: &PlanOptions,
+        progress: &dyn Progress,
+    ) -> Result<Vec<GraspPlan>> {
+        choose::fallback_fit_with(
+            robot,
+            dict,
+            scene,
+            Some(&self.shared.fields),
+            opts.seed,
+            &opts.search,
+            self.shared.target,
+            self.needs,
+            progress,
+        )
+    }
+
+    /// A previewer of the plan's perceived objects (built once, by [`plan_start`]).
+    fn previewer<'a>(&'a self, robot: &'a Robot, scene: &'a Scene) -> Previewer<'a> {
+        Previewer::with_perceived(robot, scene, &self.check, self.shared.perceived.clone())
     }
 
     /// Preview `plans`, the plans of fit `kind` ([`fallback_plans`] with the same `scene`,
@@ -333,8 +377,9 @@ impl Pending {
         plans: Vec<GraspPlan>,
     ) -> Result<Step> {
         self.check_kind(kind)?;
-        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
-        let (previews, made) = pv.choose_keeping(&plans, start, &motion_options(opts));
+        let (previews, made) =
+            self.previewer(robot, scene)
+                .choose_keeping(&plans, start, &motion_options(opts));
         self.resume_with(scene, robot, opts, kind, previews, made)
     }
 
@@ -389,8 +434,11 @@ impl Pending {
         }
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
         // least friction of the surface, found now (it costs a statics run per friction step).
-        let pv = Previewer::new(robot, scene, &self.check, &opts.priors)?;
-        pv.fill_friction_needed_with(&mut self.previews, &self.made, motion_options(opts).force);
+        let force = motion_options(opts).force;
+        let (mut previews, made) = (core::mem::take(&mut self.previews), &self.made);
+        self.previewer(robot, scene)
+            .fill_friction_needed_with(&mut previews, made, force);
+        self.previews = previews;
         let pick = choose::pick(&self.previews);
         Ok(Step::Done(self.decide(robot, pick)?))
     }
@@ -623,17 +671,18 @@ pub fn plan_start(
     let motion_opts = motion_options(opts);
     let target = target_object(scene, opts)?;
     // With a target, every chain searches the target object (the others stay obstacles).
-    let view = match target {
-        Some(Some(k)) => crate::fit::SnapshotView::of_object(scene, k),
-        _ => crate::fit::SnapshotView::new(scene),
-    };
-    let report = crate::fit::fit(
-        dict,
-        &view,
-        &robot.arm,
-        &candidate_params(opts.seed, &opts.search),
-        progress,
-    )?;
+    let fit_target = target.flatten();
+    let view = choose::fit_view(scene, fit_target);
+    let params = candidate_params(opts.seed, &opts.search);
+    crate::fit::check_params(dict, &params)?;
+    // The fit's fields and the preview's perceived objects are built mostly on one thread
+    // each: side by side.
+    let (fields, perceived) = crate::join(
+        || crate::fit::SceneFields::new(&view, params.sigma),
+        || preview::perceive(scene, &opts.priors),
+    );
+    let fields = fields?;
+    let report = crate::fit::fit_with(dict, &view, &fields, &robot.arm, &params, progress)?;
     let all = report.plans()?;
     let n_all = all.len();
     let plans: Vec<GraspPlan> = match target {
@@ -681,7 +730,7 @@ pub fn plan_start(
         out.grasp = Some(best);
         return Ok(Step::Done(out));
     }
-    let pv = Previewer::new(robot, scene, &check, &opts.priors)?;
+    let pv = Previewer::with_perceived(robot, scene, &check, perceived);
     let (previews, made) = pv.choose_keeping(&plans, start, &motion_opts);
     let pick = choose::pick(&previews);
     // A loose pick is only a fallback: the retry (the standard search with another seed)
@@ -690,6 +739,7 @@ pub fn plan_start(
     let firm = choose::firm(&previews, pick);
     let held = choose::holds(&previews, pick);
     let fits = alloc::vec![FitKind::Standard; previews.len()];
+    let perceived = pv.perceived();
     let pending = Pending {
         needs: if held { FitKind::Retry } else { FitKind::Wide },
         plans,
@@ -699,6 +749,11 @@ pub fn plan_start(
         made,
         check,
         out,
+        shared: Shared {
+            target: fit_target,
+            fields: alloc::sync::Arc::new(fields),
+            perceived,
+        },
     };
     if firm {
         return Ok(Step::Done(pending.decide(robot, pick)?));

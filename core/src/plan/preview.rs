@@ -266,12 +266,36 @@ impl Preview {
     }
 }
 
+/// Per segmented object of a scene: its table frame and a judge of its perceived object
+/// ([`Perceived::from_scene`]), or why there is none. Shared, so that every preview of one
+/// plan judges on the objects built once ([`Previewer::perceived`]).
+pub type PerceivedObjects = alloc::sync::Arc<Vec<Result<(Pose, StaticsJudge), String>>>;
+
+/// The perceived objects of every segmented object of `scene` under `priors`, what
+/// [`Previewer::new`] judges on. Parallel over the objects with std; the same objects on any
+/// thread count.
+pub fn perceive(scene: &Scene, priors: &Priors) -> PerceivedObjects {
+    let one = |k: usize| -> Result<(Pose, StaticsJudge), String> {
+        let per = Perceived::from_scene(scene, k, priors).map_err(|e| e.to_string())?;
+        let judge = StaticsJudge::new(per.model, JudgeParams::default())?;
+        Ok((per.to_table, judge))
+    };
+    #[cfg(feature = "std")]
+    let objects = {
+        use rayon::prelude::*;
+        (0..scene.objects.len()).into_par_iter().map(one).collect()
+    };
+    #[cfg(not(feature = "std"))]
+    let objects = (0..scene.objects.len()).map(one).collect();
+    alloc::sync::Arc::new(objects)
+}
+
 /// The hand's preview machinery for one scene.
 pub struct Previewer<'a> {
     scene: &'a Scene,
     /// Per segmented object: its table frame and a judge of the perceived object (built once),
     /// or why there is none.
-    objects: Vec<Result<(Pose, StaticsJudge), String>>,
+    objects: PerceivedObjects,
     check: &'a SceneCheck,
     robot: &'a Robot,
 }
@@ -285,19 +309,33 @@ impl<'a> Previewer<'a> {
         check: &'a SceneCheck,
         priors: &Priors,
     ) -> Result<Previewer<'a>, Error> {
-        let objects = (0..scene.objects.len())
-            .map(|k| {
-                let per = Perceived::from_scene(scene, k, priors).map_err(|e| e.to_string())?;
-                let judge = StaticsJudge::new(per.model, JudgeParams::default())?;
-                Ok((per.to_table, judge))
-            })
-            .collect();
-        Ok(Previewer {
+        Ok(Self::with_perceived(
+            robot,
             scene,
-            objects,
+            check,
+            perceive(scene, priors),
+        ))
+    }
+
+    /// A previewer of `scene` judging on `perceived`, the [`Previewer::perceived`] of a
+    /// previewer of the same `scene` and priors: the same previews as that previewer's.
+    pub fn with_perceived(
+        robot: &'a Robot,
+        scene: &'a Scene,
+        check: &'a SceneCheck,
+        perceived: PerceivedObjects,
+    ) -> Previewer<'a> {
+        Previewer {
+            scene,
+            objects: perceived,
             check,
             robot,
-        })
+        }
+    }
+
+    /// The perceived objects this previewer judges on (shared, not copied).
+    pub fn perceived(&self) -> PerceivedObjects {
+        self.objects.clone()
     }
 
     /// The object the plan grasps: the one with the scene point nearest the part frame.
