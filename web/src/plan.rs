@@ -15,7 +15,7 @@ use crate::fit::{camera, snapshot};
 use crate::progress::Guard;
 use protograsp::dictionary::Dictionary;
 use protograsp::fit::GraspPlan;
-use protograsp::plan::{plan, FitKind, Pending, PlanOptions, Previewed, Robot, Step};
+use protograsp::plan::{plan, FitKind, Pending, PlanOptions, Previewed, Robot, Shared, Step};
 use protograsp::progress::Progress;
 use protograsp::snapshot::Scene;
 use protograsp::wire::DOF;
@@ -59,8 +59,9 @@ pub fn plan_impl(
     target: Option<Vec<f64>>,
     progress: &dyn Progress,
 ) -> Result<String, Error> {
-    let Inputs { scene, dict, opts } =
-        Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
+    let Inputs {
+        scene, dict, opts, ..
+    } = Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?;
     let robot = Robot::iiwa7_sdh()?;
     let choice = plan(
         &scene,
@@ -112,6 +113,9 @@ struct Inputs {
     scene: Scene,
     dict: Dictionary,
     opts: PlanOptions,
+    /// What the fallback fits and previews made here share of the snapshot, once the first
+    /// of them has built it ([`protograsp::plan::Shared`]).
+    shared: Option<Shared>,
 }
 
 /// The page's arguments of a plan but the start joints: snapshot bytes and name, dictionary
@@ -163,7 +167,12 @@ impl Inputs {
             target,
             ..PlanOptions::default()
         };
-        Ok(Inputs { scene, dict, opts })
+        Ok(Inputs {
+            scene,
+            dict,
+            opts,
+            shared: None,
+        })
     }
 }
 
@@ -339,20 +348,27 @@ pub fn fallback_impl(
     let kept = PREPARED
         .with(|p| p.borrow_mut().take())
         .filter(|(kept, _)| *kept == k);
-    let inputs = match kept {
+    let mut inputs = match kept {
         Some((_, i)) => i,
         None => Inputs::new(cloud_bytes, name, dict_bytes, camera_pose, seed, target)?,
     };
     let robot = Robot::iiwa7_sdh()?;
-    let plans = protograsp::plan::fallback_plans(
-        &inputs.scene,
-        &inputs.dict,
-        &robot,
-        &inputs.opts,
-        kind,
-        progress,
-    )
-    .map_err(|e| e.context(name))?;
+    // Built by the first fallback fit here, kept for the next and for the previews.
+    let shared = match inputs.shared.take() {
+        Some(s) => s,
+        None => Shared::new(&inputs.scene, &inputs.opts).map_err(|e| e.context(name))?,
+    };
+    let plans = shared
+        .fallback_plans(
+            &inputs.scene,
+            &inputs.dict,
+            &robot,
+            &inputs.opts,
+            kind,
+            progress,
+        )
+        .map_err(|e| e.context(name))?;
+    inputs.shared = Some(shared);
     PREPARED.with(|p| *p.borrow_mut() = Some((k, inputs)));
     postcard::to_allocvec(&plans).map_err(|e| Error::format(e.to_string()))
 }
@@ -374,20 +390,27 @@ pub fn preview_share_impl(
     let range = protograsp::plan::preview_share(plans.len(), index, of)?;
     let start = protograsp::plan::start_joints(start.as_deref())?;
     let robot = Robot::iiwa7_sdh()?;
-    let preview = |i: &Inputs| {
-        protograsp::plan::preview_plans(
-            &i.scene,
-            &robot,
-            &start,
-            &i.opts,
-            kind,
-            &plans[range.clone()],
-        )
+    // On what the plan or the fallback fits here built of the snapshot.
+    let preview = |i: &Inputs, shared: Option<&Shared>| {
+        let plans = &plans[range.clone()];
+        match shared {
+            Some(s) => s.preview_plans(&i.scene, &robot, &start, &i.opts, kind, plans),
+            None => protograsp::plan::preview_plans(&i.scene, &robot, &start, &i.opts, kind, plans),
+        }
     };
-    let made = match WAITING.with(|w| w.borrow().as_ref().map(|w| preview(&w.inputs))) {
+    let waiting = WAITING.with(|w| {
+        w.borrow()
+            .as_ref()
+            .map(|w| preview(&w.inputs, Some(w.pending.shared())))
+    });
+    let made = match waiting {
         Some(p) => p,
         None => PREPARED
-            .with(|p| p.borrow().as_ref().map(|(_, i)| preview(i)))
+            .with(|p| {
+                p.borrow()
+                    .as_ref()
+                    .map(|(_, i)| preview(i, i.shared.as_ref()))
+            })
             .ok_or_else(|| {
                 Error::new(
                     ErrorKind::Mismatch,

@@ -460,6 +460,23 @@ fn the_plan_in_steps_is_the_plan() {
     .unwrap();
     assert!(!plans.is_empty());
     assert_eq!(plans, core);
+    // The next fit here reuses what the first built of the snapshot: still the core's plans.
+    let retry = fallback_impl(
+        MUG,
+        "mug_snapshot.pcd",
+        DICT,
+        Some(MUG_CAMERA.to_vec()),
+        0,
+        None,
+        "retry",
+        &Silent,
+    )
+    .unwrap();
+    let retry: Vec<protograsp::fit::GraspPlan> = postcard::from_bytes(&retry).unwrap();
+    let kind = protograsp::plan::FitKind::Retry;
+    let fresh =
+        protograsp::plan::fallback_plans(&scene, &dict, &robot, &Default::default(), kind, &Silent);
+    assert_eq!(retry, fresh.unwrap());
     // Recorded for the browser test, which checks the wasm build's fit gives the same bytes.
     assert_recorded("mug_wide_fit.postcard", &bytes, "the wide fit");
     // Previewed in two shares (one per worker): joined, the core's previews of those plans.

@@ -316,17 +316,89 @@ pub struct Pending {
     shared: Shared,
 }
 
-/// What [`plan_start`] builds of the snapshot for the standard fit and its previews, and the
-/// rest of the plan reuses (the same results, without building them again): the fit's scene
-/// fields ([`crate::fit::SceneFields`]) of the plan's view and target, and the perceived
-/// objects of the preview ([`Previewer::perceived`]). On a real Kinect cloud with three
-/// objects they were about a sixth of a three-fit plan's time (BENCHMARKS.md, session 21).
+/// What a plan builds of the snapshot once and every fit and preview of it shares: the fit's
+/// scene fields ([`crate::fit::SceneFields`]) of the plan's view (its target object, or every
+/// object), and the perceived objects the preview judges on ([`preview::perceive`]).
+/// [`plan_start`] builds one and the rest of the plan reuses it ([`Pending::shared`]); a
+/// front end that makes a plan's fallback fits or previews elsewhere (the page's second
+/// worker) builds one there ([`Shared::new`]) for all of them. The same plans and previews as
+/// building them anew each time: on a real Kinect cloud with three objects, building them was
+/// about a sixth of a three-fit plan's time (BENCHMARKS.md, session 21).
 #[derive(Debug, Clone)]
-struct Shared {
+pub struct Shared {
     /// The target object of the fits (None: every object).
     target: Option<usize>,
     fields: alloc::sync::Arc<crate::fit::SceneFields>,
     perceived: preview::PerceivedObjects,
+}
+
+impl Shared {
+    /// What a plan with `opts` builds of `scene`: the two built side by side with std (each
+    /// is mostly one thread's work).
+    pub fn new(scene: &Scene, opts: &PlanOptions) -> Result<Shared> {
+        let target = target_object(scene, opts)?.flatten();
+        let view = choose::fit_view(scene, target);
+        let sigma = candidate_params(opts.seed, &opts.search).sigma;
+        let (fields, perceived) = crate::join(
+            || crate::fit::SceneFields::new(&view, sigma),
+            || preview::perceive(scene, &opts.priors),
+        );
+        Ok(Shared {
+            target,
+            fields: alloc::sync::Arc::new(fields?),
+            perceived,
+        })
+    }
+
+    /// [`fallback_plans`] on these fields (built for the same `scene` and `opts`): the same
+    /// plans.
+    pub fn fallback_plans(
+        &self,
+        scene: &Scene,
+        dict: &Dictionary,
+        robot: &Robot,
+        opts: &PlanOptions,
+        kind: FitKind,
+        progress: &dyn Progress,
+    ) -> Result<Vec<GraspPlan>> {
+        choose::fallback_fit_with(
+            robot,
+            dict,
+            scene,
+            Some(&self.fields),
+            opts.seed,
+            &opts.search,
+            self.target,
+            kind,
+            progress,
+        )
+    }
+
+    /// [`preview_plans`] on these perceived objects (built for the same `scene` and `opts`):
+    /// the same previews.
+    pub fn preview_plans(
+        &self,
+        scene: &Scene,
+        robot: &Robot,
+        start: &[f64; DOF],
+        opts: &PlanOptions,
+        kind: FitKind,
+        plans: &[GraspPlan],
+    ) -> Result<Previewed> {
+        let check = path_check(scene)?;
+        let pv = self.previewer(robot, scene, &check);
+        Ok(Previewed::of(&pv, start, opts, kind, plans))
+    }
+
+    /// A previewer of these perceived objects on `scene`, checking paths against `check`.
+    fn previewer<'a>(
+        &self,
+        robot: &'a Robot,
+        scene: &'a Scene,
+        check: &'a SceneCheck,
+    ) -> Previewer<'a> {
+        Previewer::with_perceived(robot, scene, check, self.perceived.clone())
+    }
 }
 
 impl Pending {
@@ -346,22 +418,18 @@ impl Pending {
         opts: &PlanOptions,
         progress: &dyn Progress,
     ) -> Result<Vec<GraspPlan>> {
-        choose::fallback_fit_with(
-            robot,
-            dict,
-            scene,
-            Some(&self.shared.fields),
-            opts.seed,
-            &opts.search,
-            self.shared.target,
-            self.needs,
-            progress,
-        )
+        self.shared
+            .fallback_plans(scene, dict, robot, opts, self.needs, progress)
+    }
+
+    /// What this plan built of the snapshot ([`Shared`]), for previews made beside it.
+    pub fn shared(&self) -> &Shared {
+        &self.shared
     }
 
     /// A previewer of the plan's perceived objects (built once, by [`plan_start`]).
     fn previewer<'a>(&'a self, robot: &'a Robot, scene: &'a Scene) -> Previewer<'a> {
-        Previewer::with_perceived(robot, scene, &self.check, self.shared.perceived.clone())
+        self.shared.previewer(robot, scene, &self.check)
     }
 
     /// Preview `plans`, the plans of fit `kind` ([`fallback_plans`] with the same `scene`,
@@ -514,26 +582,23 @@ pub struct Previewed {
 
 impl Previewed {
     fn of(
-        check: &SceneCheck,
-        scene: &Scene,
-        robot: &Robot,
+        pv: &Previewer<'_>,
         start: &[f64; DOF],
         opts: &PlanOptions,
         fit: FitKind,
         plans: &[GraspPlan],
-    ) -> Result<Previewed> {
-        let pv = Previewer::new(robot, scene, check, &opts.priors)?;
+    ) -> Previewed {
         let (mut previews, _) = pv.choose(plans, start, &motion_options(opts));
         let closed = previews.iter().map(|p| p.closed).collect();
         // The flags travel in `closed` only, so a decoded copy equals the original.
         for p in &mut previews {
             p.closed = false;
         }
-        Ok(Previewed {
+        Previewed {
             fit,
             previews,
             closed,
-        })
+        }
     }
 
     /// The previews of the parts of one fit's plans ([`preview_share`]), in order, as one:
@@ -589,7 +654,8 @@ pub fn preview_plans(
     plans: &[GraspPlan],
 ) -> Result<Previewed> {
     let check = path_check(scene)?;
-    Previewed::of(&check, scene, robot, start, opts, kind, plans)
+    let pv = Previewer::new(robot, scene, &check, &opts.priors)?;
+    Ok(Previewed::of(&pv, start, opts, kind, plans))
 }
 
 /// Share `index` of `of` of `n` plans (in order, sizes within one) among those a preview
@@ -671,18 +737,11 @@ pub fn plan_start(
     let motion_opts = motion_options(opts);
     let target = target_object(scene, opts)?;
     // With a target, every chain searches the target object (the others stay obstacles).
-    let fit_target = target.flatten();
-    let view = choose::fit_view(scene, fit_target);
     let params = candidate_params(opts.seed, &opts.search);
     crate::fit::check_params(dict, &params)?;
-    // The fit's fields and the preview's perceived objects are built mostly on one thread
-    // each: side by side.
-    let (fields, perceived) = crate::join(
-        || crate::fit::SceneFields::new(&view, params.sigma),
-        || preview::perceive(scene, &opts.priors),
-    );
-    let fields = fields?;
-    let report = crate::fit::fit_with(dict, &view, &fields, &robot.arm, &params, progress)?;
+    let shared = Shared::new(scene, opts)?;
+    let view = choose::fit_view(scene, shared.target);
+    let report = crate::fit::fit_with(dict, &view, &shared.fields, &robot.arm, &params, progress)?;
     let all = report.plans()?;
     let n_all = all.len();
     let plans: Vec<GraspPlan> = match target {
@@ -730,7 +789,7 @@ pub fn plan_start(
         out.grasp = Some(best);
         return Ok(Step::Done(out));
     }
-    let pv = Previewer::with_perceived(robot, scene, &check, perceived);
+    let pv = shared.previewer(robot, scene, &check);
     let (previews, made) = pv.choose_keeping(&plans, start, &motion_opts);
     let pick = choose::pick(&previews);
     // A loose pick is only a fallback: the retry (the standard search with another seed)
@@ -739,7 +798,7 @@ pub fn plan_start(
     let firm = choose::firm(&previews, pick);
     let held = choose::holds(&previews, pick);
     let fits = alloc::vec![FitKind::Standard; previews.len()];
-    let perceived = pv.perceived();
+    drop(pv);
     let pending = Pending {
         needs: if held { FitKind::Retry } else { FitKind::Wide },
         plans,
@@ -749,11 +808,7 @@ pub fn plan_start(
         made,
         check,
         out,
-        shared: Shared {
-            target: fit_target,
-            fields: alloc::sync::Arc::new(fields),
-            perceived,
-        },
+        shared,
     };
     if firm {
         return Ok(Step::Done(pending.decide(robot, pick)?));
