@@ -168,7 +168,14 @@ fn fit_is_feasible_deterministic_across_threads_and_checks_its_input() {
         fit_with(&dict, &view, &fields, &arm, &quick, &Silent).unwrap()
             == fit(&dict, &view, &arm, &quick, &Silent).unwrap()
     );
-    // Fields of another bandwidth are refused, not used.
+    // Fields of another bandwidth, or of another view, are refused, not used.
+    let none = SnapshotView::of_object(&scene, scene.objects.len());
+    assert_eq!(
+        fit_with(&dict, &none, &fields, &arm, &params, &Silent)
+            .unwrap_err()
+            .kind(),
+        ErrorKind::Mismatch
+    );
     let other = SceneFields::new(&view, params.sigma * 2.0).unwrap();
     assert_eq!(
         fit_with(&dict, &view, &other, &arm, &params, &Silent)

@@ -261,15 +261,19 @@ pub fn hand_joints(sdh: &Sdh, p: Preshape, opening: f64) -> BTreeMap<String, f64
 /// let view = SnapshotView::new(&scene);
 /// let params = FitParams::default();
 /// let fields = SceneFields::new(&view, params.sigma)?;
-/// // Two dictionaries fitted to one snapshot: the fields are built once.
-/// let a = fit_with(&dict, &view, &fields, &arm, &params, &Silent)?;
-/// let b = fit_with(&wide, &view, &fields, &arm, &params, &Silent)?;
-/// assert_eq!(a, fit(&dict, &view, &arm, &params, &Silent)?);
+/// // Two dictionaries fitted to one snapshot on fields built once: each is `fit`'s report.
+/// for d in [&dict, &wide] {
+///     let shared = fit_with(d, &view, &fields, &arm, &params, &Silent)?;
+///     assert_eq!(shared, fit(d, &view, &arm, &params, &Silent)?);
+/// }
 /// # Ok(()) }
 /// ```
 #[derive(Debug, Clone)]
 pub struct SceneFields {
     sigma: f64,
+    /// The view's object points (all, in reach or not): a view with another count is not the
+    /// one the fields were built of.
+    in_view: usize,
     /// Why the fit finds nothing, when no object point is in reach.
     reach: core::result::Result<Reach, String>,
 }
@@ -291,6 +295,7 @@ impl SceneFields {
         if scene.object_points().is_empty() {
             return Ok(SceneFields {
                 sigma,
+                in_view: 0,
                 reach: Err(String::from("no object above the table in the snapshot")),
             });
         }
@@ -301,6 +306,7 @@ impl SceneFields {
         if reachable.is_empty() {
             return Ok(SceneFields {
                 sigma,
+                in_view: scene.object_points().len(),
                 reach: Err(alloc::format!(
                     "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
                 )),
@@ -328,6 +334,7 @@ impl SceneFields {
         let (surface, broad, obstacles) = (surface?, broad?, obstacles?);
         Ok(SceneFields {
             sigma,
+            in_view: scene.object_points().len(),
             reach: Ok(Reach {
                 points,
                 normals,
@@ -370,7 +377,8 @@ pub(crate) fn check_params(dict: &Dictionary, params: &FitParams) -> Result<()> 
 }
 
 /// [`fit`] with the fields of `scene` already built ([`SceneFields::new`] of the same `scene`
-/// at `params.sigma`; another bandwidth is refused): the same report.
+/// at `params.sigma`): the same report. Fields of another bandwidth, or of a view with another
+/// number of object points, are refused ([`ErrorKind::Mismatch`]).
 pub fn fit_with(
     dict: &Dictionary,
     scene: &dyn SceneView,
@@ -387,6 +395,16 @@ pub fn fit_with(
                 "the scene's fields were built at sigma {} m, the fit asks for {} m",
                 fields.sigma,
                 params.sigma
+            ),
+        ));
+    }
+    if fields.in_view != scene.object_points().len() {
+        return Err(Error::new(
+            ErrorKind::Mismatch,
+            alloc::format!(
+                "the scene's fields were built of a view of {} object points, this one has {}",
+                fields.in_view,
+                scene.object_points().len()
             ),
         ));
     }
