@@ -344,11 +344,6 @@ impl SceneFields {
             }),
         })
     }
-
-    /// The bandwidth the fields were built at.
-    pub fn sigma(&self) -> f64 {
-        self.sigma
-    }
 }
 
 /// Fit every prototype of `dict` to `scene` with the arm `arm`: [`fit_with`] on the

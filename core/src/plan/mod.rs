@@ -502,11 +502,8 @@ impl Pending {
         }
         // Nothing holds at the prior friction: the pick falls back to the grasp that needs the
         // least friction of the surface, found now (it costs a statics run per friction step).
-        let force = motion_options(opts).force;
-        let (mut previews, made) = (core::mem::take(&mut self.previews), &self.made);
-        self.previewer(robot, scene)
-            .fill_friction_needed_with(&mut previews, made, force);
-        self.previews = previews;
+        let pv = self.shared.previewer(robot, scene, &self.check);
+        pv.fill_friction_needed_with(&mut self.previews, &self.made, motion_options(opts).force);
         let pick = choose::pick(&self.previews);
         Ok(Step::Done(self.decide(robot, pick)?))
     }
@@ -798,6 +795,7 @@ pub fn plan_start(
     let firm = choose::firm(&previews, pick);
     let held = choose::holds(&previews, pick);
     let fits = alloc::vec![FitKind::Standard; previews.len()];
+    // The previewer borrows `check`, which the pending plan takes.
     drop(pv);
     let pending = Pending {
         needs: if held { FitKind::Retry } else { FitKind::Wide },
