@@ -16,7 +16,12 @@
 //!   palm boxes of the collision test). The cells overlapping the box's bounding box are
 //!   visited; a cell whose centre is farther than its half diagonal outside the box (in the
 //!   box's own axes) is skipped, and the points of the remaining cells get the exact test.
-//!   `any_in_obb` stops at the first point found;
+//!   `any_in_obb` stops at the first point found. A grid built
+//!   [`with_block_counts`](SpatialGrid::with_block_counts) also counts the points of any block
+//!   of cells in eight reads (a summed-volume table), so a box whose bounding box holds no
+//!   point, and each level of cells of a box that holds none, is settled without visiting its
+//!   cells: the collision tests' boxes are mostly in free space (on a real Kinect cloud with
+//!   three objects, three quarters of the hand and arm boxes that overlap the grid);
 //! - [`nearest`](SpatialGrid::nearest) within a maximum radius, by radius queries of doubling
 //!   radius;
 //! - [`k_nearest`](SpatialGrid::k_nearest) within a maximum radius.
@@ -103,7 +108,24 @@ pub struct SpatialGrid {
     /// Input index of each stored point.
     index: Vec<u32>,
     lookup: Lookup,
+    /// The number of points in every block of cells, when built
+    /// ([`SpatialGrid::with_block_counts`]).
+    blocks: Option<BlockCounts>,
 }
+
+/// A summed-volume table of the cell counts: `sum[(x + 1) + (nx + 1) ((y + 1) + (ny + 1) (z +
+/// 1))]` is the number of points in the cells `0..=x, 0..=y, 0..=z` (a zero border below), so
+/// the points of any block of cells are counted with eight reads.
+#[derive(Debug, Clone)]
+struct BlockCounts {
+    sum: Vec<u32>,
+    /// Strides of y and z in `sum`.
+    sy: usize,
+    sz: usize,
+}
+
+/// Largest summed-volume table [`SpatialGrid::with_block_counts`] builds, entries (16 MB).
+const MAX_BLOCK_ENTRIES: u64 = 1 << 22;
 
 /// Cell range along one axis: `[lo, hi]`, or None when empty.
 type Range3 = ([u64; 3], [u64; 3]);
@@ -160,6 +182,7 @@ impl SpatialGrid {
             points: Vec::new(),
             index: Vec::new(),
             lookup: Lookup::Dense { start: vec![0, 0] },
+            blocks: None,
         };
         let mut keyed: Vec<(u64, u32)> = points
             .iter()
@@ -208,6 +231,69 @@ impl SpatialGrid {
             g.lookup = Lookup::Sparse { keys, start };
         }
         Ok(g)
+    }
+
+    /// The grid with a count of the points of every block of cells (a summed-volume table,
+    /// one `u32` per cell), so that a box query whose bounding box holds no point returns at
+    /// once instead of visiting its cells: for the collision tests, whose boxes are mostly in
+    /// free space. The same answers, in the same order, as without. Left out (the grid as
+    /// it was) when the table would exceed 2^22 entries (16 MB).
+    pub fn with_block_counts(mut self) -> SpatialGrid {
+        let [nx, ny, nz] = self.dims;
+        let (sx, sy, sz) = (nx + 1, ny + 1, nz + 1);
+        if sx.saturating_mul(sy).saturating_mul(sz) > MAX_BLOCK_ENTRIES {
+            return self;
+        }
+        let (sy, sz) = (sx as usize, (sx * sy) as usize);
+        let mut sum = vec![0u32; sz * (nz as usize + 1)];
+        let at =
+            |c: [u64; 3]| (c[0] as usize + 1) + sy * (c[1] as usize + 1) + sz * (c[2] as usize + 1);
+        for p in &self.points {
+            sum[at(self.cell_of(*p))] += 1;
+        }
+        // Prefix sums along x, then y, then z.
+        for i in 1..sum.len() {
+            if i % sy != 0 {
+                sum[i] += sum[i - 1];
+            }
+        }
+        for i in sy..sum.len() {
+            if i % sz >= sy {
+                sum[i] += sum[i - sy];
+            }
+        }
+        for i in sz..sum.len() {
+            sum[i] += sum[i - sz];
+        }
+        self.blocks = Some(BlockCounts { sum, sy, sz });
+        self
+    }
+
+    /// Whether the grid counts the points of blocks of cells ([`SpatialGrid::with_block_counts`]).
+    pub fn has_block_counts(&self) -> bool {
+        self.blocks.is_some()
+    }
+
+    /// Whether the cells `l..=h` hold no point, when the grid knows (block counts built).
+    #[inline]
+    fn block_empty(&self, l: [u64; 3], h: [u64; 3]) -> bool {
+        let Some(b) = &self.blocks else {
+            return false;
+        };
+        let (x0, x1) = (l[0] as usize, h[0] as usize + 1);
+        let (y0, y1) = (l[1] as usize * b.sy, (h[1] as usize + 1) * b.sy);
+        let (z0, z1) = (l[2] as usize * b.sz, (h[2] as usize + 1) * b.sz);
+        let s = &b.sum;
+        // Inclusion-exclusion over the block's corners (wrapping: the total is exact).
+        let n = s[x1 + y1 + z1]
+            .wrapping_sub(s[x0 + y1 + z1])
+            .wrapping_sub(s[x1 + y0 + z1])
+            .wrapping_sub(s[x1 + y1 + z0])
+            .wrapping_add(s[x0 + y0 + z1])
+            .wrapping_add(s[x0 + y1 + z0])
+            .wrapping_add(s[x1 + y0 + z0])
+            .wrapping_sub(s[x0 + y0 + z0]);
+        n == 0
     }
 
     /// Number of indexed points.
@@ -437,6 +523,9 @@ impl SpatialGrid {
         let Some((l, h)) = self.cell_range(c - ext, c + ext) else {
             return false;
         };
+        if self.block_empty(l, h) {
+            return false;
+        }
         let inside = |p: DVec3| -> bool {
             let q = rt * (p - c);
             q.x.abs() <= half.x && q.y.abs() <= half.y && q.z.abs() <= half.z
@@ -489,7 +578,7 @@ impl SpatialGrid {
             }
             let y0 = to_cell(ylo, 1).max(l[1] as f64);
             let y1 = to_cell(yhi, 1).min(h[1] as f64);
-            if !(y0 <= y1) {
+            if !(y0 <= y1) || self.block_empty([l[0], y0 as u64, z], [h[0], y1 as u64, z]) {
                 continue;
             }
             for y in y0 as u64..=y1 as u64 {
@@ -640,6 +729,68 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn block_counts_give_the_same_box_answers_in_the_same_order() {
+        // Two clusters far apart, as an object on a table: most boxes between them are empty.
+        let mut pts = random_points(1500, 3, 0.1);
+        pts.extend(
+            random_points(1500, 4, 0.1)
+                .iter()
+                .map(|p| *p + DVec3::new(0.6, 0.3, 0.2)),
+        );
+        for cell in [0.02, 0.007] {
+            let plain = SpatialGrid::build(&pts, cell).unwrap();
+            let g = plain.clone().with_block_counts();
+            assert!(g.has_block_counts() && !plain.has_block_counts());
+            // Every block's count against counting its cells one by one.
+            let mut r = Rng::new(5);
+            for _ in 0..200 {
+                let mut l = [0u64; 3];
+                let mut h = [0u64; 3];
+                for k in 0..3 {
+                    let a = (r.uniform() * g.dims[k] as f64) as u64;
+                    let b = (r.uniform() * g.dims[k] as f64) as u64;
+                    (l[k], h[k]) = (a.min(b), a.max(b));
+                }
+                let n = pts
+                    .iter()
+                    .filter(|p| {
+                        let c = g.cell_of(**p);
+                        (0..3).all(|k| l[k] <= c[k] && c[k] <= h[k])
+                    })
+                    .count();
+                assert_eq!(g.block_empty(l, h), n == 0, "{l:?} {h:?}: {n} points");
+            }
+            let mut empty = 0;
+            for k in 0..300 {
+                // Half the boxes near a point, half anywhere.
+                let x = if k % 2 == 0 {
+                    pts[k * 7] + DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 0.04
+                } else {
+                    DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 0.8 - 0.05
+                };
+                let b = Obb::new(
+                    Pose::new(r.uniform_rotation(), x),
+                    DVec3::new(0.01, 0.02, 0.06) * (0.5 + r.uniform()),
+                );
+                let brute: Vec<usize> = (0..pts.len()).filter(|&i| b.contains(pts[i])).collect();
+                empty += usize::from(brute.is_empty());
+                assert_eq!(g.any_in_obb(&b), !brute.is_empty());
+                assert_eq!(g.count_in_obb(&b), brute.len());
+                let (mut a, mut c) = (Vec::new(), Vec::new());
+                g.for_each_in_obb(&b, |i| a.push(i));
+                plain.for_each_in_obb(&b, |i| c.push(i));
+                assert_eq!(a, c);
+            }
+            assert!(empty > 100 && empty < 200, "{empty} empty boxes");
+        }
+        // A table past the cap is left out: the grid answers as before.
+        let far = [DVec3::ZERO, DVec3::splat(3.0)];
+        let g = SpatialGrid::build(&far, 0.01).unwrap().with_block_counts();
+        assert!(!g.has_block_counts());
+        assert!(g.any_in_obb(&Obb::new(Pose::IDENTITY, DVec3::splat(0.001))));
     }
 
     #[test]

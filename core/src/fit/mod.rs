@@ -327,7 +327,8 @@ impl SceneFields {
             || {
                 (
                     SurfaceField::build(&points, sigma * 2.0),
-                    SpatialGrid::build(scene.obstacle_points(), 0.02),
+                    SpatialGrid::build(scene.obstacle_points(), 0.02)
+                        .map(SpatialGrid::with_block_counts),
                 )
             },
         );

@@ -204,7 +204,9 @@ impl ObjectModel {
             .into_iter()
             .map(|v| v * flip)
             .collect();
-        let grid = SpatialGrid::build(&cloud.points, GRID_CELL).map_err(|e| e.to_string())?;
+        let grid = SpatialGrid::build(&cloud.points, GRID_CELL)
+            .map_err(|e| e.to_string())?
+            .with_block_counts();
         let centre = bounds.center();
         let radius = cloud
             .points
@@ -251,7 +253,9 @@ impl ObjectModel {
         if !com.is_finite() || samples.iter().chain(&normals).any(|p| !p.is_finite()) {
             return Err("object samples, normals and centre of mass must be finite".into());
         }
-        let grid = SpatialGrid::build(&samples, GRID_CELL).map_err(|e| e.to_string())?;
+        let grid = SpatialGrid::build(&samples, GRID_CELL)
+            .map_err(|e| e.to_string())?
+            .with_block_counts();
         let bounds = crate::geometry::Aabb::from_points(samples.iter());
         let centre = bounds.center();
         let radius = samples

@@ -149,7 +149,7 @@ impl SceneCheck {
     pub fn new(points: &[DVec3], table: (DVec3, f64)) -> Result<SceneCheck, Error> {
         // 2 cm cells, as the fit's obstacles: the checks are exact whatever the cell, and a
         // hand's or an arm link's box scans a quarter of the rows it scanned at 1 cm.
-        let grid = crate::spatial::SpatialGrid::build(points, 0.02)?;
+        let grid = crate::spatial::SpatialGrid::build(points, 0.02)?.with_block_counts();
         let top = points
             .iter()
             .map(|p| table.0.dot(*p) - table.1)
