@@ -168,33 +168,11 @@ impl DensityField {
             )));
         }
         let origin = b.min;
-        let mut grid = vec![0f32; cells];
-        let idx = |i: usize, j: usize, k: usize| (k * dims[1] + j) * dims[0] + i;
-        let w = 1.0 / points.len() as f64;
-        for p in points {
-            let g = (*p - origin) / h;
-            let (i, j, k) = (libm::floor(g.x), libm::floor(g.y), libm::floor(g.z));
-            let (fx, fy, fz) = (g.x - i, g.y - j, g.z - k);
-            let (i, j, k) = (i as usize, j as usize, k as usize);
-            for (dk, wz) in [(0, 1.0 - fz), (1, fz)] {
-                for (dj, wy) in [(0, 1.0 - fy), (1, fy)] {
-                    for (di, wx) in [(0, 1.0 - fx), (1, fx)] {
-                        grid[idx(i + di, j + dj, k + dk)] += (w * wx * wy * wz) as f32;
-                    }
-                }
-            }
-        }
-        let s2 = sigma * sigma - h * h / 3.0;
-        let r = libm::ceil(margin / h) as usize;
-        // The tents preserve mass, not height: scale each axis by sigma / sigma_eff so the
-        // result is the unnormalised kernel of bandwidth sigma.
-        let amp = libm::sqrt(sigma * sigma / s2);
-        let kernel: Vec<f32> = (0..=r)
-            .map(|d| (amp * libm::exp(-((d as f64 * h) * (d as f64 * h)) / (2.0 * s2))) as f32)
-            .collect();
-        convolve_x(&mut grid, dims[0], &kernel);
-        convolve_rows(&mut grid, dims, 1, &kernel);
-        convolve_rows(&mut grid, dims, 2, &kernel);
+        let mut grid = splat(points, origin, h, dims);
+        let kernel = kernel(sigma, h, margin);
+        let mut live = convolve_x(&mut grid, dims[0], &kernel);
+        convolve_rows(&mut grid, dims, 1, &kernel, &mut live);
+        convolve_rows(&mut grid, dims, 2, &kernel, &mut live);
         Ok(DensityField {
             origin: origin.as_vec3(),
             inv_h: (1.0 / h) as f32,
@@ -276,60 +254,112 @@ impl DensityField {
     }
 }
 
+/// The points' weights (1 / n each) spread trilinearly over the table of `dims` cells of side
+/// `h` from `origin`.
+fn splat(points: &[DVec3], origin: DVec3, h: f64, dims: [usize; 3]) -> Vec<f32> {
+    let mut grid = vec![0f32; dims[0] * dims[1] * dims[2]];
+    let idx = |i: usize, j: usize, k: usize| (k * dims[1] + j) * dims[0] + i;
+    let w = 1.0 / points.len() as f64;
+    for p in points {
+        let g = (*p - origin) / h;
+        let (i, j, k) = (libm::floor(g.x), libm::floor(g.y), libm::floor(g.z));
+        let (fx, fy, fz) = (g.x - i, g.y - j, g.z - k);
+        let (i, j, k) = (i as usize, j as usize, k as usize);
+        for (dk, wz) in [(0, 1.0 - fz), (1, fz)] {
+            for (dj, wy) in [(0, 1.0 - fy), (1, fy)] {
+                for (di, wx) in [(0, 1.0 - fx), (1, fx)] {
+                    grid[idx(i + di, j + dj, k + dk)] += (w * wx * wy * wz) as f32;
+                }
+            }
+        }
+    }
+    grid
+}
+
+/// The separable kernel `k[d]` at `d` cells (up to `margin`) for bandwidth `sigma` over the
+/// tents of spacing `h`.
+fn kernel(sigma: f64, h: f64, margin: f64) -> Vec<f32> {
+    let s2 = sigma * sigma - h * h / 3.0;
+    let r = libm::ceil(margin / h) as usize;
+    // The tents preserve mass, not height: scale each axis by sigma / sigma_eff so the
+    // result is the unnormalised kernel of bandwidth sigma.
+    let amp = libm::sqrt(sigma * sigma / s2);
+    (0..=r)
+        .map(|d| (amp * libm::exp(-((d as f64 * h) * (d as f64 * h)) / (2.0 * s2))) as f32)
+        .collect()
+}
+
 /// In-place convolution along y (axis 1) or z (axis 2), a whole x-row at a time so the inner
-/// loop runs over contiguous memory (and vectorises); rows that are all zero are skipped.
-fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
+/// loop runs over contiguous memory (and vectorises). `live[row]` (one flag per x-row, `row =
+/// j + ny k`) is false only for rows that are all zero: they are neither read nor added, and a
+/// row with no live row within the kernel's reach is left as it is (zero), so the pass touches
+/// only the neighbourhood of the points, not the whole table. Afterwards `live` flags the rows
+/// the pass wrote. A live row that is zero adds exact zeros, so the table is the same, bit for
+/// bit, as skipping only the rows that are zero (`tests::convolve_rows_all`).
+fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32], live: &mut Vec<bool>) {
     let [nx, ny, nz] = dims;
     let (n, stride, outer, outer_stride) = if axis == 1 {
         (ny, nx, nz, nx * ny)
     } else {
         (nz, nx * ny, ny, nx)
     };
+    // Flag index of row t of outer o.
+    let (row_t, row_o) = (stride / nx, outer_stride / nx);
     let r = k.len() - 1;
     let mut slab = vec![0f32; n * nx];
     let mut nonzero = vec![false; n];
     let mut acc = vec![0f32; nx];
+    let mut wrote = vec![false; live.len()];
     for o in 0..outer {
         let base = o * outer_stride;
+        let mut any_row = false;
         for t in 0..n {
-            let row = &grid[base + t * stride..base + t * stride + nx];
-            nonzero[t] = row.iter().any(|v| *v != 0.0);
-            slab[t * nx..(t + 1) * nx].copy_from_slice(row);
+            nonzero[t] = live[o * row_o + t * row_t];
+            if nonzero[t] {
+                any_row = true;
+                let at = base + t * stride;
+                slab[t * nx..(t + 1) * nx].copy_from_slice(&grid[at..at + nx]);
+            }
+        }
+        if !any_row {
+            continue;
         }
         for t in 0..n {
-            acc.iter_mut().for_each(|a| *a = 0.0);
             let lo = t.saturating_sub(r);
             let hi = (t + r).min(n - 1);
-            let mut any = false;
+            if !nonzero[lo..=hi].iter().any(|&z| z) {
+                continue;
+            }
+            acc.iter_mut().for_each(|a| *a = 0.0);
             for s in lo..=hi {
                 if !nonzero[s] {
                     continue;
                 }
-                any = true;
                 let w = k[s.abs_diff(t)];
                 for (a, v) in acc.iter_mut().zip(&slab[s * nx..(s + 1) * nx]) {
                     *a += w * *v;
                 }
             }
-            let out = &mut grid[base + t * stride..base + t * stride + nx];
-            if any {
-                out.copy_from_slice(&acc);
-            } else {
-                out.iter_mut().for_each(|v| *v = 0.0);
-            }
+            let at = base + t * stride;
+            grid[at..at + nx].copy_from_slice(&acc);
+            wrote[o * row_o + t * row_t] = true;
         }
     }
+    *live = wrote;
 }
 
 /// In-place convolution along x (axis 0) with a symmetric kernel `k[0..=r]`, scattering only
-/// the non-zero cells: right after splatting almost every cell is zero.
-fn convolve_x(grid: &mut [f32], nx: usize, k: &[f32]) {
+/// the non-zero cells: right after splatting almost every cell is zero. Returns, per x-row,
+/// whether it had a non-zero cell (only those are written), for [`convolve_rows`].
+fn convolve_x(grid: &mut [f32], nx: usize, k: &[f32]) -> Vec<bool> {
     let r = k.len() - 1;
     let mut out = vec![0f32; nx];
-    for line in grid.chunks_exact_mut(nx) {
+    let mut live = vec![false; grid.len() / nx];
+    for (line, l) in grid.chunks_exact_mut(nx).zip(&mut live) {
         if line.iter().all(|v| *v == 0.0) {
             continue;
         }
+        *l = true;
         out.iter_mut().for_each(|o| *o = 0.0);
         for (t, &v) in line.iter().enumerate() {
             if v == 0.0 {
@@ -343,6 +373,7 @@ fn convolve_x(grid: &mut [f32], nx: usize, k: &[f32]) {
         }
         line.copy_from_slice(&out);
     }
+    live
 }
 
 #[cfg(test)]
@@ -422,6 +453,72 @@ mod tests {
         for (axis, gv) in [(Vec3::X, g.x), (Vec3::Y, g.y), (Vec3::Z, g.z)] {
             let fd = (f.eval(x + axis * e) - f.eval(x - axis * e)) / (2.0 * e);
             assert!((fd - gv).abs() < 0.02 * g.length().max(1.0), "{fd} vs {gv}");
+        }
+    }
+
+    /// The y and z passes as they were before rows were tracked: every row of the table read,
+    /// the zero ones skipped by looking at them. The reference of `field_is_the_untracked_passes`.
+    fn convolve_rows_all(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
+        let [nx, ny, nz] = dims;
+        let (n, stride, outer, outer_stride) = if axis == 1 {
+            (ny, nx, nz, nx * ny)
+        } else {
+            (nz, nx * ny, ny, nx)
+        };
+        let r = k.len() - 1;
+        let mut slab = vec![0f32; n * nx];
+        let mut nonzero = vec![false; n];
+        for o in 0..outer {
+            let base = o * outer_stride;
+            for t in 0..n {
+                let row = &grid[base + t * stride..base + t * stride + nx];
+                nonzero[t] = row.iter().any(|v| *v != 0.0);
+                slab[t * nx..(t + 1) * nx].copy_from_slice(row);
+            }
+            for t in 0..n {
+                let mut acc = vec![0f32; nx];
+                for s in t.saturating_sub(r)..=(t + r).min(n - 1) {
+                    if nonzero[s] {
+                        let w = k[s.abs_diff(t)];
+                        for (a, v) in acc.iter_mut().zip(&slab[s * nx..(s + 1) * nx]) {
+                            *a += w * *v;
+                        }
+                    }
+                }
+                grid[base + t * stride..base + t * stride + nx].copy_from_slice(&acc);
+            }
+        }
+    }
+
+    #[test]
+    fn field_is_the_untracked_passes() {
+        // Two clusters, so that most rows are far from any point, and one point alone.
+        let mut pts = disc(800, 11);
+        pts.extend(
+            disc(300, 12)
+                .iter()
+                .map(|p| *p + DVec3::new(0.15, -0.07, 0.04)),
+        );
+        pts.push(DVec3::new(-0.05, 0.1, 0.2));
+        for (sigma, spacing) in [(0.01, DEFAULT_SPACING), (0.005, 1.0), (0.02, 0.3)] {
+            let f = DensityField::build(&pts, sigma, spacing).unwrap();
+            // Splat and the x pass again, then the reference passes.
+            let h = sigma * spacing;
+            let margin = CUTOFF_SIGMAS * sigma + h;
+            let origin = Aabb::from_points(pts.iter()).expanded(margin).min;
+            let dims = f.dims;
+            let mut grid = splat(&pts, origin, h, dims);
+            let kernel = kernel(sigma, h, margin);
+            convolve_x(&mut grid, dims[0], &kernel);
+            convolve_rows_all(&mut grid, dims, 1, &kernel);
+            convolve_rows_all(&mut grid, dims, 2, &kernel);
+            assert!(grid.iter().filter(|v| **v != 0.0).count() > 1000);
+            assert!(grid.contains(&0.0));
+            let same = grid
+                .iter()
+                .zip(&f.values)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "sigma {sigma}, spacing {spacing}: the tables differ");
         }
     }
 
