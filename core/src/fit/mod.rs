@@ -1,7 +1,7 @@
 //! Fitting prototypes to a snapshot (paper III-E, Eq. 6-7), and pose estimation of a known
 //! model ([`align`]).
 //!
-//! For every prototype, `argmax_T score(T) R_T` ([`score`], [`feasibility`]) is searched by
+//! For every prototype, `argmax_T score(T) R_T` ([`score()`], [`feasibility`]) is searched by
 //! simulated annealing on independent Metropolis-Hastings chains ([`anneal`]) mixing local steps
 //! and global proposals that align a random prototype point and normal with a random scene point
 //! and normal; the best chain state is polished with more model points. The best-scoring

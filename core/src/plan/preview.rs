@@ -27,7 +27,7 @@
 //! 5. **Opening**: steps 2-4 run with the fingers opened as the prototype's demos were (30
 //!    degrees, the standard; 75 for the wide pinch, [`GraspPlan::opening`]), then at each wider
 //!    one of 45, 60 and 75 ([`OPENINGS`]) until one previews firm; the best of them
-//!    ([`Preview::rank`]) is the candidate's preview, and the execution sends its opening with
+//!    (`Preview::rank`) is the candidate's preview, and the execution sends its opening with
 //!    the preshape (protocol 2, `SetPreshapeOpening`). A wider opening lets the fingers pass
 //!    around an object larger than the training objects, the paper's kettle case (Sec. IV-B),
 //!    without scaling the prototype: the closed hand is the same.
@@ -302,7 +302,7 @@ pub struct Previewer<'a> {
 
 impl<'a> Previewer<'a> {
     /// A previewer of `scene` with `priors`, planning paths against `check`
-    /// ([`path_check`]).
+    /// ([`super::choose::path_check`]).
     pub fn new(
         robot: &'a Robot,
         scene: &'a Scene,
@@ -377,7 +377,7 @@ impl<'a> Previewer<'a> {
     }
 
     /// Preview `plan` from joints `start` at its own opening ([`GraspPlan::opening`]), then
-    /// at every wider opening of [`OPENINGS`], and keep the best ([`Preview::rank`]; ties keep
+    /// at every wider opening of [`OPENINGS`], and keep the best (`Preview::rank`; ties keep
     /// the narrower opening). The narrowest opening that previews firm ends the search.
     pub fn preview(&self, plan: &GraspPlan, start: &[f64; DOF], exec: &MotionOptions) -> Preview {
         self.preview_keeping(plan, start, exec).0

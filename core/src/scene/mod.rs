@@ -1,6 +1,6 @@
 //! Benchmark scenes drawn from a pool of objects: convex hulls, stable resting faces, the
 //! table area the arm reaches, and the seeded drawing of objects, poses, cameras, masses and
-//! frictions ([`generate`]).
+//! frictions ([`generate()`]).
 
 pub mod generate;
 pub mod hull;
