@@ -51,8 +51,9 @@ pub fn run(
         Some("learn") => learning(quick, demos),
         Some("fit") => fitting(quick, demos),
         Some("plan") => planning(quick, demos, scenes, trial),
+        Some("spatial") => spatial(quick),
         Some(o) => Err(Error::param(format!(
-            "--only must be learn, fit or plan, got {o:?}"
+            "--only must be learn, fit, plan or spatial, got {o:?}"
         ))),
     }
 }
@@ -375,6 +376,77 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
             t1 / t
         );
     }
+    Ok(())
+}
+
+/// Box queries on a real Kinect cloud's obstacle points, with and without block counts
+/// (`SpatialGrid::with_block_counts`), and the density field's build on its points.
+fn spatial(quick: bool) -> Result<(), Error> {
+    use protograsp::fit::score::SceneView;
+    use protograsp::geometry::Obb;
+    use protograsp::spatial::SpatialGrid;
+    let path = Path::new("www/assets/milk_cartoon_all_small_clorox.pcd");
+    let cloud = protograsp::io::read_cloud_file(path)?;
+    let scene = protograsp::fit::prepare_snapshot(&cloud, None, &Default::default())
+        .map_err(|e| e.context(path.display()))?;
+    let view = protograsp::fit::SnapshotView::new(&scene);
+    let points = view.obstacle_points();
+    println!(
+        "\n## box queries ({}: {} obstacle points, 2 cm cells, one thread)",
+        path.display(),
+        points.len()
+    );
+    let build_plain = time(5, || SpatialGrid::build(points, 0.02));
+    let build_blocks = time(5, || {
+        SpatialGrid::build(points, 0.02).map(SpatialGrid::with_block_counts)
+    });
+    let plain = SpatialGrid::build(points, 0.02)?;
+    let blocks = plain.clone().with_block_counts();
+    // Finger-link boxes near the objects, as the fit's and the motion's collision tests ask:
+    // centred within 10 cm of an obstacle point, in any orientation.
+    let mut r = Rng::new(1);
+    let n = if quick { 20_000 } else { 200_000 };
+    let boxes: Vec<Obb> = (0..n)
+        .map(|_| {
+            let p = points[r.below(points.len())];
+            let off = DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 0.2 - 0.1;
+            Obb::new(
+                Pose::new(r.uniform_rotation(), p + off),
+                DVec3::new(0.01, 0.012, 0.04),
+            )
+        })
+        .collect();
+    let hits = boxes.iter().filter(|b| plain.any_in_obb(b)).count();
+    let same = boxes.iter().all(|b| {
+        plain.any_in_obb(b) == blocks.any_in_obb(b)
+            && plain.count_in_obb(b) == blocks.count_in_obb(b)
+    });
+    let t_plain = time(5, || boxes.iter().filter(|b| plain.any_in_obb(b)).count());
+    let t_blocks = time(5, || boxes.iter().filter(|b| blocks.any_in_obb(b)).count());
+    println!(
+        "{n} boxes, {:.1} % holding a point; answers identical: {same}",
+        100.0 * hits as f64 / n as f64
+    );
+    println!(
+        "any_in_obb: {:.0} ns per box with block counts, {:.0} ns without (baseline): ratio {:.2}",
+        t_blocks / n as f64 * 1e9,
+        t_plain / n as f64 * 1e9,
+        t_blocks / t_plain
+    );
+    println!(
+        "grid build: {:.2} ms with block counts, {:.2} ms without ({} cell table)",
+        build_blocks * 1e3,
+        build_plain * 1e3,
+        plain.layout()
+    );
+    // The fit's scene fields at the shipped dictionary's bandwidth (1 cm): the surface field
+    // at sigma and at 2 sigma over the reachable object points, and the obstacle grid.
+    let t_fields = time(5, || protograsp::fit::SceneFields::new(&view, 0.01));
+    protograsp::fit::SceneFields::new(&view, 0.01)?;
+    println!(
+        "the fit's scene fields (sigma 1 cm and 2 cm, the obstacle grid; side by side on the thread pool): {:.1} ms to build",
+        t_fields * 1e3
+    );
     Ok(())
 }
 

@@ -332,7 +332,8 @@ enum Cmd {
         /// Demo file for the end-to-end learn figure.
         #[arg(long, default_value = "data/demos.json")]
         demos: PathBuf,
-        /// Only `learn`, `fit` or `plan` figures.
+        /// Only `learn`, `fit`, `plan` or `spatial` (box queries and the density field on a
+        /// real cloud) figures.
         #[arg(long)]
         only: Option<String>,
         /// Scene file of the `plan` figures.

@@ -251,18 +251,19 @@ impl SpatialGrid {
         for p in &self.points {
             sum[at(self.cell_of(*p))] += 1;
         }
-        // Prefix sums along x, then y, then z.
-        for i in 1..sum.len() {
-            if i % sy != 0 {
-                sum[i] += sum[i - 1];
+        // Prefix sums along x (within each row), then y (within each level), then z; the zero
+        // border (index 0 of each axis) stays zero.
+        for row in sum.chunks_exact_mut(sy) {
+            for i in 2..sy {
+                row[i] += row[i - 1];
             }
         }
-        for i in sy..sum.len() {
-            if i % sz >= sy {
-                sum[i] += sum[i - sy];
+        for level in sum.chunks_exact_mut(sz) {
+            for i in 2 * sy..sz {
+                level[i] += level[i - sy];
             }
         }
-        for i in sz..sum.len() {
+        for i in 2 * sz..sum.len() {
             sum[i] += sum[i - sz];
         }
         self.blocks = Some(BlockCounts { sum, sy, sz });
