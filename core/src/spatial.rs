@@ -238,14 +238,30 @@ impl SpatialGrid {
     /// once instead of visiting its cells: for the collision tests, whose boxes are mostly in
     /// free space. The same answers, in the same order, as without. Left out (the grid as
     /// it was) when the table would exceed 2^22 entries (16 MB).
+    ///
+    /// ```
+    /// use protograsp::spatial::SpatialGrid;
+    /// use protograsp::geometry::{DVec3, Obb, Pose};
+    /// let pts = [DVec3::ZERO, DVec3::new(1.0, 1.0, 0.5)];
+    /// let g = SpatialGrid::build(&pts, 0.02).unwrap().with_block_counts();
+    /// assert!(g.has_block_counts());
+    /// // Between the two points: settled by the table alone.
+    /// let free = Obb::new(Pose::from_translation(DVec3::splat(0.5)), DVec3::splat(0.1));
+    /// assert!(!g.any_in_obb(&free));
+    /// let near = Obb::new(Pose::from_translation(DVec3::splat(0.01)), DVec3::splat(0.02));
+    /// assert_eq!(g.count_in_obb(&near), 1);
+    /// ```
     pub fn with_block_counts(mut self) -> SpatialGrid {
-        let [nx, ny, nz] = self.dims;
-        let (sx, sy, sz) = (nx + 1, ny + 1, nz + 1);
-        if sx.saturating_mul(sy).saturating_mul(sz) > MAX_BLOCK_ENTRIES {
+        let [nx, ny, nz] = self.dims.map(|d| d as usize);
+        let entries = (self.dims[0] + 1)
+            .saturating_mul(self.dims[1] + 1)
+            .saturating_mul(self.dims[2] + 1);
+        if entries > MAX_BLOCK_ENTRIES {
             return self;
         }
-        let (sy, sz) = (sx as usize, (sx * sy) as usize);
-        let mut sum = vec![0u32; sz * (nz as usize + 1)];
+        // Strides of y and z in the table.
+        let (sy, sz) = (nx + 1, (nx + 1) * (ny + 1));
+        let mut sum = vec![0u32; sz * (nz + 1)];
         let at =
             |c: [u64; 3]| (c[0] as usize + 1) + sy * (c[1] as usize + 1) + sz * (c[2] as usize + 1);
         for p in &self.points {
