@@ -1157,14 +1157,39 @@ pub fn run(o: &EvalOptions, progress: &dyn Progress) -> Result<Evaluation, Error
     let mut skipped = Vec::new();
     // The meshes are read, and the engine's objects built, once; every run grasps the same
     // objects.
+    // Side by side over the scenes (a decomposition takes up to a second); the first failing
+    // scene in file order reports, as one after the other would.
+    progress.begin(
+        "reading meshes, building the engine's objects",
+        scenes.len() as u64,
+    );
+    let built: Vec<Result<Result<_, String>, Error>> = {
+        use rayon::prelude::*;
+        let bases: Vec<&Path> = all.iter().map(|(_, b)| b.as_path()).collect();
+        scenes
+            .par_iter()
+            .zip(bases.par_iter())
+            .map(|(s, base)| {
+                if progress.cancelled() {
+                    return Err(Error::cancelled());
+                }
+                let out = match scene_meshes(s, base)? {
+                    Ok(m) => {
+                        let object = engine_object(s, &m.0, &m.2)
+                            .map_err(|e| e.context(format!("scene {}", s.name)))?;
+                        Ok(Ok((m, object)))
+                    }
+                    Err(why) => Ok(Err(why)),
+                };
+                progress.advance(1);
+                out
+            })
+            .collect()
+    };
     let mut meshes = Vec::with_capacity(scenes.len());
-    for (s, (_, base)) in scenes.iter().zip(&all) {
-        match scene_meshes(s, base)? {
-            Ok(m) => {
-                let object = engine_object(s, &m.0, &m.2)
-                    .map_err(|e| e.context(format!("scene {}", s.name)))?;
-                meshes.push(Some((m, object)));
-            }
+    for (s, b) in scenes.iter().zip(built) {
+        match b? {
+            Ok(m) => meshes.push(Some(m)),
             Err(why) => {
                 skipped.push((s.name.clone(), why));
                 meshes.push(None);
@@ -2268,6 +2293,55 @@ mod tests {
             grade_candidates: 0,
             grade_unheld_only: false,
         }
+    }
+
+    /// The scenes' meshes and engine objects are built side by side: a scene whose mesh is
+    /// missing fails the run with the first such scene in file order named, and a cancelled
+    /// run stops before grasping anything.
+    #[test]
+    fn the_first_bad_scene_in_file_order_is_reported() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(root.join("data/scenes/novel.json")).unwrap(),
+        )
+        .unwrap();
+        let scenes = v["scenes"].as_array_mut().unwrap();
+        scenes.truncate(4);
+        for (i, s) in scenes.iter_mut().enumerate() {
+            // Absolute paths, so the file can live anywhere; scenes 2 and 3 lose their mesh.
+            let object = if i >= 2 {
+                format!("no-such-mesh-{i}.obj")
+            } else {
+                let o = s["object"].as_str().unwrap().to_string();
+                root.join("data/scenes").join(o).display().to_string()
+            };
+            s["object"] = object.into();
+            s["name"] = format!("scene-{i}").into();
+            s.as_object_mut().unwrap().remove("collision");
+        }
+        let dir = std::env::temp_dir().join(format!("pg-eval-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("scenes.json");
+        std::fs::write(&file, v.to_string()).unwrap();
+        let o = EvalOptions {
+            scenes: vec![file],
+            dict: Some(root.join("www/assets/dictionary.json")),
+            limit: None,
+            ..novel_options(0)
+        };
+        let e = run(&o, &Silent).unwrap_err();
+        assert!(e.to_string().contains("scene scene-2"), "{e}");
+        assert!(!e.to_string().contains("scene-3"), "{e}");
+        // Cancelled from the start: nothing is graded.
+        let mut ok = o.clone();
+        ok.scenes = vec![root.join("data/scenes/novel.json")];
+        ok.limit = Some(2);
+        let stop = protograsp::progress::Counter::default();
+        stop.cancel
+            .store(true, std::sync::atomic::Ordering::Relaxed);
+        let e = run(&ok, &stop).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Cancelled, "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// `--grade-candidates`: other candidates than the executed one, each executed and graded
