@@ -380,7 +380,7 @@ fn learning(quick: bool, demos: &Path) -> Result<(), Error> {
 }
 
 /// Box queries on a real Kinect cloud's obstacle points, with and without block counts
-/// (`SpatialGrid::with_block_counts`), and the density field's build on its points.
+/// (`SpatialGrid::with_block_counts`), and the build of the fit's scene fields on it.
 fn spatial(quick: bool) -> Result<(), Error> {
     use protograsp::fit::score::SceneView;
     use protograsp::geometry::Obb;
@@ -441,8 +441,8 @@ fn spatial(quick: bool) -> Result<(), Error> {
     );
     // The fit's scene fields at the shipped dictionary's bandwidth (1 cm): the surface field
     // at sigma and at 2 sigma over the reachable object points, and the obstacle grid.
-    let t_fields = time(5, || protograsp::fit::SceneFields::new(&view, 0.01));
     protograsp::fit::SceneFields::new(&view, 0.01)?;
+    let t_fields = time(5, || protograsp::fit::SceneFields::new(&view, 0.01));
     println!(
         "the fit's scene fields (sigma 1 cm and 2 cm, the obstacle grid; side by side on the thread pool): {:.1} ms to build",
         t_fields * 1e3

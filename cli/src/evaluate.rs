@@ -2332,14 +2332,15 @@ mod tests {
         let e = run(&o, &Silent).unwrap_err();
         assert!(e.to_string().contains("scene scene-2"), "{e}");
         assert!(!e.to_string().contains("scene-3"), "{e}");
-        // Cancelled from the start: nothing is graded.
-        let mut ok = o.clone();
-        ok.scenes = vec![root.join("data/scenes/novel.json")];
-        ok.limit = Some(2);
+        // Cancelled from the start: nothing is graded. (The grasping loop checks too, so this
+        // holds with or without the check among the meshes; it pins the behaviour, not where.)
+        let mut cancelled = o.clone();
+        cancelled.scenes = vec![root.join("data/scenes/novel.json")];
+        cancelled.limit = Some(2);
         let stop = protograsp::progress::Counter::default();
         stop.cancel
             .store(true, std::sync::atomic::Ordering::Relaxed);
-        let e = run(&ok, &stop).unwrap_err();
+        let e = run(&cancelled, &stop).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Cancelled, "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }

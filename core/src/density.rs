@@ -170,9 +170,9 @@ impl DensityField {
         let origin = b.min;
         let mut grid = splat(points, origin, h, dims);
         let kernel = kernel(sigma, h, margin);
-        let mut live = convolve_x(&mut grid, dims[0], &kernel);
-        convolve_rows(&mut grid, dims, 1, &kernel, &mut live);
-        convolve_rows(&mut grid, dims, 2, &kernel, &mut live);
+        let live = convolve_x(&mut grid, dims[0], &kernel);
+        let live = convolve_rows(&mut grid, dims, 1, &kernel, &live);
+        convolve_rows(&mut grid, dims, 2, &kernel, &live);
         Ok(DensityField {
             origin: origin.as_vec3(),
             inv_h: (1.0 / h) as f32,
@@ -293,10 +293,16 @@ fn kernel(sigma: f64, h: f64, margin: f64) -> Vec<f32> {
 /// loop runs over contiguous memory (and vectorises). `live[row]` (one flag per x-row, `row =
 /// j + ny k`) is false only for rows that are all zero: they are neither read nor added, and a
 /// row with no live row within the kernel's reach is left as it is (zero), so the pass touches
-/// only the neighbourhood of the points, not the whole table. Afterwards `live` flags the rows
-/// the pass wrote. A live row that is zero adds exact zeros, so the table is the same, bit for
+/// only the neighbourhood of the points, not the whole table. Returns the flags of the rows the
+/// pass wrote, for the next pass. A live row that is zero adds exact zeros, so the table is the same, bit for
 /// bit, as skipping only the rows that are zero (`tests::convolve_rows_all`).
-fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32], live: &mut Vec<bool>) {
+fn convolve_rows(
+    grid: &mut [f32],
+    dims: [usize; 3],
+    axis: usize,
+    k: &[f32],
+    live: &[bool],
+) -> Vec<bool> {
     let [nx, ny, nz] = dims;
     let (n, stride, outer, outer_stride) = if axis == 1 {
         (ny, nx, nz, nx * ny)
@@ -345,7 +351,7 @@ fn convolve_rows(grid: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32], liv
             wrote[o * row_o + t * row_t] = true;
         }
     }
-    *live = wrote;
+    wrote
 }
 
 /// In-place convolution along x (axis 0) with a symmetric kernel `k[0..=r]`, scattering only

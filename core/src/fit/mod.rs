@@ -292,10 +292,11 @@ impl SceneFields {
     /// The fields of `scene` at bandwidth `sigma` (metres).
     pub fn new(scene: &dyn SceneView, sigma: f64) -> Result<SceneFields> {
         crate::error::positive("sigma", sigma)?;
-        if scene.object_points().is_empty() {
+        let in_view = scene.object_points().len();
+        if in_view == 0 {
             return Ok(SceneFields {
                 sigma,
-                in_view: 0,
+                in_view,
                 reach: Err(String::from("no object above the table in the snapshot")),
             });
         }
@@ -306,7 +307,7 @@ impl SceneFields {
         if reachable.is_empty() {
             return Ok(SceneFields {
                 sigma,
-                in_view: scene.object_points().len(),
+                in_view,
                 reach: Err(alloc::format!(
                     "no object within {WORKSPACE_RADIUS} m of the robot base (the arm's reach with the hand)"
                 )),
@@ -335,7 +336,7 @@ impl SceneFields {
         let (surface, broad, obstacles) = (surface?, broad?, obstacles?);
         Ok(SceneFields {
             sigma,
-            in_view: scene.object_points().len(),
+            in_view,
             reach: Ok(Reach {
                 points,
                 normals,
