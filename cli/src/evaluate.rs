@@ -538,6 +538,79 @@ pub fn normal_errors<'a>(
     Some((median, e[n - 1], e.iter().filter(|x| **x > 30.0).count(), n))
 }
 
+/// The preview's verdict on every candidate that closed on the perceived object (the
+/// snapshot's object at the prior friction: what the planner knows), against the quasi-static
+/// judge's on the true mesh at the same wrist pose and opening (the object's own friction:
+/// what the planner would know with perfect perception), over the candidates whose closing
+/// features `--grade-candidates` computed: counts `[preview][truth]`, each in the order firm,
+/// loose, failure. None without any.
+///
+/// Thousands of closings per dev run, where the engine grades a few hundred executed grasps:
+/// a change to what the preview perceives shows here first (BENCHMARKS.md, session 23).
+pub fn preview_against_truth<'a>(
+    results: impl IntoIterator<Item = &'a SceneResult>,
+) -> Option<[[usize; 3]; 3]> {
+    let index = |o: GraspOutcome| match o {
+        GraspOutcome::Firm => 0,
+        GraspOutcome::Loose => 1,
+        GraspOutcome::Failure => 2,
+    };
+    let by_name = |n: &str| {
+        [
+            GraspOutcome::Firm,
+            GraspOutcome::Loose,
+            GraspOutcome::Failure,
+        ]
+        .into_iter()
+        .find(|o| outcome_name(*o) == n)
+    };
+    let mut m = [[0usize; 3]; 3];
+    let mut any = false;
+    for r in results {
+        for (c, f) in r.previews.iter().zip(&r.features) {
+            if let Some(t) = f["truth"].as_str().and_then(by_name) {
+                m[index(c.preview.outcome)][index(t)] += 1;
+                any = true;
+            }
+        }
+    }
+    any.then_some(m)
+}
+
+/// Of the closings that hold on the true mesh (firm or loose), the fraction the preview calls
+/// holding (recall); of those the preview calls holding, the fraction that hold on the true
+/// mesh (precision); and the number of closings. From [`preview_against_truth`]'s counts.
+pub fn holding_recall_precision(m: &[[usize; 3]; 3]) -> (Option<f64>, Option<f64>, usize) {
+    let hold = |i: usize| i < 2;
+    let (mut tp, mut fp, mut fneg, mut n) = (0usize, 0usize, 0usize, 0usize);
+    for (p, row) in m.iter().enumerate() {
+        for (t, &k) in row.iter().enumerate() {
+            n += k;
+            match (hold(p), hold(t)) {
+                (true, true) => tp += k,
+                (true, false) => fp += k,
+                (false, true) => fneg += k,
+                _ => {}
+            }
+        }
+    }
+    let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+    (ratio(tp, tp + fneg), ratio(tp, tp + fp), n)
+}
+
+fn preview_truth_json<'a>(results: impl IntoIterator<Item = &'a SceneResult>) -> serde_json::Value {
+    preview_against_truth(results).map_or(serde_json::Value::Null, |m| {
+        let (recall, precision, n) = holding_recall_precision(&m);
+        serde_json::json!({
+            "closings": n,
+            "order": ["firm", "loose", "failure"],
+            "counts_preview_by_truth": m,
+            "holding_recall": recall,
+            "holding_precision": precision,
+        })
+    })
+}
+
 /// Table I counts.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Table1 {
@@ -1444,6 +1517,7 @@ pub fn to_json(e: &Evaluation) -> serde_json::Value {
         "quasi_static": {"firm": qf, "loose": ql, "failure": qx, "not_graded": qn},
         "causes": causes,
         "perceived_normals": normals_json(e.results.iter()),
+        "preview_vs_truth": preview_truth_json(e.results.iter()),
         "splits": split_tables(e).iter().map(|(name, t, per)| serde_json::json!({
             "split": name,
             "table": table_json(t),
@@ -1649,6 +1723,15 @@ pub fn to_text(e: &Evaluation) -> String {
     if let Some((median, max, over, n)) = normal_errors(&e.results) {
         s.push_str(&format!(
             "\nPerceived contact normals against the true mesh's at the executed grasps: median error {median:.0} deg, max {max:.0} deg, {over} of {n} patches over 30 deg"
+        ));
+    }
+    if let Some(m) = preview_against_truth(&e.results) {
+        let (recall, precision, n) = holding_recall_precision(&m);
+        let pc = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.0} %", 100.0 * v));
+        s.push_str(&format!(
+            "\nPreview against the true mesh (quasi-static, {n} closed candidates): it calls {} of those that hold there holding, and {} of those it calls holding hold",
+            pc(recall),
+            pc(precision)
         ));
     }
     let ([_, _, _, en], esecs) = engine_counts(e);
@@ -2415,6 +2498,48 @@ mod tests {
                 }
             }
         }
+        // The preview against the true mesh counts every closing judged on both, by the
+        // preview's outcome in its rows.
+        let m = preview_against_truth(&e.results).unwrap();
+        let judged: Vec<_> = r
+            .previews
+            .iter()
+            .zip(features)
+            .filter(|(_, f)| f["truth"].is_string())
+            .collect();
+        assert!(!judged.is_empty());
+        assert_eq!(m.iter().flatten().sum::<usize>(), judged.len());
+        for (row, o) in m.iter().zip([
+            GraspOutcome::Firm,
+            GraspOutcome::Loose,
+            GraspOutcome::Failure,
+        ]) {
+            let n = judged
+                .iter()
+                .filter(|(c, _)| c.preview.outcome == o)
+                .count();
+            assert_eq!(row.iter().sum::<usize>(), n, "{o:?}: {m:?}");
+        }
+        let summary = &v["preview_vs_truth"];
+        assert_eq!(summary["closings"].as_u64(), Some(judged.len() as u64));
+    }
+
+    #[test]
+    fn recall_and_precision_of_the_preview_count_firm_and_loose_as_holding() {
+        // Rows: the preview's firm, loose, failure; columns: the truth's.
+        let m = [[5, 1, 2], [3, 0, 1], [6, 4, 10]];
+        let (recall, precision, n) = holding_recall_precision(&m);
+        // Hold on the truth: 5 + 1 + 3 + 0 + 6 + 4 = 19, of which the preview held 9.
+        assert_eq!(recall, Some(9.0 / 19.0));
+        // The preview holds 12, of which 9 hold on the truth.
+        assert_eq!(precision, Some(9.0 / 12.0));
+        assert_eq!(n, 32);
+        // Nothing holds on either side: neither ratio exists.
+        assert_eq!(
+            holding_recall_precision(&[[0; 3], [0; 3], [0, 0, 7]]),
+            (None, None, 7)
+        );
+        assert_eq!(preview_against_truth(core::iter::empty()), None);
     }
 
     #[test]
