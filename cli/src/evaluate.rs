@@ -598,6 +598,8 @@ pub fn holding_recall_precision(m: &[[usize; 3]; 3]) -> (Option<f64>, Option<f64
     (ratio(tp, tp + fneg), ratio(tp, tp + fp), n)
 }
 
+/// `preview_vs_truth` of `--json`: [`preview_against_truth`]'s counts with their recall and
+/// precision (null without `--grade-candidates`).
 fn preview_truth_json<'a>(results: impl IntoIterator<Item = &'a SceneResult>) -> serde_json::Value {
     preview_against_truth(results).map_or(serde_json::Value::Null, |m| {
         let (recall, precision, n) = holding_recall_precision(&m);
