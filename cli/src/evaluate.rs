@@ -550,32 +550,28 @@ pub fn normal_errors<'a>(
 pub fn preview_against_truth<'a>(
     results: impl IntoIterator<Item = &'a SceneResult>,
 ) -> Option<[[usize; 3]; 3]> {
-    let index = |o: GraspOutcome| match o {
-        GraspOutcome::Firm => 0,
-        GraspOutcome::Loose => 1,
-        GraspOutcome::Failure => 2,
-    };
-    let by_name = |n: &str| {
-        [
-            GraspOutcome::Firm,
-            GraspOutcome::Loose,
-            GraspOutcome::Failure,
-        ]
-        .into_iter()
-        .find(|o| outcome_name(*o) == n)
-    };
+    let index = |o: GraspOutcome| OUTCOME_ORDER.iter().position(|x| *x == o);
+    let by_name = |n: &str| OUTCOME_ORDER.iter().position(|x| outcome_name(*x) == n);
     let mut m = [[0usize; 3]; 3];
     let mut any = false;
     for r in results {
         for (c, f) in r.previews.iter().zip(&r.features) {
-            if let Some(t) = f["truth"].as_str().and_then(by_name) {
-                m[index(c.preview.outcome)][index(t)] += 1;
+            let truth = f["truth"].as_str().and_then(by_name);
+            if let (Some(p), Some(t)) = (index(c.preview.outcome), truth) {
+                m[p][t] += 1;
                 any = true;
             }
         }
     }
     any.then_some(m)
 }
+
+/// The order of the rows and columns of [`preview_against_truth`].
+pub const OUTCOME_ORDER: [GraspOutcome; 3] = [
+    GraspOutcome::Firm,
+    GraspOutcome::Loose,
+    GraspOutcome::Failure,
+];
 
 /// Of the closings that hold on the true mesh (firm or loose), the fraction the preview calls
 /// holding (recall); of those the preview calls holding, the fraction that hold on the true
@@ -605,7 +601,7 @@ fn preview_truth_json<'a>(results: impl IntoIterator<Item = &'a SceneResult>) ->
         let (recall, precision, n) = holding_recall_precision(&m);
         serde_json::json!({
             "closings": n,
-            "order": ["firm", "loose", "failure"],
+            "order": OUTCOME_ORDER.map(outcome_name),
             "counts_preview_by_truth": m,
             "holding_recall": recall,
             "holding_precision": precision,
@@ -2511,11 +2507,7 @@ mod tests {
             .collect();
         assert!(!judged.is_empty());
         assert_eq!(m.iter().flatten().sum::<usize>(), judged.len());
-        for (row, o) in m.iter().zip([
-            GraspOutcome::Firm,
-            GraspOutcome::Loose,
-            GraspOutcome::Failure,
-        ]) {
+        for (row, o) in m.iter().zip(OUTCOME_ORDER) {
             let n = judged
                 .iter()
                 .filter(|(c, _)| c.preview.outcome == o)

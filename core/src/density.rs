@@ -294,8 +294,8 @@ fn kernel(sigma: f64, h: f64, margin: f64) -> Vec<f32> {
 /// j + ny k`) is false only for rows that are all zero: they are neither read nor added, and a
 /// row with no live row within the kernel's reach is left as it is (zero), so the pass touches
 /// only the neighbourhood of the points, not the whole table. Returns the flags of the rows the
-/// pass wrote, for the next pass. A live row that is zero adds exact zeros, so the table is the same, bit for
-/// bit, as skipping only the rows that are zero (`tests::convolve_rows_all`).
+/// pass wrote, for the next pass. A live row that is zero adds exact zeros, so the table is the
+/// same, bit for bit, as skipping only the rows that are zero (`tests::convolve_rows_all`).
 fn convolve_rows(
     grid: &mut [f32],
     dims: [usize; 3],
@@ -313,15 +313,15 @@ fn convolve_rows(
     let (row_t, row_o) = (stride / nx, outer_stride / nx);
     let r = k.len() - 1;
     let mut slab = vec![0f32; n * nx];
-    let mut nonzero = vec![false; n];
+    let mut row_live = vec![false; n];
     let mut acc = vec![0f32; nx];
     let mut wrote = vec![false; live.len()];
     for o in 0..outer {
         let base = o * outer_stride;
         let mut any_row = false;
         for t in 0..n {
-            nonzero[t] = live[o * row_o + t * row_t];
-            if nonzero[t] {
+            row_live[t] = live[o * row_o + t * row_t];
+            if row_live[t] {
                 any_row = true;
                 let at = base + t * stride;
                 slab[t * nx..(t + 1) * nx].copy_from_slice(&grid[at..at + nx]);
@@ -333,12 +333,12 @@ fn convolve_rows(
         for t in 0..n {
             let lo = t.saturating_sub(r);
             let hi = (t + r).min(n - 1);
-            if !nonzero[lo..=hi].iter().any(|&z| z) {
+            if !row_live[lo..=hi].iter().any(|&z| z) {
                 continue;
             }
             acc.iter_mut().for_each(|a| *a = 0.0);
             for s in lo..=hi {
-                if !nonzero[s] {
+                if !row_live[s] {
                     continue;
                 }
                 let w = k[s.abs_diff(t)];
