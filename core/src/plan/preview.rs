@@ -155,8 +155,9 @@ impl Perceived {
             let mut grown = obj.obb;
             grown.half += DVec3::splat(0.01);
             let k = &d.intrinsics;
-            for v in 0..k.height {
-                for u in 0..k.width {
+            let (us, vs) = pixel_window(k, &scene.camera_pose, &grown);
+            for v in vs {
+                for u in us.clone() {
                     let z = d.depth_at(u, v);
                     if z.is_nan() || z <= 0.0 {
                         continue;
@@ -207,6 +208,40 @@ impl Perceived {
         })?;
         Ok(Perceived { to_table, model })
     }
+}
+
+/// The columns and rows of the image of intrinsics `k`, seen from `camera` (camera-to-base),
+/// outside which no pixel's point lies in `obb`: the box's projection, one pixel wider for
+/// rounding (a point of a convex box projects inside its corners' projections when every
+/// corner is in front of the camera); the whole image otherwise. The scan of the full-resolution
+/// pixels keeps their raster order, so it finds the same pixels in the same order.
+fn pixel_window(
+    k: &crate::render::Intrinsics,
+    camera: &Pose,
+    obb: &crate::geometry::Obb,
+) -> (core::ops::Range<usize>, core::ops::Range<usize>) {
+    let whole = (0..k.width, 0..k.height);
+    let to_camera = camera.inverse();
+    let (mut lo, mut hi) = (
+        (f64::INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
+    for c in obb.corners() {
+        let Some((u, v)) = k.project(to_camera.transform_point(c)) else {
+            return whole;
+        };
+        lo = (lo.0.min(u), lo.1.min(v));
+        hi = (hi.0.max(u), hi.1.max(v));
+    }
+    let span = |a: f64, b: f64, n: usize| {
+        let a = libm::floor(a) - 1.0;
+        let b = libm::ceil(b) + 1.0;
+        if !(a.is_finite() && b.is_finite()) || b < 0.0 || a >= n as f64 {
+            return 0..0;
+        }
+        (a.max(0.0) as usize)..((b + 1.0).min(n as f64) as usize)
+    };
+    (span(lo.0, hi.0, k.width), span(lo.1, hi.1, k.height))
 }
 
 /// What the preview expects of one candidate.
@@ -756,6 +791,51 @@ pub(super) mod tests {
 
     fn repo_root() -> std::path::PathBuf {
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The pixel window of a box holds every pixel whose point, at any depth, lies in the
+    /// box (a brute-force scan of the whole image is the truth); it is much smaller than the
+    /// image for a box on the table; a box behind the camera gets the whole image.
+    #[test]
+    fn the_pixel_window_holds_every_pixel_whose_point_is_in_the_box() {
+        use crate::geometry::{DMat3, DQuat, Obb};
+        use crate::render::Intrinsics;
+        let k = Intrinsics::KINECT;
+        // Camera 1.5 m off, looking down at the table at an angle (camera z forward).
+        let eye = DVec3::new(-0.9, 0.3, 1.0);
+        let target = DVec3::new(0.55, -0.05, 0.05);
+        let z = (target - eye).normalize();
+        let x = z.cross(DVec3::Z).normalize();
+        let y = z.cross(x);
+        let camera = Pose::new(DQuat::from_mat3(&DMat3::from_cols(x, y, z)), eye);
+        let obb = Obb::new(
+            Pose::new(DQuat::from_rotation_z(0.4), target),
+            DVec3::new(0.06, 0.03, 0.09),
+        );
+        let (us, vs) = pixel_window(&k, &camera, &obb);
+        assert!(
+            us.len() * vs.len() * 20 < k.width * k.height,
+            "{us:?} x {vs:?}"
+        );
+        let mut inside = 0;
+        for v in 0..k.height {
+            for u in 0..k.width {
+                for d in [1.0, 1.4, 1.55, 1.6, 1.65, 1.7, 1.8, 2.2] {
+                    let p = camera.transform_point(k.ray(u as f64, v as f64) * d);
+                    if obb.contains(p) {
+                        inside += 1;
+                        assert!(us.contains(&u) && vs.contains(&v), "pixel ({u}, {v})");
+                    }
+                }
+            }
+        }
+        assert!(inside > 100, "{inside} pixels in the box");
+        // Behind the camera: no projection, the whole image.
+        let behind = Obb::new(Pose::new(DQuat::IDENTITY, eye - z * 0.5), DVec3::splat(0.1));
+        assert_eq!(
+            pixel_window(&k, &camera, &behind),
+            (0..k.width, 0..k.height)
+        );
     }
 
     /// The shipped default dictionary (`www/assets/dictionary.json`).
