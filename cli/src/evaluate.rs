@@ -448,9 +448,10 @@ fn perceived_patches(
 
 /// Diagnostics of each closed candidate's closing at its planned pose: on the perceived
 /// object (fingers touching, thumb touching, the largest angle between the thumb's and a
-/// finger's patch normals, the statics' squeeze and load factor, the outcome at friction 1) and
-/// on the true mesh (the quasi-static outcome), at grip `force`. Dev-scene study of the
-/// attempt's pick (BENCHMARKS.md, session 18).
+/// finger's patch normals, the statics' squeeze and load factor, the outcome at friction 1,
+/// each finger's stall closure and what stopped it) and on the true mesh (the quasi-static
+/// outcome), at grip `force`. Dev-scene studies of the pick (BENCHMARKS.md, sessions 18 and
+/// 24: the closures tell how long one finger pushes the object alone while the hand closes).
 fn closing_features(
     scene: &protograsp::snapshot::Scene,
     truth: &protograsp::physics::contact::ObjectModel,
@@ -511,6 +512,8 @@ fn closing_features(
                 "lambda_mu1": l1,
                 "truth": tq.map(|t| t.0),
                 "truth_lambda": tq.and_then(|t| t.1),
+                "closures": seen.fingers.iter().map(|f| f.closure).collect::<Vec<_>>(),
+                "stalls": seen.fingers.iter().map(|f| stall_name(f.stall)).collect::<Vec<_>>(),
             })
         })
         .collect()
@@ -2494,6 +2497,17 @@ mod tests {
                 if !f["thumb"].as_bool().unwrap() {
                     assert_eq!(opp, 0.0, "{f}");
                 }
+                // Each finger's stall closure is on the closing line, and the fingers that
+                // stalled on the object are the ones counted touching it.
+                let closures = f["closures"].as_array().unwrap();
+                let stalls = f["stalls"].as_array().unwrap();
+                assert_eq!((closures.len(), stalls.len()), (3, 3), "{f}");
+                assert!(closures
+                    .iter()
+                    .all(|c| (0.0..=1.0).contains(&c.as_f64().unwrap())));
+                let on = stalls.iter().filter(|s| *s == "object").count() as u64;
+                assert_eq!(on, f["fingers"].as_u64().unwrap(), "{f}");
+                assert_eq!(stalls[2] == "object", f["thumb"].as_bool().unwrap(), "{f}");
             }
         }
         // The preview against the true mesh counts every closing judged on both, by the
