@@ -449,9 +449,9 @@ fn perceived_patches(
 /// Diagnostics of each closed candidate's closing at its planned pose: on the perceived
 /// object (fingers touching, thumb touching, the largest angle between the thumb's and a
 /// finger's patch normals, the statics' squeeze and load factor, the outcome at friction 1,
-/// each finger's stall closure and what stopped it) and on the true mesh (the quasi-static
-/// outcome), at grip `force`. Dev-scene studies of the pick (BENCHMARKS.md, sessions 18 and
-/// 24: the closures tell how long one finger pushes the object alone while the hand closes).
+/// each finger's stall closure and what stopped it, what the fingers pressing at full grip
+/// leave unbalanced) and on the true mesh (the quasi-static outcome), at grip `force`.
+/// Dev-scene studies of the pick (BENCHMARKS.md, sessions 18 and 24).
 fn closing_features(
     scene: &protograsp::snapshot::Scene,
     truth: &protograsp::physics::contact::ObjectModel,
@@ -493,6 +493,13 @@ fn closing_features(
                     }
                 }
             }
+            let pressing = protograsp::physics::statics::pressing_imbalance(
+                &seen.contacts(),
+                judge.object().com,
+                core::array::from_fn(|k| {
+                    protograsp::kinematics::sdh::grip_share(p.plan.preshape, k)
+                }),
+            );
             let (o1, _, l1) = judge.assess_outcome(&seen, force, 1.0);
             let (_, _, st) = judge.assess(&seen, force);
             let tq = true_judge.as_ref().and_then(|tj| {
@@ -514,6 +521,8 @@ fn closing_features(
                 "truth_lambda": tq.and_then(|t| t.1),
                 "closures": seen.fingers.iter().map(|f| f.closure).collect::<Vec<_>>(),
                 "stalls": seen.fingers.iter().map(|f| stall_name(f.stall)).collect::<Vec<_>>(),
+                "imbalance_force": pressing.map(|m| m.force),
+                "imbalance_torque_m": pressing.map(|m| m.torque),
             })
         })
         .collect()
@@ -2508,6 +2517,15 @@ mod tests {
                 let on = stalls.iter().filter(|s| *s == "object").count() as u64;
                 assert_eq!(on, f["fingers"].as_u64().unwrap(), "{f}");
                 assert_eq!(stalls[2] == "object", f["thumb"].as_bool().unwrap(), "{f}");
+                // The presses' net force is at most their sum; the lever arm is finite.
+                let (mf, mt) = (
+                    f["imbalance_force"].as_f64().unwrap(),
+                    f["imbalance_torque_m"].as_f64().unwrap(),
+                );
+                assert!(
+                    (0.0..=1.0 + 1e-12).contains(&mf) && mt.is_finite() && mt >= 0.0,
+                    "{f}"
+                );
             }
         }
         // The preview against the true mesh counts every closing judged on both, by the

@@ -121,6 +121,22 @@ pub const CLOSED_DISTAL_PARALLEL: f64 = 25.0 * core::f64::consts::PI / 180.0;
 /// Closed distal flexion of the cylindric preshape, radians (20 degrees).
 pub const CLOSED_DISTAL_CYLINDRIC: f64 = 20.0 * core::f64::consts::PI / 180.0;
 
+/// The thumb's grip in the parallel preshape, in units of a finger's: it opposes both fingers
+/// and presses with their sum, so that the presses balance (the simulated SDH's motors,
+/// `protograsp-grade`, and the planner's [`grip_share`]).
+pub const THUMB_BALANCE: f64 = 2.0;
+
+/// The force finger `finger` (0 finger 1, 1 finger 2, 2 thumb) presses with in `preshape`, in
+/// units of the commanded grip force: [`THUMB_BALANCE`] for the thumb of the parallel
+/// preshape, where it opposes the two fingers; 1 otherwise (the cylindric preshape's three
+/// fingers stand 120 degrees apart and press alike).
+pub fn grip_share(preshape: crate::grasp::Preshape, finger: usize) -> f64 {
+    match (preshape, finger) {
+        (crate::grasp::Preshape::Parallel, 2) => THUMB_BALANCE,
+        _ => 1.0,
+    }
+}
+
 /// The SDH's revolute joints, URDF names: knuckle, its mimic, then proximal and distal of
 /// finger 1, finger 2 and the thumb.
 pub const JOINTS: [&str; 8] = [

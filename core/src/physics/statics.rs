@@ -142,6 +142,60 @@ fn load_factor(
         .map(|s| s.value)
 }
 
+/// What the fingers pressing at their full force leave unbalanced ([`pressing_imbalance`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Imbalance {
+    /// The net force, in units of the fingers' summed force (0: the presses cancel; 1: all
+    /// push one way).
+    pub force: f64,
+    /// The net torque about the centre of mass over the fingers' summed force, metres: the
+    /// lever arm of the couple friction has to resist.
+    pub torque: f64,
+}
+
+/// The net force and torque on an object that the touching fingers exert when each presses
+/// with its whole force bound (`finger_force[k]`, shared equally by its contacts) along the
+/// contact normals, without friction: the stalled finger of a torque-limited hand keeps
+/// pressing at its limit, not at the balanced squeeze. What is left over must be carried by
+/// friction while the hand closes, or the object moves (slides or turns into the fingers).
+/// None without a contact or a positive bound among them.
+///
+/// ```
+/// use protograsp::physics::statics::{pressing_imbalance, Contact};
+/// use protograsp::geometry::DVec3;
+/// let pair = [
+///     Contact { finger: 0, point: DVec3::X * 0.03, normal: -DVec3::X },
+///     Contact { finger: 2, point: -DVec3::X * 0.03, normal: DVec3::X },
+/// ];
+/// let m = pressing_imbalance(&pair, DVec3::ZERO, [10.0, 10.0, 10.0]).unwrap();
+/// assert!(m.force < 1e-12 && m.torque < 1e-12);
+/// ```
+pub fn pressing_imbalance(
+    contacts: &[Contact],
+    com: DVec3,
+    finger_force: [f64; 3],
+) -> Option<Imbalance> {
+    let mut count = [0usize; 3];
+    for c in contacts {
+        count[c.finger.min(2)] += 1;
+    }
+    let (mut f, mut t, mut total) = (DVec3::ZERO, DVec3::ZERO, 0.0);
+    for c in contacts {
+        let k = c.finger.min(2);
+        let share = finger_force[k] / count[k] as f64;
+        if !(share.is_finite() && share > 0.0) {
+            continue;
+        }
+        f += c.normal * share;
+        t += (c.point - com).cross(c.normal) * share;
+        total += share;
+    }
+    (total > 0.0).then(|| Imbalance {
+        force: f.length() / total,
+        torque: t.length() / total,
+    })
+}
+
 /// The load factor with every finger's normal force held at the balanced squeeze
 /// ([`Statics::squeeze_forces`]): the force-controlled variant of the model, for comparison
 /// (see the module docs). 0 when no load can be carried.
@@ -342,6 +396,55 @@ mod tests {
             torque_scale: 0.05,
         })
         .unwrap()
+    }
+
+    /// The presses at full force: opposing contacts through the centre of mass cancel; the
+    /// same pair sliding past each other leaves a couple of their offset's lever arm; fingers
+    /// that all push one way leave their whole force; each finger's force is shared by its
+    /// contacts, so two contacts of one finger press like one; a finger without force adds
+    /// nothing; no contact, no imbalance.
+    #[test]
+    fn the_presses_at_full_force_cancel_through_the_centre_and_leave_a_couple_off_it() {
+        let c = |finger, x: f64, y: f64, n: DVec3| Contact {
+            finger,
+            point: DVec3::new(x, y, 0.0),
+            normal: n,
+        };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        let through = [c(0, 0.03, 0.0, -DVec3::X), c(2, -0.03, 0.0, DVec3::X)];
+        let m = pressing_imbalance(&through, DVec3::ZERO, [10.0; 3]).unwrap();
+        assert!(close(m.force, 0.0) && close(m.torque, 0.0), "{m:?}");
+        // Offset by +-1 cm along y: no net force, torque 2 F 0.01 over 2 F.
+        let sheared = [c(0, 0.03, 0.01, -DVec3::X), c(2, -0.03, -0.01, DVec3::X)];
+        let m = pressing_imbalance(&sheared, DVec3::ZERO, [10.0; 3]).unwrap();
+        assert!(close(m.force, 0.0) && close(m.torque, 0.01), "{m:?}");
+        // The torque is about the centre of mass: the balanced pair, seen from 2 cm off, is
+        // still a pair of opposite forces on one line.
+        let m = pressing_imbalance(&through, DVec3::new(0.0, 0.02, 0.0), [10.0; 3]).unwrap();
+        assert!(close(m.torque, 0.0), "{m:?}");
+        // Every finger pushing along +x.
+        let one_way = [c(0, 0.0, 0.0, DVec3::X), c(1, 0.0, 0.01, DVec3::X)];
+        let m = pressing_imbalance(&one_way, DVec3::ZERO, [10.0; 3]).unwrap();
+        assert!(close(m.force, 1.0), "{m:?}");
+        // The parallel grip: two fingers, finger 1 on two contacts, against a thumb pressing
+        // with their sum.
+        let parallel = [
+            c(0, 0.03, 0.02, -DVec3::X),
+            c(0, 0.03, 0.01, -DVec3::X),
+            c(1, 0.03, -0.015, -DVec3::X),
+            c(2, -0.03, 0.0, DVec3::X),
+        ];
+        let m = pressing_imbalance(&parallel, DVec3::ZERO, [10.0, 10.0, 20.0]).unwrap();
+        // Finger 1 presses at y = 0.015 on average, finger 2 at -0.015: no force, no torque.
+        assert!(close(m.force, 0.0) && close(m.torque, 0.0), "{m:?}");
+        // With the thumb at a finger's force, half of the fingers' force is left over.
+        let m = pressing_imbalance(&parallel, DVec3::ZERO, [10.0; 3]).unwrap();
+        assert!(close(m.force, 10.0 / 30.0), "{m:?}");
+        // A finger with no force bound adds nothing; no usable contact gives nothing.
+        let m = pressing_imbalance(&one_way, DVec3::ZERO, [10.0, 0.0, 10.0]).unwrap();
+        assert!(close(m.force, 1.0) && close(m.torque, 0.0), "{m:?}");
+        assert_eq!(pressing_imbalance(&[], DVec3::ZERO, [10.0; 3]), None);
+        assert_eq!(pressing_imbalance(&one_way, DVec3::ZERO, [0.0; 3]), None);
     }
 
     /// The lazy analysis classifies every pinch as the full one does, and every value it

@@ -1330,11 +1330,9 @@ pub fn grade(hand: &Hand, task: &GraspTask, params: &GradeParams) -> Result<Grad
 /// Torque multiplier of a finger so the preshape's forces balance: in the parallel preshape
 /// the thumb opposes the two fingers and presses with their sum (twice the grip force);
 /// in the cylindric preshape the three fingers stand 120 degrees apart and press alike.
-/// Torque multiplier of the thumb in the parallel preshape (it opposes two fingers).
-const THUMB_BALANCE: f64 = 2.0;
 fn balance(preshape: Preshape, role: Role) -> f64 {
-    match (preshape, role) {
-        (Preshape::Parallel, Role::Proximal(2) | Role::Distal(2)) => THUMB_BALANCE,
+    match role {
+        Role::Proximal(k) | Role::Distal(k) => protograsp::kinematics::sdh::grip_share(preshape, k),
         _ => 1.0,
     }
 }
