@@ -122,8 +122,8 @@ pub const CLOSED_DISTAL_PARALLEL: f64 = 25.0 * core::f64::consts::PI / 180.0;
 pub const CLOSED_DISTAL_CYLINDRIC: f64 = 20.0 * core::f64::consts::PI / 180.0;
 
 /// The thumb's grip in the parallel preshape, in units of a finger's: it opposes both fingers
-/// and presses with their sum, so that the presses balance (the simulated SDH's motors,
-/// `protograsp-grade`, and the planner's [`grip_share`]).
+/// and presses with their sum, so that the presses balance. The simulated SDH's motors
+/// (`protograsp-grade`) press so, through [`grip_share`].
 pub const THUMB_BALANCE: f64 = 2.0;
 
 /// The force finger `finger` (0 finger 1, 1 finger 2, 2 thumb) presses with in `preshape`, in

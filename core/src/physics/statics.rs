@@ -158,7 +158,8 @@ pub struct Imbalance {
 /// contact normals, without friction: the stalled finger of a torque-limited hand keeps
 /// pressing at its limit, not at the balanced squeeze. What is left over must be carried by
 /// friction while the hand closes, or the object moves (slides or turns into the fingers).
-/// None without a contact or a positive bound among them.
+/// None without a contact of a finger (0-2) with a positive bound, or when a point, normal or
+/// the centre of mass is not finite.
 ///
 /// ```
 /// use protograsp::physics::statics::{pressing_imbalance, Contact};
@@ -177,12 +178,17 @@ pub fn pressing_imbalance(
 ) -> Option<Imbalance> {
     let mut count = [0usize; 3];
     for c in contacts {
-        count[c.finger.min(2)] += 1;
+        if let Some(n) = count.get_mut(c.finger) {
+            *n += 1;
+        }
     }
     let (mut f, mut t, mut total) = (DVec3::ZERO, DVec3::ZERO, 0.0);
     for c in contacts {
-        let k = c.finger.min(2);
-        let share = finger_force[k] / count[k] as f64;
+        // A contact of no finger (an index past the thumb) presses with nothing.
+        let (Some(&bound), Some(&n)) = (finger_force.get(c.finger), count.get(c.finger)) else {
+            continue;
+        };
+        let share = bound / n as f64;
         if !(share.is_finite() && share > 0.0) {
             continue;
         }
@@ -190,10 +196,11 @@ pub fn pressing_imbalance(
         t += (c.point - com).cross(c.normal) * share;
         total += share;
     }
-    (total > 0.0).then(|| Imbalance {
+    let m = Imbalance {
         force: f.length() / total,
         torque: t.length() / total,
-    })
+    };
+    (total > 0.0 && m.force.is_finite() && m.torque.is_finite()).then_some(m)
 }
 
 /// The load factor with every finger's normal force held at the balanced squeeze
@@ -445,6 +452,13 @@ mod tests {
         assert!(close(m.force, 1.0) && close(m.torque, 0.0), "{m:?}");
         assert_eq!(pressing_imbalance(&[], DVec3::ZERO, [10.0; 3]), None);
         assert_eq!(pressing_imbalance(&one_way, DVec3::ZERO, [0.0; 3]), None);
+        // A contact of no finger is left out; bad numbers give no answer.
+        let stray = [one_way[0], c(7, 0.0, 0.0, -DVec3::X)];
+        let m = pressing_imbalance(&stray, DVec3::ZERO, [10.0; 3]).unwrap();
+        assert!(close(m.force, 1.0), "{m:?}");
+        assert_eq!(pressing_imbalance(&through, DVec3::NAN, [10.0; 3]), None);
+        let bent = [through[0], c(2, -0.03, 0.0, DVec3::new(f64::NAN, 0.0, 0.0))];
+        assert_eq!(pressing_imbalance(&bent, DVec3::ZERO, [10.0; 3]), None);
     }
 
     /// The lazy analysis classifies every pinch as the full one does, and every value it
