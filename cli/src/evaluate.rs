@@ -589,7 +589,7 @@ pub const OUTCOME_ORDER: [GraspOutcome; 3] = [
 /// holding (recall); of those the preview calls holding, the fraction that hold on the true
 /// mesh (precision); and the number of closings. From [`preview_against_truth`]'s counts.
 pub fn holding_recall_precision(m: &[[usize; 3]; 3]) -> (Option<f64>, Option<f64>, usize) {
-    let hold = |i: usize| i < 2;
+    let hold = |i: usize| OUTCOME_ORDER[i] != GraspOutcome::Failure;
     let (mut tp, mut fp, mut fneg, mut n) = (0usize, 0usize, 0usize, 0usize);
     for (p, row) in m.iter().enumerate() {
         for (t, &k) in row.iter().enumerate() {

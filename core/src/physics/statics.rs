@@ -143,7 +143,7 @@ fn load_factor(
 }
 
 /// What the fingers pressing at their full force leave unbalanced ([`pressing_imbalance`]).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Imbalance {
     /// The net force, in units of the fingers' summed force (0: the presses cancel; 1: all
     /// push one way).
