@@ -90,8 +90,9 @@ enum Cmd {
         demos: PathBuf,
         #[arg(long)]
         out: PathBuf,
-        /// `parallel=3,cylindric=2,tips=1` (default; any subset, the rest default) or `auto`.
-        #[arg(long, default_value = "parallel=3,cylindric=2,tips=1")]
+        /// `parallel=3,cylindric=2,tips=1,wide=1` (default; any subset, the rest default) or
+        /// `auto`. `wide` counts each group demonstrated at a wider opening than the standard.
+        #[arg(long, default_value = "parallel=3,cylindric=2,tips=1,wide=1")]
         clusters: String,
         #[arg(long, default_value_t = 0)]
         seed: u64,

@@ -34,6 +34,11 @@ pub struct LearnParams {
     /// none; 1). Older parameter files without it get the default.
     #[serde(default = "default_tips")]
     pub clusters_tips: ClusterCount,
+    /// Clusters for each group demonstrated at a wider opening than the standard one, of
+    /// either grip and preshape (1): a few wide demos make one part each opening, where the
+    /// grip's own count would split them by ROI size. Older parameter files get the default.
+    #[serde(default = "default_wide")]
+    pub clusters_wide: ClusterCount,
     /// Seed of everything random (overrides the seeds inside the other fields).
     pub seed: u64,
 }
@@ -46,6 +51,7 @@ impl Default for LearnParams {
             clusters_parallel: ClusterCount::Fixed(3),
             clusters_cylindric: ClusterCount::Fixed(2),
             clusters_tips: default_tips(),
+            clusters_wide: default_wide(),
             seed: 0,
         }
     }
@@ -55,8 +61,12 @@ fn default_tips() -> ClusterCount {
     ClusterCount::Fixed(1)
 }
 
+fn default_wide() -> ClusterCount {
+    ClusterCount::Fixed(1)
+}
+
 impl LearnParams {
-    /// Set the cluster counts from `"parallel=3,cylindric=2,tips=1"` (any subset: the others
+    /// Set the cluster counts from `"parallel=3,cylindric=2,tips=1,wide=1"` (any subset: the others
     /// keep their defaults), `"auto"` (every count by eigengap, up to 8) or `""` (the
     /// defaults); a count is a positive integer or `auto`.
     ///
@@ -67,6 +77,10 @@ impl LearnParams {
     /// assert_eq!(p.clusters_parallel, ClusterCount::Fixed(4));
     /// assert_eq!(p.clusters_cylindric, ClusterCount::Fixed(2));
     /// assert_eq!(p.clusters_tips, ClusterCount::Auto { max: 8 });
+    /// assert_eq!(p.clusters_wide, ClusterCount::Fixed(1));
+    /// p.set_clusters("wide=2").unwrap();
+    /// assert_eq!(p.clusters_wide, ClusterCount::Fixed(2));
+    /// assert_eq!(p.clusters_tips, ClusterCount::Fixed(1));
     /// assert!(p.set_clusters("parallel=0").is_err());
     /// assert!(p.set_clusters("spherical=2").is_err());
     /// ```
@@ -79,10 +93,16 @@ impl LearnParams {
                 self.clusters_parallel,
                 self.clusters_cylindric,
                 self.clusters_tips,
-            ) = (AUTO, AUTO, AUTO);
+                self.clusters_wide,
+            ) = (AUTO, AUTO, AUTO, AUTO);
             return Ok(());
         }
-        let mut counts = [d.clusters_parallel, d.clusters_cylindric, d.clusters_tips];
+        let mut counts = [
+            d.clusters_parallel,
+            d.clusters_cylindric,
+            d.clusters_tips,
+            d.clusters_wide,
+        ];
         for item in s.split(',').map(str::trim).filter(|i| !i.is_empty()) {
             let (name, v) = item.split_once('=').ok_or_else(|| {
                 Error::param(alloc::format!("clusters item {item:?} is not name=K"))
@@ -102,9 +122,10 @@ impl LearnParams {
                 "parallel" => 0,
                 "cylindric" => 1,
                 "tips" => 2,
+                "wide" => 3,
                 _ => {
                     return Err(Error::param(alloc::format!(
-                        "clusters: unknown group {name:?} (parallel, cylindric or tips)"
+                        "clusters: unknown group {name:?} (parallel, cylindric, tips or wide)"
                     )))
                 }
             };
@@ -114,6 +135,7 @@ impl LearnParams {
             self.clusters_parallel,
             self.clusters_cylindric,
             self.clusters_tips,
+            self.clusters_wide,
         ] = counts;
         Ok(())
     }
@@ -216,6 +238,7 @@ pub fn learn(
             }
         }
         let count = match (grip, preshape) {
+            _ if !crate::grasp::is_default_opening(&opening) => params.clusters_wide,
             (Grip::Tips, _) => params.clusters_tips,
             (Grip::Pads, Preshape::Parallel) => params.clusters_parallel,
             (Grip::Pads, Preshape::Cylindric) => params.clusters_cylindric,

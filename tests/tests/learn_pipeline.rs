@@ -178,6 +178,36 @@ fn learns_the_papers_counts_deterministically_on_any_thread_count() {
     }
 }
 
+/// A grip's count applies to its demonstrated opening; every wider opening's group takes the
+/// `wide` count instead: two pinch clusters leave the two 75-degree demos one prototype, and
+/// `wide=2` splits those.
+#[test]
+fn the_wide_count_clusters_the_wider_openings_apart_from_their_grips() {
+    let (set, meshes) = load();
+    let wide = 75f64.to_radians();
+    let count = |d: &Dictionary, opening: f64| {
+        d.prototypes
+            .iter()
+            .filter(|p| p.grip == Grip::Tips && p.opening == opening)
+            .count()
+    };
+    let standard = protograsp::kinematics::sdh::DEFAULT_OPENING;
+    for (clusters, at_standard, at_wide) in [("tips=2", 2, 1), ("tips=2,wide=2", 2, 2)] {
+        let mut params = quick_params();
+        params.set_clusters(clusters).unwrap();
+        let d = run(&set, &meshes, &params);
+        assert_eq!(count(&d, standard), at_standard, "{clusters}");
+        assert_eq!(count(&d, wide), at_wide, "{clusters}");
+        // The pads keep the paper's counts.
+        assert_eq!(
+            d.of(Preshape::Parallel)
+                .filter(|p| p.grip == Grip::Pads)
+                .count(),
+            3
+        );
+    }
+}
+
 #[test]
 fn dictionary_round_trips_and_refuses_other_versions() {
     let (set, meshes) = load();
