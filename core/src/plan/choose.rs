@@ -1,12 +1,15 @@
 //! Which candidate to execute: every candidate previewed ([`Previewer::choose`]), the pick
-//! among them ([`pick`]; [`settle_loose`] once a loose one is settled for), the fallback fits
+//! among them ([`pick`]; [`settle_loose`] once a loose one is settled for, [`pick_attempt`]
+//! once nothing holds after every fit), the fallback fits
 //! when none holds ([`fallback_fit`]), and the plan the robot is told ([`executed_plan`]). See
 //! [`super::preview`] for what a preview checks and the rule of the pick.
 
 use super::motion::{MotionOptions, SceneCheck};
 use super::preview::{Preview, Previewer, MAX_PREVIEWS, UNSEEN_STEP};
 use super::{FitKind, Robot};
+use crate::dictionary::Dictionary;
 use crate::fit::GraspPlan;
+use crate::grasp::Grip;
 use crate::kinematics::Sdh;
 use crate::physics::contact::Closing;
 use crate::snapshot::Scene;
@@ -313,22 +316,76 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
     // priors are guesses too: the most margin is the best bet); ties keep the better fit score.
     let holding = best_holding(out, |p| p.lambda.unwrap_or(0.0));
     // Else the grasp that needs the least friction of the surface (then the best score).
-    let least_friction = out
-        .iter()
+    // Else the best-scoring grasp that closed with two fingers on the object (an attempt),
+    // before one that fails short of closing (which is declined).
+    holding
+        .or_else(|| pick_among_closed(out))
+        .or_else(|| out.iter().position(|p| p.motion.is_some()))
+        .or(if out.is_empty() { None } else { Some(0) })
+}
+
+/// Per prototype id of `dict`: whether it is a fingertip pinch ([`Grip::Tips`]) demonstrated
+/// at the standard opening, the grasp [`pick_attempt`] tries last.
+pub fn standard_pinches(dict: &Dictionary) -> Vec<bool> {
+    let mut out = alloc::vec![false; dict.prototypes.iter().map(|p| p.id + 1).max().unwrap_or(0)];
+    for p in &dict.prototypes {
+        out[p.id] = p.grip == Grip::Tips && crate::grasp::is_default_opening(&p.opening);
+    }
+    out
+}
+
+/// [`pick`] once every fit has been tried: when nothing previews as holding, the attempt is
+/// chosen as [`pick`] chooses it among the candidates that are not a standard fingertip pinch
+/// (`pinches[prototype]`, [`standard_pinches`]) first, and among all of them only when none
+/// of those closed on the object.
+///
+/// Why: an attempt executes a grasp whose contacts the preview could not confirm on the
+/// perceived object. The fingertips of a pinch at the standard opening touch on a few
+/// millimetres of the object's edge, where an error in the perceived surface decides the
+/// grasp; pads that wrap around it, or a pinch opened wide that comes down around it, leave
+/// more room. In the unheld plans of two draws of the dev objects (seed-7 trials 0-1 and 2-3:
+/// 78 plans, 2,878 of their closed candidates each executed in the engine), the standard
+/// pinch's candidates held 26 % of the time and the others 46 %. Over 600 dev grasps the rule
+/// held 556 against 552, firm 495 against 499 (BENCHMARKS.md, session 25).
+///
+/// ```
+/// use protograsp::plan::choose::pick_attempt;
+/// assert_eq!(pick_attempt(&[], &[true]), None);
+/// ```
+pub fn pick_attempt(out: &[Preview], pinches: &[bool]) -> Option<usize> {
+    let pick = pick(out);
+    if holds(out, pick) {
+        return pick;
+    }
+    let pinch = |p: &Preview| pinches.get(p.plan.prototype).copied().unwrap_or(false);
+    // The candidates that are not standard pinches, in their order; the same pick among
+    // them, mapped back to its index among all.
+    let others: Vec<usize> = (0..out.len()).filter(|&i| !pinch(&out[i])).collect();
+    let sub: Vec<Preview> = others.iter().map(|&i| out[i].clone()).collect();
+    match pick_among_closed(&sub) {
+        Some(j) => Some(others[j]),
+        None => pick,
+    }
+}
+
+/// The attempt tiers of [`pick`] alone: the least friction needed, then the best-scoring
+/// candidate that closed with two fingers on the object and whose motion planned. None when
+/// no candidate qualifies for either.
+fn pick_among_closed(out: &[Preview]) -> Option<usize> {
+    least_friction(out).or_else(|| out.iter().position(|p| p.closed && p.motion.is_some()))
+}
+
+/// The preview that would hold at the least friction of the surface (then the earlier, the
+/// better score); None when none would at any.
+fn least_friction(out: &[Preview]) -> Option<usize> {
+    out.iter()
         .enumerate()
         .filter_map(|(i, p)| p.friction_needed.map(|mu| (i, mu)))
         .fold(None::<(usize, f64)>, |b, (i, mu)| match b {
             Some((_, bm)) if bm <= mu => b,
             _ => Some((i, mu)),
         })
-        .map(|(i, _)| i);
-    // Else the best-scoring grasp that closed with two fingers on the object (an attempt),
-    // before one that fails short of closing (which is declined).
-    holding
-        .or(least_friction)
-        .or_else(|| out.iter().position(|p| p.closed && p.motion.is_some()))
-        .or_else(|| out.iter().position(|p| p.motion.is_some()))
-        .or(if out.is_empty() { None } else { Some(0) })
+        .map(|(i, _)| i)
 }
 
 #[cfg(test)]
@@ -415,6 +472,52 @@ mod tests {
         with_hold.push(preview(0.1, Loose, true, true, Some(0.5)));
         assert_eq!(pick(&with_hold), Some(4));
         assert!(holds(&with_hold, Some(4)) && !firm(&with_hold, Some(4)));
+    }
+
+    /// An attempt goes to a grasp that is not a standard pinch when one closed on the object
+    /// (by the pick's own order among those), to a pinch only when none did; a holding pick
+    /// is kept whatever its prototype.
+    #[test]
+    fn an_attempt_tries_a_standard_pinch_last() {
+        use GraspOutcome::{Failure, Firm};
+        let of = |proto: usize, mut p: Preview| {
+            p.plan.prototype = proto;
+            p
+        };
+        // Prototype 1 is the standard pinch; 7 is past the table (not a pinch).
+        let pinches = [false, true];
+        let pinch_best = of(1, preview(0.9, Failure, true, true, None));
+        let pinch_friction = of(1, preview(0.85, Failure, true, true, Some(0.6)));
+        let pads = of(0, preview(0.7, Failure, true, true, None));
+        let pads_friction = of(0, preview(0.6, Failure, true, true, Some(1.0)));
+        let pads_open = of(0, preview(0.95, Failure, true, false, None));
+        let out = [pinch_best.clone(), pinch_friction.clone(), pads.clone()];
+        assert_eq!(pick(&out), Some(1));
+        assert_eq!(pick_attempt(&out, &pinches), Some(2));
+        // Among the others, the least friction needed still comes first.
+        let out = [pinch_best.clone(), pads.clone(), pads_friction.clone()];
+        assert_eq!(pick_attempt(&out, &pinches), Some(2));
+        // No other grasp closed: the pinch, as the pick would.
+        let out = [
+            pads_open.clone(),
+            pinch_best.clone(),
+            pinch_friction.clone(),
+        ];
+        assert_eq!(pick_attempt(&out, &pinches), pick(&out));
+        assert_eq!(pick_attempt(&out, &pinches), Some(2));
+        // A holding pinch is executed.
+        let out = [
+            pads.clone(),
+            of(1, preview(0.5, Firm, true, true, Some(0.4))),
+        ];
+        assert_eq!(pick_attempt(&out, &pinches), Some(1));
+        // An id past `pinches` is not a pinch; no pinch at all is the pick.
+        let out = [
+            pinch_best.clone(),
+            of(7, preview(0.2, Failure, true, true, None)),
+        ];
+        assert_eq!(pick_attempt(&out, &pinches), Some(1));
+        assert_eq!(pick_attempt(&out, &[]), pick(&out));
     }
 
     /// A loose pick, once settled for, gives way to the best-scoring holding grasp of the

@@ -314,6 +314,9 @@ pub struct Pending {
     out: GraspChoice,
     /// What every fit and preview of this plan shares, built once by [`plan_start`].
     shared: Shared,
+    /// Per prototype id: a fingertip pinch demonstrated at the standard opening, which an
+    /// attempt tries last ([`choose::pick_attempt`]).
+    pinches: Vec<bool>,
 }
 
 /// What a plan builds of the snapshot once and every fit and preview of it shares: the fit's
@@ -504,7 +507,7 @@ impl Pending {
         // least friction of the surface, found now (it costs a statics run per friction step).
         let pv = self.shared.previewer(robot, scene, &self.check);
         pv.fill_friction_needed_with(&mut self.previews, &self.made, motion_options(opts).force);
-        let pick = choose::pick(&self.previews);
+        let pick = choose::pick_attempt(&self.previews, &self.pinches);
         Ok(Step::Done(self.decide(robot, pick)?))
     }
 
@@ -807,6 +810,7 @@ pub fn plan_start(
         check,
         out,
         shared,
+        pinches: choose::standard_pinches(dict),
     };
     if firm {
         return Ok(Step::Done(pending.decide(robot, pick)?));

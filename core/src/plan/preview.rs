@@ -40,7 +40,9 @@
 //! loose preview's margin is no guide); else the one that would hold at the least friction of
 //! [`FRICTION_STEPS`] ([`Preview::friction_needed`]: the prior friction is a guess as well);
 //! else the best-scoring one that closed with two fingers on the perceived object (executed as
-//! an attempt, [`super::Verdict::Attempt`]); else the best-scoring one whose motion plans (not
+//! an attempt, [`super::Verdict::Attempt`]; once every fit has been tried, an attempt takes a
+//! fingertip pinch of the standard opening only when nothing else closed,
+//! [`super::choose::pick_attempt`]); else the best-scoring one whose motion plans (not
 //! executed: [`super::Verdict::NoGrasp`]); else the best-scoring one. The preview sees
 //! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
