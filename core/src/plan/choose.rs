@@ -319,25 +319,25 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
     // Else the best-scoring grasp that closed with two fingers on the object (an attempt),
     // before one that fails short of closing (which is declined).
     holding
-        .or_else(|| pick_among_closed(out))
+        .or_else(|| pick_among_closed(out, |_| true))
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
         .or(if out.is_empty() { None } else { Some(0) })
 }
 
-/// Per prototype id of `dict`: whether it is a fingertip pinch ([`Grip::Tips`]) demonstrated
-/// at the standard opening, the grasp [`pick_attempt`] tries last.
-pub fn standard_pinches(dict: &Dictionary) -> Vec<bool> {
-    let mut out = alloc::vec![false; dict.prototypes.iter().map(|p| p.id + 1).max().unwrap_or(0)];
-    for p in &dict.prototypes {
-        out[p.id] = p.grip == Grip::Tips && crate::grasp::is_default_opening(&p.opening);
-    }
-    out
+/// The ids of `dict`'s fingertip pinches ([`Grip::Tips`]) demonstrated at the standard
+/// opening: the grasps [`pick_attempt`] tries last.
+pub fn standard_pinches(dict: &Dictionary) -> Vec<usize> {
+    dict.prototypes
+        .iter()
+        .filter(|p| p.grip == Grip::Tips && crate::grasp::is_default_opening(&p.opening))
+        .map(|p| p.id)
+        .collect()
 }
 
 /// [`pick`] once every fit has been tried: when nothing previews as holding, the attempt is
-/// chosen as [`pick`] chooses it among the candidates that are not a standard fingertip pinch
-/// (`pinches[prototype]`, [`standard_pinches`]) first, and among all of them only when none
-/// of those closed on the object.
+/// chosen as [`pick`] chooses it among the candidates whose prototype is not a standard
+/// fingertip pinch (not in `pinches`, [`standard_pinches`]) first, and among all of them
+/// only when none of those closed on the object.
 ///
 /// Why: an attempt executes a grasp whose contacts the preview could not confirm on the
 /// perceived object. The fingertips of a pinch at the standard opening touch on a few
@@ -350,42 +350,34 @@ pub fn standard_pinches(dict: &Dictionary) -> Vec<bool> {
 ///
 /// ```
 /// use protograsp::plan::choose::pick_attempt;
-/// assert_eq!(pick_attempt(&[], &[true]), None);
+/// assert_eq!(pick_attempt(&[], &[5]), None);
 /// ```
-pub fn pick_attempt(out: &[Preview], pinches: &[bool]) -> Option<usize> {
+pub fn pick_attempt(out: &[Preview], pinches: &[usize]) -> Option<usize> {
     let pick = pick(out);
     if holds(out, pick) {
         return pick;
     }
-    let pinch = |p: &Preview| pinches.get(p.plan.prototype).copied().unwrap_or(false);
-    // The candidates that are not standard pinches, in their order; the same pick among
-    // them, mapped back to its index among all.
-    let others: Vec<usize> = (0..out.len()).filter(|&i| !pinch(&out[i])).collect();
-    let sub: Vec<Preview> = others.iter().map(|&i| out[i].clone()).collect();
-    match pick_among_closed(&sub) {
-        Some(j) => Some(others[j]),
-        None => pick,
-    }
+    pick_among_closed(out, |p| !pinches.contains(&p.plan.prototype)).or(pick)
 }
 
-/// The attempt tiers of [`pick`] alone: the least friction needed, then the best-scoring
-/// candidate that closed with two fingers on the object and whose motion planned. None when
-/// no candidate qualifies for either.
-fn pick_among_closed(out: &[Preview]) -> Option<usize> {
-    least_friction(out).or_else(|| out.iter().position(|p| p.closed && p.motion.is_some()))
-}
-
-/// The preview that would hold at the least friction of the surface (then the earlier, the
-/// better score); None when none would at any.
-fn least_friction(out: &[Preview]) -> Option<usize> {
-    out.iter()
-        .enumerate()
+/// The attempt tiers of [`pick`] among the previews that `keep`: the one that would hold at
+/// the least friction of the surface (then the earlier, the better score), else the first
+/// (best-scoring) that closed with two fingers on the object and whose motion planned. None
+/// when no kept preview qualifies for either.
+fn pick_among_closed(out: &[Preview], keep: impl Fn(&Preview) -> bool) -> Option<usize> {
+    let kept = || out.iter().enumerate().filter(|(_, p)| keep(p));
+    kept()
         .filter_map(|(i, p)| p.friction_needed.map(|mu| (i, mu)))
         .fold(None::<(usize, f64)>, |b, (i, mu)| match b {
             Some((_, bm)) if bm <= mu => b,
             _ => Some((i, mu)),
         })
         .map(|(i, _)| i)
+        .or_else(|| {
+            kept()
+                .find(|(_, p)| p.closed && p.motion.is_some())
+                .map(|(i, _)| i)
+        })
 }
 
 #[cfg(test)]
@@ -484,8 +476,8 @@ mod tests {
             p.plan.prototype = proto;
             p
         };
-        // Prototype 1 is the standard pinch; 7 is past the table (not a pinch).
-        let pinches = [false, true];
+        // Prototype 1 is the standard pinch; 7 is another prototype.
+        let pinches = [1];
         let pinch_best = of(1, preview(0.9, Failure, true, true, None));
         let pinch_friction = of(1, preview(0.85, Failure, true, true, Some(0.6)));
         let pads = of(0, preview(0.7, Failure, true, true, None));
@@ -511,7 +503,7 @@ mod tests {
             of(1, preview(0.5, Firm, true, true, Some(0.4))),
         ];
         assert_eq!(pick_attempt(&out, &pinches), Some(1));
-        // An id past `pinches` is not a pinch; no pinch at all is the pick.
+        // Another prototype is not a pinch; without pinches the attempt is the pick.
         let out = [
             pinch_best.clone(),
             of(7, preview(0.2, Failure, true, true, None)),

@@ -314,9 +314,9 @@ pub struct Pending {
     out: GraspChoice,
     /// What every fit and preview of this plan shares, built once by [`plan_start`].
     shared: Shared,
-    /// Per prototype id: a fingertip pinch demonstrated at the standard opening, which an
+    /// The ids of the fingertip pinches demonstrated at the standard opening, which an
     /// attempt tries last ([`choose::pick_attempt`]).
-    pinches: Vec<bool>,
+    pinches: Vec<usize>,
 }
 
 /// What a plan builds of the snapshot once and every fit and preview of it shares: the fit's
