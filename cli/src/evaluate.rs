@@ -1558,6 +1558,7 @@ fn previews_json(previews: &[protograsp::plan::Candidate]) -> serde_json::Value 
                 "preshape": c.preview.plan.preshape.name(),
                 "motion": c.preview.motion.is_some(),
                 "closed": c.preview.closed(),
+                "cues": c.preview.cues(),
             })
         })
         .collect()

@@ -7,9 +7,7 @@
 use super::motion::{MotionOptions, SceneCheck};
 use super::preview::{Preview, Previewer, MAX_PREVIEWS, UNSEEN_STEP};
 use super::{FitKind, Robot};
-use crate::dictionary::Dictionary;
 use crate::fit::GraspPlan;
-use crate::grasp::Grip;
 use crate::kinematics::Sdh;
 use crate::physics::contact::Closing;
 use crate::snapshot::Scene;
@@ -319,65 +317,68 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
     // Else the best-scoring grasp that closed with two fingers on the object (an attempt),
     // before one that fails short of closing (which is declined).
     holding
-        .or_else(|| pick_among_closed(out, |_| true))
+        .or_else(|| pick_among_closed(out))
         .or_else(|| out.iter().position(|p| p.motion.is_some()))
         .or(if out.is_empty() { None } else { Some(0) })
 }
 
-/// The ids of `dict`'s fingertip pinches ([`Grip::Tips`]) demonstrated at the standard
-/// opening: the grasps [`pick_attempt`] tries last.
-pub fn standard_pinches(dict: &Dictionary) -> Vec<usize> {
-    dict.prototypes
-        .iter()
-        .filter(|p| p.grip == Grip::Tips && crate::grasp::is_default_opening(&p.opening))
-        .map(|p| p.id)
-        .collect()
-}
-
-/// [`pick`] once every fit has been tried: when nothing previews as holding, the attempt is
-/// chosen as [`pick`] chooses it among the candidates whose prototype is not a standard
-/// fingertip pinch (not in `pinches`, [`standard_pinches`]) first, and among all of them
-/// only when none of those closed on the object.
+/// [`pick`] once every fit has been tried, when nothing previews as holding: the attempt.
+///
+/// Among the candidates that are not a fingertip pinch demonstrated at the standard opening
+/// first ([`super::attempt::Pinches`]), and among all of them only when none of those closed
+/// on the object: the one that would hold at the least friction of the surface (then the
+/// earlier, the better score), else the one of the best attempt score
+/// ([`super::attempt::AttemptScore`]). [`pick`]'s own choice when none qualifies.
 ///
 /// Why: an attempt executes a grasp whose contacts the preview could not confirm on the
 /// perceived object. The fingertips of a pinch at the standard opening touch on a few
 /// millimetres of the object's edge, where an error in the perceived surface decides the
-/// grasp; pads that wrap around it, or a pinch opened wide that comes down around it, leave
-/// more room. In the unheld plans of two draws of the dev objects (seed-7 trials 0-1 and 2-3:
-/// 78 plans, 2,878 of their closed candidates each executed in the engine), the standard
-/// pinch's candidates held 26 % of the time and the others 46 %. Over 600 dev grasps the rule
-/// held 556 against 552, firm 495 against 499 (BENCHMARKS.md, session 25).
+/// grasp: in the unheld plans of two draws of the dev objects (78 plans, 2,878 closed
+/// candidates each executed in the engine), those pinches held 26 % of the time, the others
+/// 46 % (BENCHMARKS.md, session 25). A candidate that holds at a higher friction held 59 %,
+/// the others 37 % (session 26). Where no candidate holds at any friction, the attempt score
+/// ranks what is left, in place of the fit's score alone: over 600 dev grasps, 559 held
+/// against 556 (session 26).
 ///
 /// ```
+/// use protograsp::plan::attempt::{AttemptScore, AttemptWeights, Pinches};
 /// use protograsp::plan::choose::pick_attempt;
-/// assert_eq!(pick_attempt(&[], &[5]), None);
+/// let rank = AttemptScore { pinches: Pinches::default(), weights: AttemptWeights::DEV };
+/// assert_eq!(pick_attempt(&[], &rank), None);
 /// ```
-pub fn pick_attempt(out: &[Preview], pinches: &[usize]) -> Option<usize> {
+pub fn pick_attempt(out: &[Preview], rank: &super::attempt::AttemptScore) -> Option<usize> {
     let pick = pick(out);
     if holds(out, pick) {
         return pick;
     }
-    pick_among_closed(out, |p| !pinches.contains(&p.plan.prototype)).or(pick)
+    let among = |keep: &dyn Fn(&Preview) -> bool| {
+        least_friction(out, keep).or_else(|| rank.best_among(out, keep))
+    };
+    among(&|p| !rank.pinches.standard.contains(&p.plan.prototype))
+        .or_else(|| among(&|_| true))
+        .or(pick)
 }
 
-/// The attempt tiers of [`pick`] among the previews that `keep`: the one that would hold at
-/// the least friction of the surface (then the earlier, the better score), else the first
-/// (best-scoring) that closed with two fingers on the object and whose motion planned. None
-/// when no kept preview qualifies for either.
-fn pick_among_closed(out: &[Preview], keep: impl Fn(&Preview) -> bool) -> Option<usize> {
-    let kept = || out.iter().enumerate().filter(|(_, p)| keep(p));
-    kept()
+/// The attempt tiers of [`pick`]: the preview that would hold at the least friction of the
+/// surface (then the earlier, the better score), else the first (best-scoring) that closed
+/// with two fingers on the object and whose motion planned. None when none qualifies.
+fn pick_among_closed(out: &[Preview]) -> Option<usize> {
+    least_friction(out, &|_| true)
+        .or_else(|| out.iter().position(|p| p.closed && p.motion.is_some()))
+}
+
+/// The preview that `keep`s and would hold at the least friction of the surface (the
+/// earlier on a tie), when one would at any.
+fn least_friction(out: &[Preview], keep: &dyn Fn(&Preview) -> bool) -> Option<usize> {
+    out.iter()
+        .enumerate()
+        .filter(|(_, p)| keep(p))
         .filter_map(|(i, p)| p.friction_needed.map(|mu| (i, mu)))
         .fold(None::<(usize, f64)>, |b, (i, mu)| match b {
             Some((_, bm)) if bm <= mu => b,
             _ => Some((i, mu)),
         })
         .map(|(i, _)| i)
-        .or_else(|| {
-            kept()
-                .find(|(_, p)| p.closed && p.motion.is_some())
-                .map(|(i, _)| i)
-        })
 }
 
 #[cfg(test)]
@@ -430,6 +431,7 @@ mod tests {
             friction_needed: friction,
             opening: 0.5,
             closed,
+            cues: None,
         }
     }
 
@@ -466,50 +468,112 @@ mod tests {
         assert!(holds(&with_hold, Some(4)) && !firm(&with_hold, Some(4)));
     }
 
-    /// An attempt goes to a grasp that is not a standard pinch when one closed on the object
-    /// (by the pick's own order among those), to a pinch only when none did; a holding pick
-    /// is kept whatever its prototype.
+    /// The attempt score is the weighted sum of its terms, and none for a candidate that did
+    /// not close, has no motion, no cues or a height that is not finite.
     #[test]
-    fn an_attempt_tries_a_standard_pinch_last() {
-        use GraspOutcome::{Failure, Firm};
-        let of = |proto: usize, mut p: Preview| {
-            p.plan.prototype = proto;
-            p
+    fn the_attempt_score_is_its_weighted_terms() {
+        use super::super::attempt::{AttemptScore, AttemptWeights, Pinches};
+        use GraspOutcome::Failure;
+        let w = AttemptWeights::DEV;
+        let rank = AttemptScore {
+            pinches: Pinches {
+                standard: alloc::vec![1],
+                wide: alloc::vec![2],
+            },
+            weights: w,
         };
-        // Prototype 1 is the standard pinch; 7 is another prototype.
-        let pinches = [1];
-        let pinch_best = of(1, preview(0.9, Failure, true, true, None));
-        let pinch_friction = of(1, preview(0.85, Failure, true, true, Some(0.6)));
-        let pads = of(0, preview(0.7, Failure, true, true, None));
-        let pads_friction = of(0, preview(0.6, Failure, true, true, Some(1.0)));
-        let pads_open = of(0, preview(0.95, Failure, true, false, None));
-        let out = [pinch_best.clone(), pinch_friction.clone(), pads.clone()];
-        assert_eq!(pick(&out), Some(1));
-        assert_eq!(pick_attempt(&out, &pinches), Some(2));
-        // Among the others, the least friction needed still comes first.
-        let out = [pinch_best.clone(), pads.clone(), pads_friction.clone()];
-        assert_eq!(pick_attempt(&out, &pinches), Some(2));
-        // No other grasp closed: the pinch, as the pick would.
+        let pinch = attempt_candidate(1, 0.5, preview(0.9, Failure, true, true, None));
+        let pads = attempt_candidate(0, 0.5, preview(0.7, Failure, true, true, None));
+        let wide = attempt_candidate(2, 0.5, preview(0.7, Failure, true, true, Some(0.8)));
+        // The terms by hand: 0.5 rad of a 75-degree opening is 0.382 of it.
+        let open = w.opening * 0.5 / (75.0f64).to_radians();
+        let expect = w.score * 0.9 + w.standard_pinch + open + w.height_fraction * 0.5;
+        let got = rank.score(&pinch).unwrap();
+        assert!((got - expect).abs() < 1e-12, "{got} against {expect}");
+        let gain = rank.score(&wide).unwrap() - rank.score(&pads).unwrap();
+        assert!((gain - w.wide_pinch - w.holds_at_some_friction).abs() < 1e-12);
+        let mut no_cues = pads.clone();
+        no_cues.cues = None;
+        let mut nan = pads.clone();
+        nan.cues.as_mut().unwrap().height_fraction = f64::NAN;
+        let open_hand = attempt_candidate(0, 0.5, preview(0.7, Failure, true, false, None));
+        let no_motion = attempt_candidate(0, 0.5, preview(0.7, Failure, false, true, None));
+        for p in [&no_cues, &nan, &open_hand, &no_motion] {
+            assert_eq!(rank.score(p), None, "{p:?}");
+        }
+        // The best among several, the earlier on a tie.
+        let out = [no_cues, pads.clone(), wide.clone(), wide, pads];
+        assert_eq!(rank.best(&out), Some(2));
+        assert_eq!(rank.best_among(&out, &|p| p.plan.prototype == 0), Some(1));
+    }
+
+    /// A candidate of prototype `proto` whose contacts lie at `height` of the object.
+    fn attempt_candidate(proto: usize, height: f64, mut p: Preview) -> Preview {
+        p.plan.prototype = proto;
+        p.cues = Some(super::super::preview::Cues {
+            fingers: 2,
+            closures: [0.3, 0.3, 0.0],
+            contact_offset: [0.0; 3],
+            height_fraction: height,
+            object_height: 0.1,
+            opposition: 0.5,
+            up_in_palm: [0.0, 0.0, -1.0],
+            com_in_palm: [0.0, 0.0, 0.2],
+        });
+        p
+    }
+
+    /// An attempt goes, among the candidates that are not a standard pinch when one of them
+    /// closed, to the least friction needed, else to the best attempt score (not the best
+    /// fit score); to a pinch only when nothing else closed; a holding pick is kept.
+    #[test]
+    fn an_attempt_takes_the_least_friction_then_the_best_attempt_score_pinches_last() {
+        use super::super::attempt::{AttemptScore, AttemptWeights, Pinches};
+        use GraspOutcome::{Failure, Firm};
+        let rank = AttemptScore {
+            pinches: Pinches {
+                standard: alloc::vec![1],
+                wide: alloc::vec![2],
+            },
+            weights: AttemptWeights::DEV,
+        };
+        let c = attempt_candidate;
+        let pinch = c(1, 0.5, preview(0.9, Failure, true, true, None));
+        let pinch_friction = c(1, 0.5, preview(0.85, Failure, true, true, Some(0.6)));
+        let pads = c(0, 0.5, preview(0.7, Failure, true, true, None));
+        // Lower contacts outweigh 0.1 of fit score.
+        let pads_low = c(0, 0.2, preview(0.6, Failure, true, true, None));
+        let pads_friction = c(0, 0.8, preview(0.3, Failure, true, true, Some(1.0)));
+        let pads_less = c(0, 0.8, preview(0.2, Failure, true, true, Some(0.7)));
+        // No friction helps the others: the best attempt score, where the pick takes the
+        // pinch that needs less friction.
         let out = [
-            pads_open.clone(),
-            pinch_best.clone(),
+            pinch.clone(),
             pinch_friction.clone(),
-        ];
-        assert_eq!(pick_attempt(&out, &pinches), pick(&out));
-        assert_eq!(pick_attempt(&out, &pinches), Some(2));
-        // A holding pinch is executed.
-        let out = [
             pads.clone(),
-            of(1, preview(0.5, Firm, true, true, Some(0.4))),
+            pads_low.clone(),
         ];
-        assert_eq!(pick_attempt(&out, &pinches), Some(1));
-        // Another prototype is not a pinch; without pinches the attempt is the pick.
+        assert_eq!(pick(&out), Some(1));
+        assert_eq!(pick_attempt(&out, &rank), Some(3));
+        // The least friction first, whatever the scores.
+        let out = [pads_low.clone(), pads_friction.clone(), pads_less.clone()];
+        assert_eq!(pick_attempt(&out, &rank), Some(2));
+        // Only pinches closed: the one that needs a finite friction.
+        let open_hand = c(0, 0.2, preview(0.95, Failure, true, false, None));
+        let out = [open_hand.clone(), pinch.clone(), pinch_friction.clone()];
+        assert_eq!(pick_attempt(&out, &rank), Some(2));
+        // Nothing closed: the pick's own choice.
         let out = [
-            pinch_best.clone(),
-            of(7, preview(0.2, Failure, true, true, None)),
+            open_hand.clone(),
+            c(0, 0.2, preview(0.5, Failure, false, false, None)),
         ];
-        assert_eq!(pick_attempt(&out, &pinches), Some(1));
-        assert_eq!(pick_attempt(&out, &[]), pick(&out));
+        assert_eq!(pick_attempt(&out, &rank), pick(&out));
+        // A holding pick is executed, whatever scores better as an attempt.
+        let out = [
+            pads_low,
+            c(1, 0.9, preview(0.1, Firm, true, true, Some(0.4))),
+        ];
+        assert_eq!(pick_attempt(&out, &rank), Some(1));
     }
 
     /// A loose pick, once settled for, gives way to the best-scoring holding grasp of the

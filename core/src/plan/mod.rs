@@ -7,6 +7,8 @@
 //!   openings).
 //! * [`choose`]: the pick among the previews, the fallback fits when none holds, the plan the
 //!   robot is told.
+//! * [`attempt`]: the score that ranks the candidates of an attempt, when none holds at any
+//!   friction.
 //! * [`motion`]: pre-grasp, hover, transfer, approach, closing and lift as joint targets; the
 //!   inverse kinematics along lines; the open hand's path checks; the robot's limits.
 //!
@@ -33,6 +35,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod attempt;
 pub mod choose;
 pub mod motion;
 pub mod preview;
@@ -314,9 +317,8 @@ pub struct Pending {
     out: GraspChoice,
     /// What every fit and preview of this plan shares, built once by [`plan_start`].
     shared: Shared,
-    /// The ids of the fingertip pinches demonstrated at the standard opening, which an
-    /// attempt tries last ([`choose::pick_attempt`]).
-    pinches: Vec<usize>,
+    /// How an attempt is ranked ([`choose::pick_attempt`]).
+    attempt: attempt::AttemptScore,
 }
 
 /// What a plan builds of the snapshot once and every fit and preview of it shares: the fit's
@@ -507,7 +509,7 @@ impl Pending {
         // least friction of the surface, found now (it costs a statics run per friction step).
         let pv = self.shared.previewer(robot, scene, &self.check);
         pv.fill_friction_needed_with(&mut self.previews, &self.made, motion_options(opts).force);
-        let pick = choose::pick_attempt(&self.previews, &self.pinches);
+        let pick = choose::pick_attempt(&self.previews, &self.attempt);
         Ok(Step::Done(self.decide(robot, pick)?))
     }
 
@@ -578,6 +580,8 @@ pub struct Previewed {
     previews: Vec<Preview>,
     /// [`Preview::closed`] of each (not part of a preview's JSON).
     closed: Vec<bool>,
+    /// [`Preview::cues`] of each (not part of a preview's JSON either).
+    cues: Vec<Option<preview::Cues>>,
 }
 
 impl Previewed {
@@ -590,14 +594,18 @@ impl Previewed {
     ) -> Previewed {
         let (mut previews, _) = pv.choose(plans, start, &motion_options(opts));
         let closed = previews.iter().map(|p| p.closed).collect();
-        // The flags travel in `closed` only, so a decoded copy equals the original.
+        let cues = previews.iter().map(|p| p.cues).collect();
+        // The flags and cues travel in `closed` and `cues` only, so a decoded copy equals
+        // the original.
         for p in &mut previews {
             p.closed = false;
+            p.cues = None;
         }
         Previewed {
             fit,
             previews,
             closed,
+            cues,
         }
     }
 
@@ -620,23 +628,26 @@ impl Previewed {
             }
             out.previews.extend(p.previews);
             out.closed.extend(p.closed);
+            out.cues.extend(p.cues);
         }
         Ok(out)
     }
 
     /// The previews, every one with its `closed` flag back.
     fn into_previews(self) -> Result<Vec<Preview>> {
-        if self.closed.len() != self.previews.len() {
+        if self.closed.len() != self.previews.len() || self.cues.len() != self.previews.len() {
             return Err(crate::Error::format(format!(
-                "previews of the {:?} fit: {} previews but {} closing flags",
+                "previews of the {:?} fit: {} previews but {} closing flags and {} cues",
                 self.fit,
                 self.previews.len(),
-                self.closed.len()
+                self.closed.len(),
+                self.cues.len()
             )));
         }
         let mut out = self.previews;
-        for (p, c) in out.iter_mut().zip(self.closed) {
+        for ((p, c), q) in out.iter_mut().zip(self.closed).zip(self.cues) {
             p.closed = c;
+            p.cues = q;
         }
         Ok(out)
     }
@@ -810,7 +821,7 @@ pub fn plan_start(
         check,
         out,
         shared,
-        pinches: choose::standard_pinches(dict),
+        attempt: attempt::AttemptScore::of(dict),
     };
     if firm {
         return Ok(Step::Done(pending.decide(robot, pick)?));

@@ -276,6 +276,89 @@ pub struct Preview {
     /// ([`super::Verdict::Attempt`]).
     #[serde(skip)]
     pub(crate) closed: bool,
+    /// What the closing at the planned pose looked like ([`Cues`]), when it was made: for
+    /// studies of the candidates (`evaluate --grade-candidates`), not part of a plan.
+    #[serde(skip)]
+    pub(crate) cues: Option<Cues>,
+}
+
+/// Geometry of the closing at the planned wrist pose on the perceived object, table frame:
+/// what a study of the candidates' engine outcomes can relate them to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cues {
+    /// Fingers whose closing stopped on the object.
+    pub fingers: usize,
+    /// Finger closures (finger 1, finger 2, thumb), 0..1.
+    pub closures: [f64; 3],
+    /// The contacts' centroid (each finger's patches averaged first) less the perceived
+    /// centre of mass, metres.
+    pub contact_offset: [f64; 3],
+    /// The contacts' centroid's height over the perceived object's top.
+    pub height_fraction: f64,
+    /// The perceived object's height, metres.
+    pub object_height: f64,
+    /// The most opposed pair of touching fingers: minus the dot product of their mean
+    /// normals (1 squeezes straight across, 0 at right angles).
+    pub opposition: f64,
+    /// The table's up direction in the palm frame.
+    pub up_in_palm: [f64; 3],
+    /// The perceived centre of mass in the palm frame, metres.
+    pub com_in_palm: [f64; 3],
+}
+
+impl Cues {
+    fn of(c: &Closing, object: &ObjectModel) -> Cues {
+        let mut centroids = Vec::new();
+        let mut normals = Vec::new();
+        for f in &c.fingers {
+            let pts: Vec<DVec3> = f
+                .patches
+                .iter()
+                .flat_map(|p| p.points.iter().copied())
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            centroids.push(pts.iter().sum::<DVec3>() / pts.len() as f64);
+            normals.push(
+                f.patches
+                    .iter()
+                    .map(|p| p.normal * p.samples as f64)
+                    .sum::<DVec3>()
+                    .normalize_or_zero(),
+            );
+        }
+        let centroid = if centroids.is_empty() {
+            object.com
+        } else {
+            centroids.iter().sum::<DVec3>() / centroids.len() as f64
+        };
+        let mut opposition = -1.0f64;
+        for i in 0..normals.len() {
+            for j in i + 1..normals.len() {
+                opposition = opposition.max(-normals[i].dot(normals[j]));
+            }
+        }
+        let top = object.samples.iter().map(|p| p.z).fold(0.0, f64::max);
+        let off = centroid - object.com;
+        let inv = c.wrist.inverse();
+        let up = inv.transform_vector(DVec3::Z);
+        let com = inv.transform_point(object.com);
+        Cues {
+            fingers: c.fingers_in_contact(),
+            closures: [
+                c.fingers[0].closure,
+                c.fingers[1].closure,
+                c.fingers[2].closure,
+            ],
+            contact_offset: [off.x, off.y, off.z],
+            height_fraction: if top > 0.0 { centroid.z / top } else { 0.0 },
+            object_height: top,
+            opposition,
+            up_in_palm: [up.x, up.y, up.z],
+            com_in_palm: [com.x, com.y, com.z],
+        }
+    }
 }
 
 impl Preview {
@@ -283,6 +366,12 @@ impl Preview {
     /// perceived object (see the field `closed`): a failure that could be an attempt.
     pub fn closed(&self) -> bool {
         self.closed
+    }
+
+    /// The closing's geometry at the planned pose ([`Cues`]), when the preview closed the
+    /// hand.
+    pub fn cues(&self) -> Option<&Cues> {
+        self.cues.as_ref()
     }
 
     /// Order of previews of one candidate at different openings: holding before not, firm
@@ -481,6 +570,7 @@ impl<'a> Previewer<'a> {
             friction_needed: None,
             opening: exec.opening,
             closed: false,
+            cues: None,
         };
         let (to_table, judge) = match self.object_of(plan).map(|k| &self.objects[k]) {
             Some(Ok((t, j))) => (t, j),
@@ -590,6 +680,7 @@ impl<'a> Previewer<'a> {
             .made
             .first()
             .is_some_and(|c| c.fingers_in_contact() >= 2);
+        let cues = closings.made.first().map(|c| Cues::of(c, judge.object()));
         *made = closings.made;
         Preview {
             plan: plan.clone(),
@@ -601,6 +692,7 @@ impl<'a> Previewer<'a> {
             friction_needed,
             opening: exec.opening,
             closed: on_object,
+            cues,
         }
     }
 }
@@ -793,6 +885,70 @@ pub(super) mod tests {
 
     fn repo_root() -> std::path::PathBuf {
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The cues of a closing on a tall box. A real parallel closing from above squeezes two
+    /// faces straight across (opposition 1) with the table's up along the palm's -z. With
+    /// the contacts set by hand, every cue is the closed form: the fingers' centroids
+    /// averaged, less the centre of mass; their height over the box's; the most opposed
+    /// pair's normals.
+    #[test]
+    fn the_cues_of_a_closing_on_a_box_are_its_geometry() {
+        use crate::geometry::DMat3;
+        use crate::kinematics::{sdh, Preshape, Sdh};
+        use crate::physics::contact::{close_hand, Patch};
+        let sdh = Sdh::new().unwrap();
+        let (h, top) = (0.03, 0.2);
+        let cube = crate::TriMesh::cuboid(DVec3::new(h, h, top / 2.0));
+        let pose = Pose::new(DQuat::IDENTITY, DVec3::new(0.6, 0.0, top / 2.0));
+        let obj = ObjectModel::new(&cube, &pose, 0.3, 0.6).unwrap();
+        let down = DQuat::from_mat3(&DMat3::from_cols(DVec3::X, -DVec3::Y, -DVec3::Z));
+        let wrist = Pose::new(down, DVec3::new(0.6, 0.0, 0.37));
+        let mut c =
+            close_hand(&obj, &sdh, &wrist, Preshape::Parallel, sdh::DEFAULT_OPENING).unwrap();
+        let real = Cues::of(&c, &obj);
+        assert_eq!(real.fingers, 3, "{real:?}");
+        assert!(real.opposition > 0.995, "{real:?}");
+        assert!((real.object_height - top).abs() < 1e-3, "{real:?}");
+        let up = DVec3::from_array(real.up_in_palm);
+        assert!(
+            (up - DVec3::new(0.0, 0.0, -1.0)).length() < 1e-9,
+            "{real:?}"
+        );
+        // The palm is over the centre of mass, 0.27 m above it.
+        let com = DVec3::from_array(real.com_in_palm);
+        assert!(
+            (com - DVec3::new(0.0, 0.0, 0.27)).length() < 1e-9,
+            "{real:?}"
+        );
+        // Contacts by hand: two fingers on the +x face, the thumb on the -x face higher up.
+        let patch = |p: DVec3, n: DVec3| Patch {
+            link: "test",
+            samples: 1,
+            normal: n,
+            points: alloc::vec![p],
+        };
+        c.fingers[0].patches = alloc::vec![patch(DVec3::new(0.63, 0.03, 0.10), -DVec3::X)];
+        c.fingers[1].patches = alloc::vec![patch(DVec3::new(0.63, -0.03, 0.10), -DVec3::X)];
+        c.fingers[2].patches = alloc::vec![patch(DVec3::new(0.57, 0.0, 0.16), DVec3::X)];
+        let q = Cues::of(&c, &obj);
+        let off = DVec3::from_array(q.contact_offset);
+        assert!((off - DVec3::new(0.01, 0.0, 0.02)).length() < 1e-9, "{q:?}");
+        assert!((q.height_fraction - 0.12 / top).abs() < 1e-6, "{q:?}");
+        assert!((q.opposition - 1.0).abs() < 1e-12, "{q:?}");
+        // Finger 2 off, the thumb's normal 60 degrees off the axis.
+        c.fingers[1].patches.clear();
+        let tilted = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
+        c.fingers[2].patches = alloc::vec![patch(DVec3::new(0.57, 0.0, 0.16), tilted)];
+        let q = Cues::of(&c, &obj);
+        assert_eq!(q.fingers, 2);
+        let off = DVec3::from_array(q.contact_offset);
+        assert!(
+            (off - DVec3::new(0.0, 0.015, 0.03)).length() < 1e-9,
+            "{q:?}"
+        );
+        assert!((q.height_fraction - 0.13 / top).abs() < 1e-6, "{q:?}");
+        assert!((q.opposition - 0.5).abs() < 1e-12, "{q:?}");
     }
 
     /// The pixel window of a box holds every pixel whose point, at any depth, lies in the
