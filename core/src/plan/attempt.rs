@@ -23,7 +23,7 @@
 //!   better.
 //!
 //! Ranking every attempt by the score alone, the friction tier included, was tried and not
-//! kept: 559 of 600 dev grasps against 556, but 3 fewer on the draw it was not fitted on.
+//! kept: 559 of 600 dev grasps against 556, but 3 fewer on the dev scenes that did not fit it.
 
 use super::preview::{Cues, Preview};
 use crate::dictionary::Dictionary;
