@@ -86,7 +86,8 @@ impl AttemptWeights {
     /// that only the differences within a plan count, on the 78 unheld plans of the seed-7
     /// dev draw's trials 0-3 (2,878 closed candidates, each executed in the engine). Fitted on
     /// either draw alone, every weight has the same sign and about the same size
-    /// (BENCHMARKS.md, session 26).
+    /// (BENCHMARKS.md, session 26). `scripts/fit_attempt_weights.py` fits them again from
+    /// `evaluate --grade-candidates` output.
     pub const DEV: AttemptWeights = AttemptWeights {
         score: 2.05,
         standard_pinch: -1.52,
