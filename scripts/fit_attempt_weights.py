@@ -18,6 +18,7 @@ the graded candidates).
 """
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -53,10 +54,11 @@ def load(arg):
     return plans
 
 
-def pinch_ids(plans):
+def pinch_ids():
     """Prototype ids of the fingertip pinches: the planner reads them from the dictionary; here
     the shipped dictionary's (#5 at the standard opening, #6 wider)."""
-    d = json.load(open("www/assets/dictionary.json"))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    d = json.load(open(os.path.join(root, "www", "assets", "dictionary.json")))
     std = {p["id"] for p in d["prototypes"] if p["grip"] == "tips" and abs(p["opening"] - STANDARD_OPENING) < 1e-9}
     wide = {p["id"] for p in d["prototypes"] if p["grip"] == "tips"} - std
     return std, wide
@@ -111,7 +113,7 @@ def main():
     if len(sys.argv) < 2:
         sys.exit(__doc__)
     sets = {a: load(a) for a in sys.argv[1:]}
-    pinches = pinch_ids(sets)
+    pinches = pinch_ids()
     everything = [p for s in sets.values() for p in s]
     fitted = {a: fit(s, pinches) for a, s in sets.items()}
     fitted["all"] = fit(everything, pinches)
