@@ -141,6 +141,8 @@ pub struct ObjectModel {
     pub centre: DVec3,
     /// Radius of the bounding sphere, metres.
     pub radius: f64,
+    /// Axis-aligned bounds, base frame (of the placed mesh, or of the samples).
+    pub bounds: crate::geometry::Aabb,
     /// Mass, kg.
     pub mass: f64,
     /// Coulomb friction coefficient between the finger pads and the object.
@@ -220,6 +222,7 @@ impl ObjectModel {
             com,
             centre,
             radius,
+            bounds,
             mass,
             friction,
             fitted_patch_normals: false,
@@ -269,6 +272,7 @@ impl ObjectModel {
             com,
             centre,
             radius,
+            bounds,
             mass,
             friction,
             fitted_patch_normals: true,

@@ -135,13 +135,8 @@ impl AttemptScore {
         s.is_finite().then_some(s)
     }
 
-    /// The index of the best-scoring candidate of `out` (the earlier on a tie); None when
-    /// none could be an attempt.
-    pub fn best(&self, out: &[Preview]) -> Option<usize> {
-        self.best_among(out, &|_| true)
-    }
-
-    /// [`AttemptScore::best`] among the candidates that `keep`.
+    /// The index of the best-scoring candidate of `out` that `keep`s (the earlier on a tie);
+    /// None when none could be an attempt.
     pub fn best_among(&self, out: &[Preview], keep: &dyn Fn(&Preview) -> bool) -> Option<usize> {
         out.iter()
             .enumerate()

@@ -337,8 +337,10 @@ pub fn pick(out: &[Preview]) -> Option<usize> {
 /// candidates each executed in the engine), those pinches held 26 % of the time, the others
 /// 46 % (BENCHMARKS.md, session 25). A candidate that holds at a higher friction held 59 %,
 /// the others 37 % (session 26). Where no candidate holds at any friction, the attempt score
-/// ranks what is left, in place of the fit's score alone: over 600 dev grasps, 559 held
-/// against 556 (session 26).
+/// ranks what is left, in place of the fit's score alone: on the test split 162 of 180
+/// grasps held against 161, over 600 dev grasps (tuned on) 559 against 556 (session 26). There, the score's friction term is zero for every candidate,
+/// and its standard-pinch term the same for all; they stay because the weights were fitted
+/// with them.
 ///
 /// ```
 /// use protograsp::plan::attempt::{AttemptScore, AttemptWeights, Pinches};
@@ -503,7 +505,7 @@ mod tests {
         }
         // The best among several, the earlier on a tie.
         let out = [no_cues, pads.clone(), wide.clone(), wide, pads];
-        assert_eq!(rank.best(&out), Some(2));
+        assert_eq!(rank.best_among(&out, &|_| true), Some(2));
         assert_eq!(rank.best_among(&out, &|p| p.plan.prototype == 0), Some(1));
     }
 

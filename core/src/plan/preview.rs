@@ -41,8 +41,9 @@
 //! [`FRICTION_STEPS`] ([`Preview::friction_needed`]: the prior friction is a guess as well);
 //! else the best-scoring one that closed with two fingers on the perceived object (executed as
 //! an attempt, [`super::Verdict::Attempt`]; once every fit has been tried, an attempt takes a
-//! fingertip pinch of the standard opening only when nothing else closed,
-//! [`super::choose::pick_attempt`]); else the best-scoring one whose motion plans (not
+//! fingertip pinch of the standard opening only when nothing else closed, and ranks the
+//! candidates that hold at no friction by [`super::attempt::AttemptScore`] rather than the fit
+//! score, [`super::choose::pick_attempt`]); else the best-scoring one whose motion plans (not
 //! executed: [`super::Verdict::NoGrasp`]); else the best-scoring one. The preview sees
 //! only the snapshot: the true mesh, mass and friction stay with the simulated robot's judge.
 //!
@@ -308,30 +309,34 @@ pub struct Cues {
 
 impl Cues {
     fn of(c: &Closing, object: &ObjectModel) -> Cues {
-        let mut centroids = Vec::new();
-        let mut normals = Vec::new();
+        // Per touching finger: its patches' points averaged, and their normals weighted by
+        // the samples each patch holds.
+        let mut centroids = [DVec3::ZERO; 3];
+        let mut normals = [DVec3::ZERO; 3];
+        let mut n = 0;
         for f in &c.fingers {
-            let pts: Vec<DVec3> = f
+            let (sum, count) = f
                 .patches
                 .iter()
-                .flat_map(|p| p.points.iter().copied())
-                .collect();
-            if pts.is_empty() {
+                .flat_map(|p| &p.points)
+                .fold((DVec3::ZERO, 0usize), |(s, k), q| (s + *q, k + 1));
+            if count == 0 {
                 continue;
             }
-            centroids.push(pts.iter().sum::<DVec3>() / pts.len() as f64);
-            normals.push(
-                f.patches
-                    .iter()
-                    .map(|p| p.normal * p.samples as f64)
-                    .sum::<DVec3>()
-                    .normalize_or_zero(),
-            );
+            centroids[n] = sum / count as f64;
+            normals[n] = f
+                .patches
+                .iter()
+                .map(|p| p.normal * p.samples as f64)
+                .sum::<DVec3>()
+                .normalize_or_zero();
+            n += 1;
         }
-        let centroid = if centroids.is_empty() {
+        let (centroids, normals) = (&centroids[..n], &normals[..n]);
+        let centroid = if n == 0 {
             object.com
         } else {
-            centroids.iter().sum::<DVec3>() / centroids.len() as f64
+            centroids.iter().sum::<DVec3>() / n as f64
         };
         let mut opposition = -1.0f64;
         for i in 0..normals.len() {
@@ -339,7 +344,7 @@ impl Cues {
                 opposition = opposition.max(-normals[i].dot(normals[j]));
             }
         }
-        let top = object.samples.iter().map(|p| p.z).fold(0.0, f64::max);
+        let top = object.bounds.max.z.max(0.0);
         let off = centroid - object.com;
         let inv = c.wrist.inverse();
         let up = inv.transform_vector(DVec3::Z);
